@@ -1,0 +1,19 @@
+# quadsbs: python -m quadsbs.run robot=aliengo gait=trot controller=convex_mpc scenario=flat command.vx=0.5
+defaults:
+  - quadsbs_schema
+  - robot: aliengo
+  - gait: trot
+  - controller: convex_mpc
+  - scenario: flat
+  - _self_
+
+duration: 10.0
+seed: 0
+device: cpu
+dtype: float32
+sim_dt: 0.002
+plots: true
+command:
+  vx: 0.5
+  vy: 0.0
+  yaw_rate: 0.0

@@ -1,0 +1,3 @@
+# Flat ground, no disturbance.
+name: flat
+friction: 1.0

@@ -1,0 +1,193 @@
+"""The locomotion controller as one object: measured state and a velocity command in, 12 torques out.
+
+Per call: advance the gait schedule, evaluate the legs with Pinocchio, solve the predictive controller
+when its period has elapsed (holding its forces in between), plan footholds and swing references, and
+turn forces and swing references into joint torques. It knows nothing about the simulator, so the same
+object drives MuJoCo here, another simulator or a robot.
+
+Example::
+
+    robot = load_robot(cfg.robot)
+    controller = LocomotionController(robot, cfg.gait, make_predictive_controller(cfg, robot))
+    torques = controller.compute_torques(state, VelocityCommand(vx=0.5), time=t)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadsbs.config import Config, ControllerConfig, GaitConfig
+from quadsbs.gait import GaitSchedule
+from quadsbs.geometry import euler_zyx, rotation_from_quaternion
+from quadsbs.legs.foothold import foothold_reference
+from quadsbs.legs.swing import swing_reference
+from quadsbs.legs.torques import stance_torques, swing_torques
+from quadsbs.mpc.base import MPCProblem, MPCSolution, PredictiveController, Reference, RigidBodyState, safe_forces
+from quadsbs.robots.description import RobotModel
+from quadsbs.robots.kinematics import LegDynamics, LegKinematics
+from quadsbs.sim.world import RobotState
+
+
+@dataclass
+class VelocityCommand:
+    """Desired base velocity in the yaw-aligned frame."""
+
+    vx: float = 0.0  # [m/s]
+    vy: float = 0.0  # [m/s]
+    yaw_rate: float = 0.0  # [rad/s]
+
+
+@dataclass
+class TickInfo:
+    """What the controller decided at its last call (for logging and plots)."""
+
+    contact: np.ndarray = field(default_factory=lambda: np.ones(4, dtype=bool))
+    forces: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+    mpc: MPCSolution | None = None  # set on the calls where the MPC was solved
+    torque_fallback: bool = False
+
+
+def make_predictive_controller(cfg: ControllerConfig, robot: RobotModel) -> PredictiveController:
+    """The predictive controller named by ``cfg.name``."""
+    if cfg.name == "convex_mpc":
+        from quadsbs.mpc.convex import ConvexMPC
+
+        return ConvexMPC(cfg, robot.mass, robot.body_inertia)
+    raise ValueError(f"unknown controller {cfg.name!r}")
+
+
+class LocomotionController:
+    def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, horizon: int = 12,
+                 dt: float = 0.02, mpc_frequency: float = 100.0, velocity_filter_time: float = 0.25,
+                 max_pose_lag: float = 0.1):
+        self.robot = robot
+        self.gait = GaitSchedule(gait)
+        self.mpc = mpc
+        self.horizon, self.dt = horizon, dt
+        self.mpc_period = 1.0 / mpc_frequency
+        self.kinematics = LegKinematics(robot)
+        self._velocity_filter_time = velocity_filter_time
+        self.max_pose_lag = max_pose_lag  # [m] and [rad]
+        self._limits = robot.torque_limits * robot.config.torque_limit_scale
+        self.torque_fallbacks = 0
+        self.reset()
+
+    @classmethod
+    def from_config(cls, cfg: Config, robot: RobotModel) -> LocomotionController:
+        c = cfg.controller
+        return cls(robot, cfg.gait, make_predictive_controller(c, robot), horizon=c.horizon, dt=c.dt,
+                   mpc_frequency=c.frequency)
+
+    def reset(self) -> None:
+        self._last_time: float | None = None
+        self._next_mpc_time = -np.inf
+        self._forces = np.zeros((4, 3))
+        self._lift_off = np.zeros((4, 3))
+        self._previous_contact = np.ones(4, dtype=bool)
+        self._average_velocity: np.ndarray | None = None
+        self._desired_position: np.ndarray | None = None
+        self._desired_yaw = 0.0
+        self.last = TickInfo()
+        self.mpc.reset()
+
+    def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:
+        """Joint torques (12, leg order FL, FR, RL, RR) for the measured ``state`` at ``time`` [s]."""
+        elapsed = 0.0 if self._last_time is None else max(time - self._last_time, 0.0)
+        self._last_time = time
+        self.gait.advance(elapsed)
+        contact = self.gait.contact()
+
+        q, v = self.kinematics.configuration(state.base_position, state.base_quaternion,
+                                             state.base_linear_velocity, state.base_angular_velocity,
+                                             state.joint_positions, state.joint_velocities)
+        legs = self.kinematics.evaluate(q, v)
+        lifted = self._previous_contact & ~contact
+        self._lift_off[lifted] = legs.foot_positions[lifted]
+        self._previous_contact = contact
+        euler = euler_zyx(state.base_quaternion)
+        body = self._rigid_body_state(state, euler)
+        reference = self._reference(command, body, elapsed)
+        self._filter_velocity(state.base_linear_velocity, elapsed)
+
+        solution = None
+        if time >= self._next_mpc_time - 1e-9:
+            self._next_mpc_time = time + self.mpc_period
+            solution = self.mpc.solve(MPCProblem(
+                state=body,
+                foot_positions=legs.foot_positions,
+                contact_sequence=self.gait.contact_sequence(self.horizon, self.dt),
+                reference=reference,
+            ))
+            self._forces = solution.forces
+        torques = self._leg_torques(legs, contact, state, reference, euler[2])
+        torque_fallback = not np.all(np.isfinite(torques))
+        if torque_fallback:
+            # Leg control produced NaN (a singular leg, a bad estimate): hold the weight with J^T f alone.
+            self.torque_fallbacks += 1
+            forces = safe_forces(contact, self.robot.weight)
+            torques = np.concatenate([stance_torques(legs.jacobians[i], forces[i]) for i in range(4)])
+            torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
+        self.last = TickInfo(contact=contact, forces=np.where(contact[:, None], self._forces, 0.0), mpc=solution,
+                             torque_fallback=torque_fallback)
+        return np.clip(torques, -self._limits, self._limits)
+
+    def _rigid_body_state(self, state: RobotState, euler: np.ndarray) -> RigidBodyState:
+        """The trunk as the single rigid body: its CoM is the nominal-stance CoM, fixed in the base frame.
+
+        The whole-body CoM would move with the swing legs, which the rigid-body model cannot explain.
+        """
+        rotation = rotation_from_quaternion(state.base_quaternion)
+        offset = rotation @ self.robot.com_offset
+        omega_world = rotation @ state.base_angular_velocity
+        return RigidBodyState(position=state.base_position + offset,
+                              velocity=state.base_linear_velocity + np.cross(omega_world, offset),
+                              euler=euler, angular_velocity=state.base_angular_velocity)
+
+    def _reference(self, command: VelocityCommand, body: RigidBodyState, elapsed: float) -> Reference:
+        """Integrate the command into a desired pose that never lags the body by more than ``max_pose_lag``.
+
+        The bound keeps a push from turning into a position error the robot would chase back.
+        """
+        yaw = body.euler[2]
+        c, s = np.cos(yaw), np.sin(yaw)
+        velocity = np.array([c * command.vx - s * command.vy, s * command.vx + c * command.vy, 0.0])
+        if self._desired_position is None:
+            self._desired_position, self._desired_yaw = body.position[:2].copy(), yaw
+        lag = self.max_pose_lag
+        self._desired_position = body.position[:2] + np.clip(
+            self._desired_position + elapsed * velocity[:2] - body.position[:2], -lag, lag)
+        yaw_error = np.angle(np.exp(1j * (self._desired_yaw + elapsed * command.yaw_rate - yaw)))
+        self._desired_yaw = yaw + float(np.clip(yaw_error, -lag, lag))
+        return Reference(position=self._desired_position.copy(), velocity=velocity, yaw=self._desired_yaw,
+                         yaw_rate=command.yaw_rate, height=self.robot.nominal_height + self.robot.com_offset[2])
+
+    def _filter_velocity(self, velocity: np.ndarray, elapsed: float) -> None:
+        if self._average_velocity is None:
+            self._average_velocity = velocity.copy()
+            return
+        alpha = min(elapsed / self._velocity_filter_time, 1.0)
+        self._average_velocity += alpha * (velocity - self._average_velocity)
+
+    def _leg_torques(self, legs: LegDynamics, contact: np.ndarray, state: RobotState, reference: Reference,
+                     yaw: float) -> np.ndarray:
+        robot, cfg = self.robot, self.robot.config
+        torques = np.zeros((4, 3))
+        swing = ~contact
+        if swing.any():
+            targets = foothold_reference(
+                state.base_position, yaw, robot.nominal_foot_positions[:, :2], self.gait.stance_duration,
+                reference.velocity[:2], self._average_velocity[:2], state.base_position[2])
+            progress = self.gait.swing_progress()
+        for leg in range(4):
+            if contact[leg]:
+                torques[leg] = stance_torques(legs.jacobians[leg], self._forces[leg])
+            else:
+                touch_down = np.array([*targets[leg], self._lift_off[leg, 2]])
+                position, velocity, acceleration = swing_reference(
+                    self._lift_off[leg], touch_down, robot.step_height, progress[leg], self.gait.swing_duration)
+                torques[leg] = swing_torques(legs, leg, position, velocity, acceleration, cfg.swing_kp, cfg.swing_kd)
+        # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity).
+        qd = state.joint_velocities
+        return torques.reshape(-1) + robot.joint_damping * qd + robot.joint_friction * np.tanh(qd / 0.05)

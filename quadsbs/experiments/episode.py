@@ -1,0 +1,92 @@
+"""One closed-loop episode: MuJoCo state -> controller -> torques -> MuJoCo, logged at the MPC rate."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadsbs.config import Config
+from quadsbs.controller import LocomotionController, VelocityCommand
+from quadsbs.geometry import euler_zyx, rotation_from_quaternion
+from quadsbs.robots.description import RobotModel, load_robot
+from quadsbs.sim.world import World
+
+
+@dataclass
+class EpisodeLog:
+    """Time series sampled each time the MPC is solved. Arrays stack along the first axis."""
+
+    time: list[float] = field(default_factory=list)
+    base_position: list[np.ndarray] = field(default_factory=list)
+    base_velocity_yaw: list[np.ndarray] = field(default_factory=list)  # (vx, vy, yaw rate) in the yaw frame
+    euler: list[np.ndarray] = field(default_factory=list)
+    command: list[np.ndarray] = field(default_factory=list)  # (vx, vy, yaw rate)
+    contact: list[np.ndarray] = field(default_factory=list)
+    forces: list[np.ndarray] = field(default_factory=list)
+    mpc_time: list[float] = field(default_factory=list)
+    step_frequency: list[float] = field(default_factory=list)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+
+
+@dataclass
+class EpisodeResult:
+    log: EpisodeLog
+    sim_time: float
+    fall_reason: str | None
+    mpc_fallbacks: int
+    torque_fallbacks: int
+    wall_time: float
+
+
+def scenario_wrench(cfg: Config, time: float) -> np.ndarray:
+    s = cfg.scenario
+    active = s.wrench_duration > 0 and s.wrench_start <= time < s.wrench_start + s.wrench_duration
+    return np.asarray(s.wrench, dtype=float) if active else np.zeros(6)
+
+
+def run_episode(cfg: Config, robot: RobotModel | None = None,
+                progress: Callable[[float], None] | None = None) -> EpisodeResult:
+    """Simulate ``cfg.duration`` seconds (or until termination) and log it."""
+    import time as wall
+
+    robot = robot or load_robot(cfg.robot)
+    world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction)
+    controller = LocomotionController.from_config(cfg, robot)
+    command = VelocityCommand(cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate)
+    log = EpisodeLog()
+    steps = int(round(cfg.duration / cfg.sim_dt))
+    fall_reason = None
+    start = wall.perf_counter()
+    for step in range(steps):
+        t = step * cfg.sim_dt
+        state = world.state()
+        torques = controller.compute_torques(state, command, t)
+        info = controller.last
+        if info.mpc is not None:
+            yaw = euler_zyx(state.base_quaternion)
+            c, s = np.cos(yaw[2]), np.sin(yaw[2])
+            v = state.base_linear_velocity
+            omega_world = rotation_from_quaternion(state.base_quaternion) @ state.base_angular_velocity
+            log.time.append(t)
+            log.base_position.append(state.base_position)
+            log.base_velocity_yaw.append(np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], omega_world[2]]))
+            log.euler.append(yaw)
+            log.command.append(np.array([command.vx, command.vy, command.yaw_rate]))
+            log.contact.append(info.contact)
+            log.forces.append(info.forces)
+            log.mpc_time.append(info.mpc.solve_time)
+            log.step_frequency.append(controller.gait.step_frequency)
+            if progress is not None and len(log.time) % 100 == 0:
+                progress(t)
+        world.wrench = scenario_wrench(cfg, t)
+        world.step(torques)
+        fall_reason = world.termination()
+        if fall_reason is not None:
+            break
+    return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason,
+                         mpc_fallbacks=controller.mpc.fallbacks, torque_fallbacks=controller.torque_fallbacks,
+                         wall_time=wall.perf_counter() - start)

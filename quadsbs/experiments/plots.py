@@ -1,0 +1,81 @@
+"""Figures of one episode (PNG), each written atomically."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from quadsbs.config import LEG_NAMES  # noqa: E402
+from quadsbs.experiments.episode import EpisodeLog  # noqa: E402
+
+
+def _save(fig: plt.Figure, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        Path(tmp).unlink(missing_ok=True)
+
+
+def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: float) -> list[Path]:
+    a = log.arrays()
+    if len(a["time"]) == 0:
+        return []
+    t = a["time"]
+    paths = []
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for ax, i, label in zip(axes, range(3), ("vx [m/s]", "vy [m/s]", "yaw rate [rad/s]"), strict=True):
+        ax.plot(t, a["base_velocity_yaw"][:, i], label="measured")
+        ax.plot(t, a["command"][:, i], "--", label="command")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[0].set_title(f"{title}: base velocity (yaw frame) vs command")
+    axes[-1].set_xlabel("time [s]")
+    paths.append(out_dir / "velocity.png")
+    _save(fig, paths[-1])
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    axes[0].plot(t, a["base_position"][:, 2], label="base height")
+    axes[0].axhline(nominal_height, color="k", ls="--", lw=1, label="nominal")
+    axes[0].set_ylabel("height [m]")
+    axes[0].legend(loc="lower right")
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        axes[1].plot(t, np.rad2deg(a["euler"][:, i]), label=name)
+    axes[1].set_ylabel("angle [deg]")
+    axes[1].legend(loc="upper right")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].set_title(f"{title}: height and orientation")
+    paths.append(out_dir / "height_orientation.png")
+    _save(fig, paths[-1])
+
+    fig, axes = plt.subplots(5, 1, figsize=(9, 9), sharex=True,
+                             gridspec_kw={"height_ratios": [1, 1, 1, 1, 0.8]})
+    for leg, name in enumerate(LEG_NAMES):
+        for i, comp in enumerate("xyz"):
+            axes[leg].plot(t, a["forces"][:, leg, i], label=f"f{comp}")
+        axes[leg].set_ylabel(f"{name} [N]")
+        axes[leg].grid(alpha=0.3)
+    axes[0].legend(loc="upper right", ncol=3)
+    axes[0].set_title(f"{title}: ground reaction forces (world) and contact schedule")
+    contact = a["contact"].astype(float)
+    axes[4].imshow(contact.T, aspect="auto", interpolation="nearest", cmap="Greys",
+                   extent=(t[0], t[-1], 3.5, -0.5))
+    axes[4].set_yticks(range(4), LEG_NAMES)
+    axes[4].set_xlabel("time [s] (black: stance)")
+    paths.append(out_dir / "forces_contacts.png")
+    _save(fig, paths[-1])
+    return paths

@@ -1,0 +1,106 @@
+"""The interface every predictive controller implements (convex MPC here, the sampling MPCs too).
+
+Inputs are the single-rigid-body state, the foot positions, the contact sequence and a velocity
+reference; the output is one ground reaction force per leg for the current step. ``solve`` wraps the
+implementation's ``_solve``: it times it and replaces a failed or non-finite answer by a safe force,
+so nothing non-finite ever leaves a controller.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadsbs.robots.description import GRAVITY
+
+
+@dataclass
+class RigidBodyState:
+    """Single-rigid-body state. The 12-vector order is the one of :meth:`as_vector`."""
+
+    position: np.ndarray  # (3,) CoM, world [m]
+    velocity: np.ndarray  # (3,) CoM, world [m/s]
+    euler: np.ndarray  # (3,) roll, pitch, yaw (ZYX) [rad]
+    angular_velocity: np.ndarray  # (3,) body frame [rad/s]
+
+    def as_vector(self) -> np.ndarray:
+        return np.concatenate([self.position, self.velocity, self.euler, self.angular_velocity])
+
+
+@dataclass
+class Reference:
+    """Constant-velocity reference over the horizon, starting from the desired pose now."""
+
+    position: np.ndarray  # (2,) desired CoM x, y now, world [m]
+    velocity: np.ndarray  # (3,) desired CoM velocity, world [m/s]
+    yaw: float  # desired yaw now [rad]
+    yaw_rate: float  # [rad/s]
+    height: float  # desired CoM height [m]
+
+
+@dataclass
+class MPCProblem:
+    state: RigidBodyState
+    foot_positions: np.ndarray  # (4, 3) world, held constant over the horizon
+    contact_sequence: np.ndarray  # (N, 4) bool, row k is the contact at t + k dt
+    reference: Reference
+
+
+@dataclass
+class MPCSolution:
+    forces: np.ndarray  # (4, 3) world-frame ground reaction force per leg for the current step
+    solve_time: float  # wall time of the solve [s]
+    status: str  # solver status; "fallback: ..." when the safe force was used
+    fallback: bool = False
+    force_plan: np.ndarray | None = None  # (N, 4, 3) the forces over the horizon, when the controller has them
+
+
+def safe_forces(contact: np.ndarray, weight: float) -> np.ndarray:
+    """The body's weight shared over the stance legs, vertical: the command used when a solve fails."""
+    forces = np.zeros((4, 3))
+    stance = np.asarray(contact, dtype=bool)
+    if stance.any():
+        forces[stance, 2] = weight / stance.sum()
+    return forces
+
+
+class PredictiveController(ABC):
+    """A receding-horizon controller; subclasses implement ``_solve``."""
+
+    def __init__(self, mass: float):
+        self.mass = mass
+        self.fallbacks = 0
+
+    @abstractmethod
+    def _solve(self, problem: MPCProblem) -> MPCSolution:
+        """Return forces (may raise or return non-finite values: ``solve`` guards against both)."""
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget warm-start information."""
+
+    def solve(self, problem: MPCProblem) -> MPCSolution:
+        start = time.perf_counter()
+        failure = None
+        if not np.all(np.isfinite(problem.state.as_vector())) or not np.all(np.isfinite(problem.foot_positions)):
+            failure = "non-finite state"
+        else:
+            try:
+                solution = self._solve(problem)
+                if not np.all(np.isfinite(solution.forces)):
+                    failure = "non-finite forces"
+                elif solution.fallback:
+                    failure = solution.status
+            except Exception as error:  # a solver crash must not reach the motors either
+                failure = f"{type(error).__name__}: {error}"
+        elapsed = time.perf_counter() - start
+        if failure is None:
+            solution.solve_time = elapsed
+            return solution
+        self.fallbacks += 1
+        self.reset()
+        return MPCSolution(forces=safe_forces(problem.contact_sequence[0], self.mass * GRAVITY),
+                           solve_time=elapsed, status=f"fallback: {failure}", fallback=True)

@@ -1,0 +1,89 @@
+"""Per-leg kinematics and dynamics from Pinocchio, in leg order FL, FR, RL, RR.
+
+Frames: positions, velocities and Jacobians are in the ``world`` frame (Pinocchio's
+LOCAL_WORLD_ALIGNED for the feet); base angular velocity comes in the ``body`` frame, as an IMU gives it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from quadsbs.robots.description import RobotModel, pinocchio_configuration
+
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass
+class LegDynamics:
+    """What the leg controller needs at one instant. Leg-indexed arrays have a leading axis of 4."""
+
+    foot_positions: np.ndarray  # (4, 3) world
+    foot_velocities: np.ndarray  # (4, 3) world
+    jacobians: np.ndarray  # (4, 3, 3) d foot position (world) / d leg joint positions
+    mass_matrices: np.ndarray  # (4, 3, 3) joint-space inertia block of each leg
+    nonlinear_torques: np.ndarray  # (4, 3) Coriolis, centrifugal and gravity torques h of each leg
+    foot_bias_accelerations: np.ndarray  # (4, 3) Jdot qdot: foot acceleration at zero joint acceleration
+    com_position: np.ndarray  # (3,) world
+    com_velocity: np.ndarray  # (3,) world
+
+
+class LegKinematics:
+    """Evaluates :class:`LegDynamics` for a robot state; joints are mapped by name."""
+
+    def __init__(self, robot: RobotModel):
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        joints = [self.model.joints[self.model.getJointId(n)] for n in robot.config.joints]
+        self._v_index = np.array([j.idx_v for j in joints]).reshape(4, 3)
+        self._foot_frames = [self.model.getFrameId(n) for n in robot.config.feet]
+
+    def configuration(self, base_position: np.ndarray, base_quaternion_wxyz: np.ndarray,
+                      base_linear_velocity: np.ndarray, base_angular_velocity: np.ndarray,
+                      joint_positions: np.ndarray, joint_velocities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio (q, v). The base linear velocity is given in the world frame, angular in the body frame."""
+        q = pinocchio_configuration(self.model, self.robot.config.joints, base_position,
+                                    base_quaternion_wxyz, joint_positions)
+        v = np.zeros(self.model.nv)
+        rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        v[:3] = rotation.T @ base_linear_velocity  # Pinocchio's free-flyer velocity is in the body frame
+        v[3:6] = base_angular_velocity
+        v[self._v_index.ravel()] = joint_velocities
+        return q, v
+
+    def foot_positions(self, q: np.ndarray) -> np.ndarray:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array([self.data.oMf[f].translation for f in self._foot_frames])
+
+    def foot_jacobians(self, q: np.ndarray) -> np.ndarray:
+        """(4, 3, nv) world-aligned linear Jacobians of the feet over all generalised velocities."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        return np.array([pin.getFrameJacobian(self.model, self.data, f, _WORLD_ALIGNED)[:3]
+                         for f in self._foot_frames])
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray) -> LegDynamics:
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, q, v)  # M, h (nle), joint Jacobians, CoM and its velocity
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))  # zero acceleration: bias terms
+        pin.updateFramePlacements(model, data)
+        mass = np.triu(data.M) + np.triu(data.M, 1).T  # Pinocchio fills the upper triangle
+        feet, velocities, jacobians, masses, nle, bias = [], [], [], [], [], []
+        for leg, frame in enumerate(self._foot_frames):
+            idx = self._v_index[leg]
+            full = pin.getFrameJacobian(model, data, frame, _WORLD_ALIGNED)[:3]
+            feet.append(data.oMf[frame].translation.copy())
+            velocities.append(pin.getFrameVelocity(model, data, frame, _WORLD_ALIGNED).linear.copy())
+            bias.append(pin.getFrameClassicalAcceleration(model, data, frame, _WORLD_ALIGNED).linear.copy())
+            jacobians.append(full[:, idx])
+            masses.append(mass[np.ix_(idx, idx)])
+            nle.append(data.nle[idx])
+        return LegDynamics(
+            foot_positions=np.array(feet), foot_velocities=np.array(velocities), jacobians=np.array(jacobians),
+            mass_matrices=np.array(masses), nonlinear_torques=np.array(nle),
+            foot_bias_accelerations=np.array(bias), com_position=data.com[0].copy(),
+            com_velocity=data.vcom[0].copy(),
+        )

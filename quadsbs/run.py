@@ -1,0 +1,64 @@
+"""Run one closed-loop episode: ``python -m quadsbs.run robot=aliengo controller=convex_mpc command.vx=0.5``.
+
+Writes, in Hydra's run folder: ``metrics.json``, ``timeseries.npz`` and PNG plots (velocity vs
+command, height and orientation, forces and contact schedule). Files appear only once complete.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from quadsbs.config import ConfigError, register_configs, to_config
+from quadsbs.experiments.episode import run_episode
+from quadsbs.experiments.metrics import episode_metrics, write_json_atomic
+from quadsbs.experiments.plots import plot_episode
+from quadsbs.robots.description import load_robot
+
+log = logging.getLogger("quadsbs")
+register_configs()
+
+
+def summary(metrics: dict) -> str:
+    status = f"FELL at {metrics['fall_time']:.2f} s ({metrics['fall_reason']})" if metrics["fell"] else "no fall"
+    mpc = metrics["mpc_time_ms"]
+    timing = "n/a" if mpc["median"] is None else f"median {mpc['median']:.2f} ms, p90 {mpc['p90']:.2f} ms"
+    return (f"{status}; sim {metrics['sim_time']:.2f} s in {metrics['wall_time']:.1f} s wall "
+            f"(real-time factor {metrics['real_time_factor']:.2f})\n"
+            f"  |vx error| {metrics['mean_abs_vx_error']:.3f} m/s, |vy error| {metrics['mean_abs_vy_error']:.3f} m/s, "
+            f"mean height {metrics['mean_base_height']:.3f} m (nominal {metrics['nominal_height']:.3f})\n"
+            f"  MPC {timing}; fallbacks {metrics['fallbacks']}")
+
+
+@hydra.main(config_path="../conf", config_name="config", version_base=None)
+def main(dict_cfg: DictConfig) -> None:
+    try:
+        cfg = to_config(dict_cfg)
+    except ConfigError as error:
+        log.error("invalid configuration: %s", error)
+        sys.exit(2)
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    robot = load_robot(cfg.robot)
+    log.info("%s | %s gait | %s | %s | command vx=%.2f vy=%.2f yaw_rate=%.2f | %.1f s",
+             robot.name, cfg.gait.name, cfg.controller.name, cfg.scenario.name,
+             cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate, cfg.duration)
+    result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration))
+    metrics = episode_metrics(result, robot.nominal_height, cfg.duration)
+    arrays = result.log.arrays()
+    np.savez_compressed(out_dir / "timeseries.npz", **arrays)
+    write_json_atomic(out_dir / "metrics.json", metrics)
+    if cfg.plots:
+        title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}"
+        plot_episode(result.log, out_dir, title, robot.nominal_height)
+    log.info(summary(metrics))
+    log.info("outputs in %s", out_dir)
+
+
+if __name__ == "__main__":
+    main()

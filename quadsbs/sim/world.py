@@ -1,0 +1,119 @@
+"""The MuJoCo plant: flat ground, torque motors, an external base wrench and termination checks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from quadsbs.geometry import euler_zyx
+from quadsbs.robots.description import RobotModel
+
+
+@dataclass
+class RobotState:
+    """Measured robot state, as a state estimator (or this simulator) provides it. Leg order FL, FR, RL, RR."""
+
+    base_position: np.ndarray  # (3,) world [m]
+    base_quaternion: np.ndarray  # (4,) w, x, y, z: body to world
+    base_linear_velocity: np.ndarray  # (3,) world [m/s]
+    base_angular_velocity: np.ndarray  # (3,) body [rad/s]
+    joint_positions: np.ndarray  # (12,) [rad]
+    joint_velocities: np.ndarray  # (12,) [rad/s]
+
+
+class World:
+    """One robot on flat ground. ``step`` applies 12 joint torques (leg order) for one ``timestep``."""
+
+    def __init__(self, robot: RobotModel, timestep: float = 0.002, friction: float = 1.0):
+        self.robot = robot
+        spec = robot.mujoco_spec()
+        spec.option.timestep = timestep
+        floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05])
+        floor.friction = [friction, 0.005, 0.0001]
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        cfg = robot.config
+        joint_ids = [m.joint(name).id for name in cfg.joints]
+        self._qpos_index = np.array([m.jnt_qposadr[j] for j in joint_ids])
+        self._qvel_index = np.array([m.jnt_dofadr[j] for j in joint_ids])
+        self._actuator_index = np.array(
+            [int(np.flatnonzero(m.actuator_trnid[:, 0] == j)[0]) for j in joint_ids])
+        self._ctrl_low = m.actuator_ctrlrange[self._actuator_index, 0]
+        self._ctrl_high = m.actuator_ctrlrange[self._actuator_index, 1]
+        free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+        if len(free) != 1:
+            raise ValueError(f"robot {robot.name}: expected one free joint, found {len(free)}")
+        self._base_body = int(m.jnt_bodyid[free[0]])
+        self._base_qpos = int(m.jnt_qposadr[free[0]])
+        self._base_qvel = int(m.jnt_dofadr[free[0]])
+        self._floor = m.geom("floor").id
+        self.foot_bodies = np.array([m.body(name).id for name in cfg.feet])
+        self._foot_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in set(self.foot_bodies)}
+        self.wrench = np.zeros(6)  # world-frame force and torque on the base, held until changed
+        self.reset()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def reset(self) -> None:
+        """Nominal stance, at rest, with the lowest foot resting on the ground."""
+        mujoco.mj_resetData(self.model, self.data)
+        d = self.data
+        d.qpos[self._base_qpos + 3:self._base_qpos + 7] = (1.0, 0.0, 0.0, 0.0)
+        d.qpos[self._qpos_index] = self.robot.stance_joint_positions
+        d.qpos[self._base_qpos + 2] = 0.0
+        mujoco.mj_kinematics(self.model, self.data)
+        lowest = min(d.geom_xpos[g, 2] - self.model.geom_rbound[g] for g in self._foot_geoms)
+        d.qpos[self._base_qpos + 2] = -lowest
+        self.wrench[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def state(self) -> RobotState:
+        d, b = self.data, self._base_qpos
+        quat = d.qpos[b + 3:b + 7].copy()
+        return RobotState(
+            base_position=d.qpos[b:b + 3].copy(),
+            base_quaternion=quat / np.linalg.norm(quat),
+            base_linear_velocity=d.qvel[self._base_qvel:self._base_qvel + 3].copy(),
+            base_angular_velocity=d.qvel[self._base_qvel + 3:self._base_qvel + 6].copy(),
+            joint_positions=d.qpos[self._qpos_index].copy(),
+            joint_velocities=d.qvel[self._qvel_index].copy(),
+        )
+
+    def step(self, torques: np.ndarray) -> None:
+        """Apply joint torques (clipped to the motors' limits) and the current wrench for one step."""
+        torques = np.asarray(torques, dtype=float)
+        if torques.shape != (12,) or not np.all(np.isfinite(torques)):
+            raise ValueError(f"torques must be 12 finite values, got {torques!r}")
+        self.data.ctrl[self._actuator_index] = np.clip(torques, self._ctrl_low, self._ctrl_high)
+        self.data.xfrc_applied[self._base_body] = self.wrench
+        mujoco.mj_step(self.model, self.data)
+
+    def foot_contacts(self) -> np.ndarray:
+        """(4,) whether each foot touches the ground."""
+        touching = np.zeros(4, dtype=bool)
+        for c in self.data.contact[: self.data.ncon]:
+            for geom, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if other == self._floor and geom in self._foot_geoms:
+                    touching[np.flatnonzero(self.foot_bodies == self.model.geom_bodyid[geom])] = True
+        return touching
+
+    def termination(self) -> str | None:
+        """Why the episode must end now, or None: a non-foot body on the ground, too low, or tipped over."""
+        d = self.data
+        for c in d.contact[: d.ncon]:
+            if self._floor in (c.geom1, c.geom2):
+                other = c.geom2 if c.geom1 == self._floor else c.geom1
+                if other not in self._foot_geoms:
+                    return f"body '{self.model.body(self.model.geom_bodyid[other]).name}' touched the ground"
+        height = d.qpos[self._base_qpos + 2]
+        if height < 0.4 * self.robot.nominal_height:
+            return f"base height {height:.3f} m under 40 % of nominal"
+        roll, pitch, _ = euler_zyx(d.qpos[self._base_qpos + 3:self._base_qpos + 7])
+        if max(abs(roll), abs(pitch)) > np.deg2rad(60.0):
+            return f"roll {np.rad2deg(roll):.0f} deg / pitch {np.rad2deg(pitch):.0f} deg beyond 60 deg"
+        return None

@@ -1,0 +1,69 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from quadsbs.controller import LocomotionController, VelocityCommand
+from quadsbs.experiments.episode import run_episode
+from quadsbs.experiments.metrics import episode_metrics
+from quadsbs.sim.world import World
+
+
+def test_aliengo_trots_and_tracks_the_command(config, robot_named):
+    cfg = config("duration=3.0", "command.vx=0.5")
+    robot = robot_named("aliengo")
+    result = run_episode(cfg, robot)
+    assert result.fall_reason is None
+    a = result.log.arrays()
+    late = a["time"] > 1.5
+    assert abs(a["base_velocity_yaw"][late, 0].mean() - 0.5) < 0.05
+    assert np.abs(a["base_velocity_yaw"][late, 1]).mean() < 0.08
+    assert abs(a["base_position"][:, 2].mean() - robot.nominal_height) < 0.03
+    assert result.mpc_fallbacks == 0 and result.torque_fallbacks == 0
+    # Trot: diagonal pairs alternate, so some ticks have exactly two legs in stance.
+    assert (a["contact"].sum(axis=1) == 2).any()
+
+
+def test_stand_holds_its_place(config, robot_named):
+    cfg = config("gait=stand", "command.vx=0", "duration=2.0")
+    result = run_episode(cfg, robot_named("aliengo"))
+    metrics = episode_metrics(result, 0.35, 2.0)
+    assert not metrics["fell"]
+    assert metrics["base_drift"] < 0.02
+
+
+def test_non_finite_state_never_reaches_the_motors(config, robot_named):
+    cfg = config()
+    robot = robot_named("aliengo")
+    controller = LocomotionController.from_config(cfg, robot)
+    state = World(robot).state()
+    state.base_linear_velocity[:] = np.nan  # the MPC falls back to sharing the weight
+    torques = controller.compute_torques(state, VelocityCommand(0.5), 0.0)
+    assert np.all(np.isfinite(torques)) and controller.mpc.fallbacks == 1
+    state.joint_velocities[0] = np.nan  # now leg control itself produces NaN
+    torques = controller.compute_torques(state, VelocityCommand(0.5), 0.002)
+    assert np.all(np.isfinite(torques)) and controller.torque_fallbacks == 1
+
+
+def test_run_app_writes_metrics_and_plots(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "quadsbs.run", "duration=0.5", f"hydra.run.dir={tmp_path}"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    for key in ("fell", "fall_time", "sim_time", "mean_abs_vx_error", "mean_abs_vy_error", "mean_base_height",
+                "fallbacks"):
+        assert key in metrics
+    assert set(metrics["mpc_time_ms"]) == {"median", "p90", "max"}
+    assert metrics["fell"] is False and metrics["sim_time"] > 0.49
+    for png in ("velocity.png", "height_orientation.png", "forces_contacts.png"):
+        assert (tmp_path / png).stat().st_size > 10_000
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_invalid_config_writes_no_results(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "quadsbs.run", "controller.horizon=0", f"hydra.run.dir={tmp_path}"],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode != 0
+    assert "controller.horizon" in run.stderr + run.stdout
+    assert not (tmp_path / "metrics.json").exists()
