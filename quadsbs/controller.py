@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadsbs.config import Config, ControllerConfig, GaitConfig
+from quadsbs.config import CONTROLLER_NAMES, SAMPLING_CONTROLLERS, Config, ControllerConfig, GaitConfig
 from quadsbs.gait import GaitSchedule
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.legs.foothold import foothold_reference
@@ -49,13 +49,18 @@ class TickInfo:
     torque_fallback: bool = False
 
 
-def make_predictive_controller(cfg: ControllerConfig, robot: RobotModel) -> PredictiveController:
+def make_predictive_controller(cfg: ControllerConfig, robot: RobotModel, device: str = "cpu",
+                               dtype: str = "float32", seed: int = 0) -> PredictiveController:
     """The predictive controller named by ``cfg.name``."""
     if cfg.name == "convex_mpc":
         from quadsbs.mpc.convex import ConvexMPC
 
-        return ConvexMPC(cfg, robot.mass, robot.body_inertia)
-    raise ValueError(f"unknown controller {cfg.name!r}")
+        return ConvexMPC(cfg, robot.mass, robot.inertia(cfg.inertia))
+    if cfg.name in SAMPLING_CONTROLLERS:
+        from quadsbs.mpc.sampling import SamplingMPC
+
+        return SamplingMPC(cfg, robot.mass, robot.inertia(cfg.inertia), device=device, dtype=dtype, seed=seed)
+    raise ValueError(f"unknown controller {cfg.name!r}; choose one of {CONTROLLER_NAMES}")
 
 
 class LocomotionController:
@@ -77,7 +82,8 @@ class LocomotionController:
     @classmethod
     def from_config(cls, cfg: Config, robot: RobotModel) -> LocomotionController:
         c = cfg.controller
-        return cls(robot, cfg.gait, make_predictive_controller(c, robot), horizon=c.horizon, dt=c.dt,
+        mpc = make_predictive_controller(c, robot, device=cfg.device, dtype=cfg.dtype, seed=cfg.seed)
+        return cls(robot, cfg.gait, mpc, horizon=c.horizon, dt=c.dt,
                    mpc_frequency=c.frequency)
 
     def reset(self) -> None:

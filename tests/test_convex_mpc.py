@@ -20,7 +20,7 @@ def standing_problem(robot, velocity=(0.0, 0.0, 0.0), contact=None, horizon=12):
 def mpc_and_robot(config, robot_named):
     cfg = config()
     robot = robot_named("aliengo")
-    return ConvexMPC(cfg.controller, robot.mass, robot.body_inertia), robot, cfg
+    return ConvexMPC(cfg.controller, robot.mass, robot.lumped_inertia), robot, cfg
 
 
 def test_standing_robot_gets_its_weight_vertically(mpc_and_robot):
@@ -69,6 +69,6 @@ def test_non_finite_state_falls_back_to_sharing_the_weight(mpc_and_robot):
 def test_infeasible_qp_falls_back(config, robot_named):
     robot = robot_named("aliengo")
     cfg = config("controller.force_min=100", "controller.force_max_ratio=0.1")  # f_min > f_max
-    mpc = ConvexMPC(cfg.controller, robot.mass, robot.body_inertia)
+    mpc = ConvexMPC(cfg.controller, robot.mass, robot.lumped_inertia)
     solution = mpc.solve(standing_problem(robot))
     assert solution.fallback and np.all(np.isfinite(solution.forces))

@@ -25,11 +25,11 @@ def test_parameters_match_anchor_facts(robot_named, name):
 
 def test_aliengo_inertia_is_physical(robot_named):
     robot = robot_named("aliengo")
-    for inertia in (robot.body_inertia, robot.composite_inertia):
+    for inertia in (robot.lumped_inertia, robot.composite_inertia):
         np.testing.assert_allclose(inertia, inertia.T, atol=1e-12)
         assert np.all(np.linalg.eigvalsh(inertia) > 0)
     # The single-rigid-body inertia leaves out the legs' own rotation, so it is below the locked composite.
-    assert np.all(np.linalg.eigvalsh(robot.composite_inertia - robot.body_inertia) > -1e-9)
+    assert np.all(np.linalg.eigvalsh(robot.composite_inertia - robot.lumped_inertia) > -1e-9)
 
 
 @pytest.mark.parametrize("name", ["aliengo", "go2", "a1"])

@@ -44,8 +44,8 @@ class RobotModel:
     path: Path  # the one description file both models come from
     pin_model: pin.Model
     mass: float  # [kg]
-    body_inertia: np.ndarray  # (3, 3) single-rigid-body inertia about the CoM, body frame (see _body_inertia)
-    composite_inertia: np.ndarray  # (3, 3) whole-robot composite inertia about the CoM at the nominal stance
+    composite_inertia: np.ndarray  # (3, 3) whole robot, legs locked at the nominal stance, about the CoM, body frame
+    lumped_inertia: np.ndarray  # (3, 3) trunk plus each leg as a point mass at its hip (see _lumped_inertia)
     com_offset: np.ndarray  # (3,) CoM in the base frame at the nominal stance
     hip_positions: np.ndarray  # (4, 3) hip (first leg joint) positions in the base frame
     nominal_foot_positions: np.ndarray  # (4, 3) foot positions in the base frame at the nominal stance
@@ -55,6 +55,10 @@ class RobotModel:
     joint_friction: np.ndarray  # (12,) passive dry friction (MuJoCo frictionloss) of the model's joints [N m]
     nominal_height: float
     step_height: float
+
+    def inertia(self, model: str) -> np.ndarray:
+        """The rigid-body inertia the controllers use: ``"composite"`` or ``"lumped"``."""
+        return {"composite": self.composite_inertia, "lumped": self.lumped_inertia}[model]
 
     def mujoco_spec(self) -> mujoco.MjSpec:
         """A fresh MuJoCo spec of the robot: free-floating base, one torque motor per joint, no floor."""
@@ -131,13 +135,13 @@ def _point_inertia(mass: float, offset: np.ndarray) -> np.ndarray:
     return mass * (offset @ offset * np.eye(3) - np.outer(offset, offset))
 
 
-def _body_inertia(model: pin.Model, data: pin.Data, cfg: RobotConfig, com: np.ndarray) -> np.ndarray:
-    """Inertia the single-rigid-body model rotates: the trunk, plus each leg as a point mass at its hip.
+def _lumped_inertia(model: pin.Model, data: pin.Data, cfg: RobotConfig, com: np.ndarray) -> np.ndarray:
+    """The trunk's inertia plus each leg as a point mass at its hip, about the whole-robot CoM.
 
     With the feet on the ground the legs do not turn rigidly with the trunk, so the locked composite
-    inertia overstates what the ground forces rotate (by 3-9x in roll on Unitree robots without motor
-    armature), and a controller using it overshoots and rings. Expects ``data`` after forward kinematics
-    at the nominal stance.
+    inertia overstates what the ground forces rotate: 3-4x in roll on the Unitree robots here. The
+    convex MPC needs this smaller value on a1 (no motor armature in its URDF), where the composite one
+    makes it ring and fall. Expects ``data`` after forward kinematics at the nominal stance.
     """
     trunk = data.oMi[1].act(model.inertias[1])  # joint 1 is the free joint carrying the trunk
     inertia = trunk.inertia + _point_inertia(trunk.mass, trunk.lever - com)
@@ -187,8 +191,8 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
     dofs = [mj_model.jnt_dofadr[mj_model.joint(j).id] for j in cfg.joints]
     return RobotModel(
         name=cfg.name, config=cfg, path=path, pin_model=pin_model,
-        mass=float(data.Ig.mass), body_inertia=_body_inertia(pin_model, data, cfg, data.com[0]),
-        composite_inertia=np.array(data.Ig.inertia), com_offset=np.array(data.com[0]),
+        mass=float(data.Ig.mass), composite_inertia=np.array(data.Ig.inertia),
+        lumped_inertia=_lumped_inertia(pin_model, data, cfg, data.com[0]), com_offset=np.array(data.com[0]),
         hip_positions=hips, nominal_foot_positions=feet, stance_joint_positions=stance,
         torque_limits=_torque_limits(cfg, mj_model), joint_damping=mj_model.dof_damping[dofs].copy(),
         joint_friction=mj_model.dof_frictionloss[dofs].copy(),

@@ -1,0 +1,138 @@
+"""Controller-tick benchmark: ``python -m quadsbs.bench [--samples 1000 10000 50000] [--devices cpu cuda]``.
+
+One tick is one whole ``solve``: sampling, splines, feasibility, rollout, cost, update and the copy of
+the forces back to the host (or, for the convex MPC, building and solving the QP). The problem is a
+trotting aliengo with two legs in stance, perturbed each tick so that warm starts do not make it
+trivial. Each (controller, device, K, N) runs in a fresh process, so the peak memory is its own.
+Prints a table and writes ``bench.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from quadsbs.experiments.metrics import write_json_atomic
+
+
+def _problem(robot, cfg, rng: np.random.Generator):
+    from quadsbs.gait import GaitSchedule
+    from quadsbs.mpc.base import MPCProblem, Reference, RigidBodyState
+
+    gait = GaitSchedule(cfg.gait)
+    gait.advance(0.2)
+    feet = robot.nominal_foot_positions.copy()
+    feet[:, 2] = 0.0
+    com = np.array([0.0, 0.0, robot.nominal_height + robot.com_offset[2]])
+    state = RigidBodyState(com + rng.normal(0, 0.005, 3), np.array([0.5, 0.0, 0.0]) + rng.normal(0, 0.05, 3),
+                           rng.normal(0, 0.02, 3), rng.normal(0, 0.1, 3))
+    return MPCProblem(state, feet, gait.contact_sequence(cfg.controller.horizon, cfg.controller.dt),
+                      Reference(com[:2].copy(), np.array([0.5, 0.0, 0.0]), 0.0, 0.0, com[2]))
+
+
+def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int) -> dict:
+    """Time ``ticks`` solves after ``warmup`` ones, in this process."""
+    import torch
+
+    from quadsbs.config import load_config
+    from quadsbs.controller import make_predictive_controller
+    from quadsbs.robots.description import load_robot
+
+    overrides = [f"controller={controller}", f"controller.horizon={horizon}", f"device={device}"]
+    if controller != "convex_mpc":
+        overrides.append(f"controller.num_samples={samples}")
+    cfg = load_config(overrides)
+    robot = load_robot(cfg.robot)
+    mpc = make_predictive_controller(cfg.controller, robot, device=device, dtype=cfg.dtype, seed=0)
+    rng = np.random.default_rng(0)
+    problems = [_problem(robot, cfg, rng) for _ in range(16)]
+    cuda = device.startswith("cuda")
+    times = []
+    for i in range(warmup + ticks):
+        if cuda:
+            torch.cuda.synchronize()
+        start = time.perf_counter()
+        solution = mpc.solve(problems[i % len(problems)])  # returns host forces: includes the sync
+        elapsed = time.perf_counter() - start
+        if i >= warmup:
+            times.append(elapsed)
+    ms = 1e3 * np.asarray(times)
+    peak = (torch.cuda.max_memory_allocated() if cuda else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+    return {
+        "controller": controller, "device": device, "num_samples": samples if controller != "convex_mpc" else None,
+        "horizon": horizon, "ticks": ticks, "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
+        "max_ms": float(ms.max()), "peak_memory_mb": peak / 2**20,
+        "memory_kind": "CUDA allocated" if cuda else "process max RSS", "fallbacks": mpc.fallbacks,
+        "last_status": solution.status,
+    }
+
+
+def machine() -> dict:
+    import torch
+
+    info = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cpu_threads": torch.get_num_threads(), "torch": torch.__version__}
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                 if line.startswith("model name")]
+        if names:
+            info["cpu"] = f"{names[0]} ({len(names)} logical cores)"
+    if torch.cuda.is_available():
+        info["gpu"] = torch.cuda.get_device_name()
+    return info
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, nargs="+", default=[1000, 10000, 50000])
+    parser.add_argument("--horizons", type=int, nargs="+", default=[12])
+    parser.add_argument("--controllers", nargs="+", default=["naive", "mppi", "cem"])
+    parser.add_argument("--devices", nargs="+", default=None, help="default: cpu, plus cuda when present")
+    parser.add_argument("--ticks", type=int, default=100)
+    parser.add_argument("--warmup", type=int, default=10)
+    parser.add_argument("--out", type=Path, default=Path("bench.json"))
+    parser.add_argument("--one", nargs=4, metavar=("CONTROLLER", "DEVICE", "SAMPLES", "HORIZON"),
+                        help=argparse.SUPPRESS)  # internal: measure one case and print JSON
+    args = parser.parse_args(argv)
+    if args.one:
+        controller, device, samples, horizon = args.one
+        print(json.dumps(measure(controller, device, int(samples), int(horizon), args.ticks, args.warmup)))
+        return
+
+    import torch
+
+    devices = args.devices or (["cpu", "cuda"] if torch.cuda.is_available() else ["cpu"])
+    cases = [("convex_mpc", "cpu", 0, n) for n in args.horizons]
+    cases += [(c, d, k, n) for d in devices for c in args.controllers for n in args.horizons for k in args.samples]
+    rows = []
+    header = f"{'controller':<11} {'device':<7} {'samples':>8} {'N':>3} {'median ms':>10} {'p90 ms':>8} {'peak MB':>8}"
+    print(header)
+    print("-" * len(header))
+    for i, (controller, device, samples, horizon) in enumerate(cases, 1):
+        run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
+                              str(args.warmup), "--one", controller, device, str(samples), str(horizon)],
+                             capture_output=True, text=True)
+        if run.returncode != 0:
+            print(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} failed:\n{run.stderr[-2000:]}")
+            continue
+        row = json.loads(run.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        k = "-" if row["num_samples"] is None else f"{row['num_samples']:,}"
+        print(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} "
+              f"{row['peak_memory_mb']:>8.0f}", flush=True)
+        # Rewritten after every case: an interrupted benchmark keeps what it measured.
+        write_json_atomic(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "results": rows})
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

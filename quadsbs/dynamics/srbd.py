@@ -1,0 +1,118 @@
+"""Batched single-rigid-body dynamics (the paper's eq. 1) in PyTorch.
+
+State ``x`` (..., 12): CoM position p and velocity v (world), Euler ZYX angles (roll, pitch, yaw), body
+angular rate w. Forces (..., 4, 3) are world-frame ground reaction forces at the four feet, leg order
+FL, FR, RL, RR; contact flags (..., 4) switch them on or off; foot positions (4, 3) or (..., 4, 3), world.
+
+    p' = v
+    v' = (1/m) sum_i c_i f_i + g
+    Theta' = E'^-1(Theta) w
+    w' = I^-1 (R^T sum_i c_i (r_i - p) x f_i - w x I w)
+
+Every leading dimension is a batch dimension (samples); nothing loops over them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from quadsbs.robots.description import GRAVITY
+
+
+@dataclass
+class RigidBody:
+    """Constant parameters of the rigid body, as tensors on the rollout's device."""
+
+    mass: float
+    inertia: torch.Tensor  # (3, 3) body frame
+    inertia_inverse: torch.Tensor  # (3, 3)
+    gravity: torch.Tensor  # (3,)
+
+    @classmethod
+    def create(cls, mass: float, inertia, device: torch.device | str = "cpu",
+               dtype: torch.dtype = torch.float32) -> RigidBody:
+        inertia = torch.as_tensor(inertia, dtype=torch.float64)
+        return cls(mass=float(mass), inertia=inertia.to(device=device, dtype=dtype),
+                   inertia_inverse=torch.linalg.inv(inertia).to(device=device, dtype=dtype),
+                   gravity=torch.tensor([0.0, 0.0, -GRAVITY], device=device, dtype=dtype))
+
+
+def rotation_matrix(euler: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) body-to-world rotation R_z(yaw) R_y(pitch) R_x(roll) of (..., 3) Euler angles."""
+    cr, cp, cy = torch.cos(euler).unbind(-1)
+    sr, sp, sy = torch.sin(euler).unbind(-1)
+    rows = [
+        cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+        sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+        -sp, cp * sr, cp * cr,
+    ]
+    return torch.stack(rows, dim=-1).reshape(*euler.shape[:-1], 3, 3)
+
+
+def euler_rates(euler: torch.Tensor, angular_rate: torch.Tensor) -> torch.Tensor:
+    """Theta' = E'^-1 w: Euler ZYX rates from the body angular rate."""
+    roll, pitch = euler[..., 0], euler[..., 1]
+    sr, cr = torch.sin(roll), torch.cos(roll)
+    tp, cp = torch.tan(pitch), torch.cos(pitch)
+    wx, wy, wz = angular_rate.unbind(-1)
+    return torch.stack([wx + (sr * wy + cr * wz) * tp, cr * wy - sr * wz, (sr * wy + cr * wz) / cp], dim=-1)
+
+
+def contact_wrench(forces: torch.Tensor, contact: torch.Tensor,
+                   feet: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Total force and moment about the world origin, (..., 3) each, of the active foot forces."""
+    active = forces * contact.unsqueeze(-1)
+    return active.sum(dim=-2), torch.linalg.cross(feet.expand_as(active), active, dim=-1).sum(dim=-2)
+
+
+def wrench_map(feet: torch.Tensor) -> torch.Tensor:
+    """(12, 6) matrix W with [total force, moment about the origin] = forces.flatten(-2) @ W.
+
+    With the feet fixed over the horizon the wrench is linear in the forces, so one matrix product
+    replaces four cross products at every step of every rollout.
+    """
+    eye = torch.eye(3, dtype=feet.dtype, device=feet.device)
+    blocks = []
+    for foot in feet:
+        skew = torch.zeros(3, 3, dtype=feet.dtype, device=feet.device)
+        skew[0, 1], skew[0, 2], skew[1, 2] = -foot[2], foot[1], -foot[0]
+        skew = skew - skew.T
+        blocks.append(torch.cat([eye, skew], dim=0).T)  # (3, 6): f -> [f, r x f]
+    return torch.cat(blocks, dim=0)
+
+
+def world_to_body(euler: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+    """R^T v for R = R_z(yaw) R_y(pitch) R_x(roll): three planar rotations, no 3 x 3 matrices."""
+    cr, cp, cy = torch.cos(euler).unbind(-1)
+    sr, sp, sy = torch.sin(euler).unbind(-1)
+    x, y, z = vector.unbind(-1)
+    x, y = cy * x + sy * y, cy * y - sy * x  # undo yaw
+    x, z = cp * x - sp * z, sp * x + cp * z  # undo pitch
+    y, z = cr * y + sr * z, cr * z - sr * y  # undo roll
+    return torch.stack([x, y, z], dim=-1)
+
+
+def derivative_from_wrench(body: RigidBody, position: torch.Tensor, velocity: torch.Tensor, euler: torch.Tensor,
+                           rate: torch.Tensor, force: torch.Tensor, moment: torch.Tensor
+                           ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(p', v', Theta', w') under a total ``force`` and a ``moment`` about the world origin, all (..., 3)."""
+    acceleration = force / body.mass + body.gravity
+    torque_body = world_to_body(euler, moment - torch.linalg.cross(position, force, dim=-1))  # about the CoM
+    momentum = rate @ body.inertia.T
+    rate_dot = (torque_body - torch.linalg.cross(rate, momentum, dim=-1)) @ body.inertia_inverse.T
+    return velocity, acceleration, euler_rates(euler, rate), rate_dot
+
+
+def derivative(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, contact: torch.Tensor,
+               feet: torch.Tensor) -> torch.Tensor:
+    """x' for (..., 12) states, (..., 4, 3) forces, (..., 4) contact flags and (4, 3) foot positions."""
+    parts = derivative_from_wrench(body, *state.split(3, dim=-1), *contact_wrench(forces, contact, feet))
+    return torch.cat(parts, dim=-1)
+
+
+def step(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, contact: torch.Tensor,
+         feet: torch.Tensor, dt: float) -> torch.Tensor:
+    """One explicit-Euler step (the reference implementation's integrator)."""
+    return state + dt * derivative(body, state, forces, contact, feet)
