@@ -120,6 +120,12 @@ class ControllerConfig:
     naive_large_std: float = 3.0  # [N] naive: second third
     naive_uniform_range: float = 10.0  # [N] naive: last third, uniform in +-range
     num_elites: int = 10  # CEM
+    # Gait frequency adaptation (sampling MPCs): each sample also carries a step frequency.
+    gait_adaptation: bool = False
+    step_frequencies: list[float] = field(default_factory=lambda: [1.3, 2.0, 2.4])  # [Hz] the sampled set
+    nominal_step_frequency: float = 1.3  # [Hz] the efficient rate the regulariser pulls towards
+    frequency_weight: float = 100.0  # rho of rho (f - f_nominal)^2
+    frequency_sampling: str = "discrete"  # "discrete": uniform over the set; "continuous": uniform in its range
     std_min: float = 0.2  # [N] CEM standard deviation bounds
     std_max: float = 5.0
 
@@ -145,6 +151,18 @@ class ControllerConfig:
         _require(self.knot_weight >= 0, "controller.knot_weight", "must be non-negative", self.knot_weight)
         for key in ("noise_std", "temperature", "naive_small_std", "naive_large_std", "naive_uniform_range"):
             _require(getattr(self, key) > 0, f"controller.{key}", "must be positive", getattr(self, key))
+        frequencies = list(self.step_frequencies)
+        _require(len(frequencies) > 0, "controller.step_frequencies", "must not be empty", frequencies)
+        _require(all(f > 0 for f in frequencies), "controller.step_frequencies", "must all be positive", frequencies)
+        _require(any(abs(f - self.nominal_step_frequency) < 1e-9 for f in frequencies),
+                 "controller.step_frequencies", f"must contain the nominal {self.nominal_step_frequency} Hz",
+                 frequencies)
+        _require(self.frequency_weight >= 0, "controller.frequency_weight", "must be non-negative",
+                 self.frequency_weight)
+        _require(self.frequency_sampling in ("discrete", "continuous"), "controller.frequency_sampling",
+                 "must be discrete or continuous", self.frequency_sampling)
+        _require(not self.gait_adaptation or self.name in SAMPLING_CONTROLLERS, "controller.gait_adaptation",
+                 f"needs a sampling controller {SAMPLING_CONTROLLERS}", self.name)
         if self.name == "cem":
             _require(2 <= self.num_elites <= self.num_samples, "controller.num_elites",
                      "must be at least 2 and at most controller.num_samples", self.num_elites)

@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from quadsbs.controller import LocomotionController, VelocityCommand
 from quadsbs.experiments.episode import run_episode
@@ -67,3 +68,14 @@ def test_invalid_config_writes_no_results(tmp_path):
     assert run.returncode != 0
     assert "controller.horizon" in run.stderr + run.stdout
     assert not (tmp_path / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("controller", ["naive", "mppi", "cem"])
+def test_sampling_controllers_trot(config, robot_named, controller):
+    cfg = config(f"controller={controller}", "controller.num_samples=1000", "duration=2.5", "command.vx=0.5")
+    result = run_episode(cfg, robot_named("aliengo"))
+    assert result.fall_reason is None
+    a = result.log.arrays()
+    late = a["time"] > 1.5
+    assert abs(a["base_velocity_yaw"][late, 0].mean() - 0.5) < 0.1
+    assert result.mpc_fallbacks == 0

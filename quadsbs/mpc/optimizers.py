@@ -22,13 +22,22 @@ class SamplingOptimizer(ABC):
     def reset(self) -> None:
         self.mean.zero_()
 
+    def start_tick(self) -> None:  # noqa: B027 - optional hook, most strategies need nothing here
+        """Called before a tick's iterations; the mean carries over as the warm start."""
+
     @abstractmethod
     def sample(self, generator: torch.Generator) -> torch.Tensor:
         """(K, D) parameter samples; sample 0 is always the current mean."""
 
     @abstractmethod
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        """(K,) non-negative weights summing to one: how much each sample counts in the new mean."""
+
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
-        """Set the new mean from the samples' costs and return it."""
+        """Set the new mean from the samples' costs and return it (also kept in ``last_weights``)."""
+        self.last_weights = self.weights(costs)
+        self.mean = self.last_weights @ samples
+        return self.mean
 
     def _noise(self, generator: torch.Generator, std: torch.Tensor | float) -> torch.Tensor:
         k = self.cfg.num_samples
@@ -58,9 +67,8 @@ class NaiveOptimizer(SamplingOptimizer):
         noise[0] = 0.0
         return self.mean + noise
 
-    def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
-        self.mean = samples[torch.argmin(costs)]
-        return self.mean
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        return torch.nn.functional.one_hot(torch.argmin(costs), costs.shape[0]).to(costs.dtype)
 
 
 class MPPIOptimizer(SamplingOptimizer):
@@ -69,32 +77,36 @@ class MPPIOptimizer(SamplingOptimizer):
     def sample(self, generator: torch.Generator) -> torch.Tensor:
         return self.mean + self._noise(generator, self.cfg.noise_std)
 
-    def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
-        weights = torch.softmax(-(costs - costs.min()) / self.cfg.temperature, dim=0)
-        self.mean = weights @ samples
-        return self.mean
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        return torch.softmax(-(costs - costs.min()) / self.cfg.temperature, dim=0)
 
 
 class CEMOptimizer(SamplingOptimizer):
-    """Cross-entropy method: mean and standard deviation of the elite samples, the deviation kept in bounds."""
+    """Cross-entropy method: mean and standard deviation of the elite samples, the deviation kept in bounds.
+
+    The deviation adapts over a tick's iterations and restarts at ``noise_std`` every tick: carried
+    across ticks, it collapsed onto ``std_min`` within a few ticks and aliengo fell in under a second.
+    """
 
     def __init__(self, cfg: ControllerConfig, dim: int, device: torch.device, dtype: torch.dtype):
         super().__init__(cfg, dim, device, dtype)
         self.std = torch.full((dim,), cfg.noise_std, device=device, dtype=dtype)
 
-    def reset(self) -> None:
-        super().reset()
+    def start_tick(self) -> None:
         self.std.fill_(self.cfg.noise_std)
 
     def sample(self, generator: torch.Generator) -> torch.Tensor:
         return self.mean + self._noise(generator, self.std)
 
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        self._elites = torch.topk(costs, self.cfg.num_elites, largest=False).indices
+        return torch.zeros_like(costs).index_fill_(0, self._elites, 1.0 / self.cfg.num_elites)
+
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
-        elites = samples[torch.topk(costs, self.cfg.num_elites, largest=False).indices]
-        self.mean = elites.mean(dim=0)
-        std = elites.std(dim=0) / self.scale
-        self.std = std.clamp(self.cfg.std_min, self.cfg.std_max)
-        return self.mean
+        mean = super().update(samples, costs)
+        elites = samples[self._elites]
+        self.std = (elites.std(dim=0) / self.scale).clamp(self.cfg.std_min, self.cfg.std_max)
+        return mean
 
 
 OPTIMIZERS: dict[str, type[SamplingOptimizer]] = {"naive": NaiveOptimizer, "mppi": MPPIOptimizer,

@@ -107,6 +107,7 @@ class SamplingMPC(PredictiveController):
         feet = self._tensor(problem.foot_positions)
         contact = torch.as_tensor(np.asarray(problem.contact_sequence[: self.cfg.horizon]), device=self.device)
         reference = self._tensor(self.reference_states(problem))
+        self.optimizer.start_tick()
         for _ in range(self.cfg.iterations):
             samples = self.optimizer.sample(self.generator)
             costs, _ = self.rollout(samples, x0, feet, contact, reference)
