@@ -1,11 +1,11 @@
 # quadsbs: python -m quadsbs.run robot=aliengo gait=trot controller=convex_mpc scenario=flat command.vx=0.5
 defaults:
   - quadsbs_schema
+  - _self_  # first, so that a scenario can set its own command and duration
   - robot: aliengo
   - gait: trot
   - controller: convex_mpc
   - scenario: flat
-  - _self_
 
 duration: 10.0
 seed: 0

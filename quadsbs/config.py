@@ -163,9 +163,12 @@ class ControllerConfig:
                  "must be discrete or continuous", self.frequency_sampling)
         _require(not self.gait_adaptation or self.name in SAMPLING_CONTROLLERS, "controller.gait_adaptation",
                  f"needs a sampling controller {SAMPLING_CONTROLLERS}", self.name)
+        strata = len(frequencies) if self.gait_adaptation and self.frequency_sampling == "discrete" else 1
+        _require(self.num_samples >= strata, "controller.num_samples",
+                 "must be at least the number of step frequencies", self.num_samples)
         if self.name == "cem":
-            _require(2 <= self.num_elites <= self.num_samples, "controller.num_elites",
-                     "must be at least 2 and at most controller.num_samples", self.num_elites)
+            _require(2 <= self.num_elites <= self.num_samples // strata, "controller.num_elites",
+                     "must be at least 2 and at most the samples per step frequency", self.num_elites)
         _require(0 < self.std_min <= self.std_max, "controller.std_min",
                  "must be positive and at most controller.std_max", (self.std_min, self.std_max))
 

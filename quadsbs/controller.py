@@ -14,6 +14,7 @@ Example::
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,7 +69,7 @@ class LocomotionController:
                  dt: float = 0.02, mpc_frequency: float = 100.0, velocity_filter_time: float = 0.25,
                  max_pose_lag: float = 0.1):
         self.robot = robot
-        self.gait = GaitSchedule(gait)
+        self.gait_config = gait
         self.mpc = mpc
         self.horizon, self.dt = horizon, dt
         self.mpc_period = 1.0 / mpc_frequency
@@ -83,10 +84,13 @@ class LocomotionController:
     def from_config(cls, cfg: Config, robot: RobotModel) -> LocomotionController:
         c = cfg.controller
         mpc = make_predictive_controller(c, robot, device=cfg.device, dtype=cfg.dtype, seed=cfg.seed)
-        return cls(robot, cfg.gait, mpc, horizon=c.horizon, dt=c.dt,
-                   mpc_frequency=c.frequency)
+        gait = cfg.gait
+        if c.gait_adaptation:  # start at the nominal rate the sampler regularises towards
+            gait = dataclasses.replace(gait, step_frequency=c.nominal_step_frequency)
+        return cls(robot, gait, mpc, horizon=c.horizon, dt=c.dt, mpc_frequency=c.frequency)
 
     def reset(self) -> None:
+        self.gait = GaitSchedule(self.gait_config)
         self._last_time: float | None = None
         self._next_mpc_time = -np.inf
         self._forces = np.zeros((4, 3))
@@ -95,6 +99,7 @@ class LocomotionController:
         self._average_velocity: np.ndarray | None = None
         self._desired_position: np.ndarray | None = None
         self._desired_yaw = 0.0
+        self._pending_frequency: float | None = None
         self.last = TickInfo()
         self.mpc.reset()
 
@@ -117,17 +122,28 @@ class LocomotionController:
         reference = self._reference(command, body, elapsed)
         self._filter_velocity(state.base_linear_velocity, elapsed)
 
+        # Touch-down targets of every leg (used for the legs in swing); z: where the leg lifted off.
+        targets = np.column_stack([foothold_reference(
+            state.base_position, euler[2], self.robot.nominal_foot_positions[:, :2], self.gait.stance_duration,
+            reference.velocity[:2], self._average_velocity[:2], state.base_position[2]), self._lift_off[:, 2]])
         solution = None
         if time >= self._next_mpc_time - 1e-9:
             self._next_mpc_time = time + self.mpc_period
+            # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
+            feet = np.where(contact[:, None], legs.foot_positions, targets)
             solution = self.mpc.solve(MPCProblem(
                 state=body,
-                foot_positions=legs.foot_positions,
+                foot_positions=feet,
                 contact_sequence=self.gait.contact_sequence(self.horizon, self.dt),
                 reference=reference,
+                gait_phases=self.gait.phases.copy(),
+                duty_factor=self.gait.duty_factor,
             ))
             self._forces = solution.forces
-        torques = self._leg_torques(legs, contact, state, reference, euler[2])
+            if solution.step_frequency is not None:
+                self._pending_frequency = solution.step_frequency
+        self._apply_pending_frequency(contact)
+        torques = self._leg_torques(legs, contact, targets, state.joint_velocities)
         torque_fallback = not np.all(np.isfinite(torques))
         if torque_fallback:
             # Leg control produced NaN (a singular leg, a bad estimate): hold the weight with J^T f alone.
@@ -138,6 +154,16 @@ class LocomotionController:
         self.last = TickInfo(contact=contact, forces=np.where(contact[:, None], self._forces, 0.0), mpc=solution,
                              torque_fallback=torque_fallback)
         return np.clip(torques, -self._limits, self._limits)
+
+    def _apply_pending_frequency(self, contact: np.ndarray) -> None:
+        """Switch to the MPC's step frequency only while all four feet are in stance.
+
+        Phases never jump (only their rate changes), and no swing is in progress whose duration the
+        new rate would cut short; swing trajectories and footholds read the new T_sw, T_st from then on.
+        """
+        if self._pending_frequency is not None and contact.all():
+            self.gait.set_step_frequency(self._pending_frequency)
+            self._pending_frequency = None
 
     def _rigid_body_state(self, state: RobotState, euler: np.ndarray) -> RigidBodyState:
         """The trunk as the single rigid body: its CoM is the nominal-stance CoM, fixed in the base frame.
@@ -176,24 +202,18 @@ class LocomotionController:
         alpha = min(elapsed / self._velocity_filter_time, 1.0)
         self._average_velocity += alpha * (velocity - self._average_velocity)
 
-    def _leg_torques(self, legs: LegDynamics, contact: np.ndarray, state: RobotState, reference: Reference,
-                     yaw: float) -> np.ndarray:
+    def _leg_torques(self, legs: LegDynamics, contact: np.ndarray, targets: np.ndarray,
+                     joint_velocities: np.ndarray) -> np.ndarray:
         robot, cfg = self.robot, self.robot.config
         torques = np.zeros((4, 3))
-        swing = ~contact
-        if swing.any():
-            targets = foothold_reference(
-                state.base_position, yaw, robot.nominal_foot_positions[:, :2], self.gait.stance_duration,
-                reference.velocity[:2], self._average_velocity[:2], state.base_position[2])
-            progress = self.gait.swing_progress()
+        progress = self.gait.swing_progress()
         for leg in range(4):
             if contact[leg]:
                 torques[leg] = stance_torques(legs.jacobians[leg], self._forces[leg])
             else:
-                touch_down = np.array([*targets[leg], self._lift_off[leg, 2]])
                 position, velocity, acceleration = swing_reference(
-                    self._lift_off[leg], touch_down, robot.step_height, progress[leg], self.gait.swing_duration)
+                    self._lift_off[leg], targets[leg], robot.step_height, progress[leg], self.gait.swing_duration)
                 torques[leg] = swing_torques(legs, leg, position, velocity, acceleration, cfg.swing_kp, cfg.swing_kd)
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity).
-        qd = state.joint_velocities
+        qd = joint_velocities
         return torques.reshape(-1) + robot.joint_damping * qd + robot.joint_friction * np.tanh(qd / 0.05)

@@ -7,6 +7,7 @@ frequency mid-run can never make a phase jump.
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from quadsbs.config import GaitConfig
 
@@ -16,6 +17,17 @@ def contact_sequence(phases: np.ndarray, step_frequency: float, duty_factor: flo
     """(horizon, 4) contact flags at t = 0, dt, ..., (horizon - 1) dt from the given leg phases."""
     steps = np.arange(horizon)[:, None] * dt * step_frequency
     return (np.mod(phases[None, :] + steps, 1.0) < duty_factor)
+
+
+def batched_contact_sequence(phases: torch.Tensor, step_frequencies: torch.Tensor, duty_factor: float,
+                             horizon: int, dt: float) -> torch.Tensor:
+    """(K, horizon, 4) contact flags for K step frequencies (K,), all starting from the same leg phases (4,).
+
+    Each sample's stance time D_f / f_s and swing time (1 - D_f) / f_s follow from its own frequency.
+    """
+    steps = torch.arange(horizon, device=phases.device, dtype=phases.dtype) * dt
+    advanced = phases + steps[None, :, None] * step_frequencies[:, None, None]
+    return torch.remainder(advanced, 1.0) < duty_factor
 
 
 class GaitSchedule:

@@ -17,7 +17,7 @@ from omegaconf import DictConfig
 
 from quadsbs.config import ConfigError, register_configs, to_config
 from quadsbs.experiments.episode import run_episode
-from quadsbs.experiments.metrics import episode_metrics, write_json_atomic
+from quadsbs.experiments.metrics import episode_metrics, step_frequency_summary, write_json_atomic
 from quadsbs.experiments.plots import plot_episode
 from quadsbs.robots.description import load_robot
 
@@ -33,7 +33,8 @@ def summary(metrics: dict) -> str:
             f"(real-time factor {metrics['real_time_factor']:.2f})\n"
             f"  |vx error| {metrics['mean_abs_vx_error']:.3f} m/s, |vy error| {metrics['mean_abs_vy_error']:.3f} m/s, "
             f"mean height {metrics['mean_base_height']:.3f} m (nominal {metrics['nominal_height']:.3f})\n"
-            f"  MPC {timing}; fallbacks {metrics['fallbacks']}")
+            f"  MPC {timing}; fallbacks {metrics['fallbacks']}"
+            + (f"\n  step frequency: {metrics['step_frequency']}" if "step_frequency" in metrics else ""))
 
 
 @hydra.main(config_path="../conf", config_name="config", version_base=None)
@@ -51,11 +52,18 @@ def main(dict_cfg: DictConfig) -> None:
     result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration))
     metrics = episode_metrics(result, robot.nominal_height, cfg.duration)
     arrays = result.log.arrays()
+    s = cfg.scenario
+    push = (s.wrench_start, s.wrench_start + s.wrench_duration) if s.wrench_duration > 0 else None
+    nominal_frequency = cfg.controller.nominal_step_frequency if cfg.controller.gait_adaptation else None
+    if nominal_frequency is not None and len(arrays["time"]):
+        metrics["step_frequency"] = step_frequency_summary(arrays["time"], arrays["step_frequency"],
+                                                           nominal_frequency, push)
     np.savez_compressed(out_dir / "timeseries.npz", **arrays)
     write_json_atomic(out_dir / "metrics.json", metrics)
     if cfg.plots:
-        title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}"
-        plot_episode(result.log, out_dir, title, robot.nominal_height)
+        adaptive = " + gait adaptation" if cfg.controller.gait_adaptation else ""
+        title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}{adaptive}"
+        plot_episode(result.log, out_dir, title, robot.nominal_height, push, nominal_frequency)
     log.info(summary(metrics))
     log.info("outputs in %s", out_dir)
 

@@ -20,6 +20,30 @@ def _distribution_ms(seconds: np.ndarray) -> dict[str, float | None]:
     return {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "max": float(ms.max())}
 
 
+def step_frequency_summary(time: np.ndarray, frequency: np.ndarray, nominal: float,
+                           push: tuple[float, float] | None = None) -> dict[str, Any]:
+    """Share of ticks at the nominal step frequency and, with a push (start, end), how the rate reacted."""
+    at_nominal = np.isclose(frequency, nominal)
+    summary: dict[str, Any] = {"nominal": nominal, "share_at_nominal": float(at_nominal.mean()),
+                               "mean": float(frequency.mean()), "max": float(frequency.max())}
+    if push is not None:
+        start, end = push
+        during = (time >= start) & (time < end)
+        summary["max_during_push"] = float(frequency[during].max()) if during.any() else None
+        after = time >= end
+        # Back at nominal: the first tick after the push from which the rate stays nominal to the end.
+        off = np.flatnonzero(after & ~at_nominal)
+        if not after.any():
+            summary["back_to_nominal_after_push_s"] = None
+        elif len(off) == 0:
+            summary["back_to_nominal_after_push_s"] = 0.0
+        elif off[-1] + 1 < len(time):
+            summary["back_to_nominal_after_push_s"] = float(time[off[-1] + 1] - end)
+        else:
+            summary["back_to_nominal_after_push_s"] = None  # still off nominal at the end
+    return summary
+
+
 def episode_metrics(result: EpisodeResult, nominal_height: float, duration: float) -> dict[str, Any]:
     """Tracking errors are means over every MPC tick of |base velocity - command| in the yaw-aligned frame."""
     a = result.log.arrays()

@@ -27,7 +27,10 @@ def _save(fig: plt.Figure, path: Path) -> None:
         Path(tmp).unlink(missing_ok=True)
 
 
-def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: float) -> list[Path]:
+def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: float,
+                 push: tuple[float, float] | None = None, nominal_frequency: float | None = None) -> list[Path]:
+    """Velocity, height and orientation, forces and contacts; with ``nominal_frequency`` (gait
+    adaptation) also the step frequency. ``push`` (start, end) shades when the disturbance acts."""
     a = log.arrays()
     if len(a["time"]) == 0:
         return []
@@ -78,4 +81,18 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
     axes[4].set_xlabel("time [s] (black: stance)")
     paths.append(out_dir / "forces_contacts.png")
     _save(fig, paths[-1])
+
+    if nominal_frequency is not None:
+        fig, ax = plt.subplots(figsize=(9, 3))
+        ax.step(t, a["step_frequency"], where="post", label="step frequency")
+        ax.axhline(nominal_frequency, color="k", ls="--", lw=1, label="nominal")
+        if push is not None:
+            ax.axvspan(*push, color="tab:red", alpha=0.15, label="push")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("step frequency [Hz]")
+        ax.set_title(f"{title}: step-frequency adaptation")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right")
+        paths.append(out_dir / "step_frequency.png")
+        _save(fig, paths[-1])
     return paths

@@ -47,6 +47,8 @@ class MPCProblem:
     foot_positions: np.ndarray  # (4, 3) world, held constant over the horizon
     contact_sequence: np.ndarray  # (N, 4) bool, row k is the contact at t + k dt
     reference: Reference
+    gait_phases: np.ndarray | None = None  # (4,) leg phases now, for controllers that choose the step frequency
+    duty_factor: float | None = None
 
 
 @dataclass
@@ -56,6 +58,7 @@ class MPCSolution:
     status: str  # solver status; "fallback: ..." when the safe force was used
     fallback: bool = False
     force_plan: np.ndarray | None = None  # (N, 4, 3) the forces over the horizon, when the controller has them
+    step_frequency: float | None = None  # [Hz] the step frequency the controller chose (gait adaptation)
 
 
 def safe_forces(contact: np.ndarray, weight: float) -> np.ndarray:

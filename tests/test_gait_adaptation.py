@@ -1,0 +1,91 @@
+import numpy as np
+import pytest
+import torch
+
+from quadsbs.config import ConfigError
+from quadsbs.controller import LocomotionController, VelocityCommand
+from quadsbs.gait import GaitSchedule, batched_contact_sequence, contact_sequence
+from quadsbs.mpc.base import MPCSolution, PredictiveController, safe_forces
+from quadsbs.mpc.sampling import SamplingMPC
+from quadsbs.sim.world import World
+
+
+def test_per_sample_sequences_equal_the_single_frequency_generator():
+    phases = np.array([0.57, 0.07, 0.07, 0.57])
+    frequencies = torch.tensor([1.3, 2.0, 2.4, 1.3, 2.4], dtype=torch.float64)
+    batched = batched_contact_sequence(torch.tensor(phases), frequencies, 0.65, 12, 0.02)
+    for k, f in enumerate(frequencies.tolist()):
+        np.testing.assert_array_equal(batched[k].numpy(), contact_sequence(phases, f, 0.65, 12, 0.02))
+
+
+class FixedFrequencyMPC(PredictiveController):
+    """Our own interface, answering weight-sharing forces and always asking for 2.4 Hz."""
+
+    def _solve(self, problem):
+        return MPCSolution(safe_forces(problem.contact_sequence[0], self.mass * 9.81), 0.0, "ok",
+                           step_frequency=2.4)
+
+    def reset(self):
+        pass
+
+
+def test_frequency_changes_only_in_full_stance_without_phase_jumps(config, robot_named):
+    cfg = config("gait=trot")
+    robot = robot_named("aliengo")
+    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass))
+    state = World(robot).state()
+    controller.compute_torques(state, VelocityCommand(), 0.0)  # t = 0: all legs in stance
+    assert controller.gait.step_frequency == 2.4
+    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass))
+    controller.gait.advance(0.15)  # FL and RR mid-swing
+    controller._last_time = 0.0
+    controller._next_mpc_time = 0.0
+    assert not controller.gait.contact().all()
+    t = 0.0
+    while t < 1.0:
+        previous_phases, previous_frequency = controller.gait.phases.copy(), controller.gait.step_frequency
+        t += 0.002
+        controller.compute_torques(state, VelocityCommand(), t)
+        advanced = np.mod(controller.gait.phases - previous_phases, 1.0)
+        np.testing.assert_allclose(advanced, 0.002 * previous_frequency, atol=1e-12)  # continuous phases
+        if controller.gait.step_frequency != previous_frequency:
+            assert controller.gait.contact().all()  # switched in full stance: no swing was cut short
+            break
+        assert not controller.gait.contact().all()  # a full stance would have switched
+    assert controller.gait.step_frequency == 2.4
+
+
+def test_regulariser_makes_the_nominal_frequency_win_when_all_else_is_equal(config, robot_named):
+    cfg = config("controller=naive", "controller.gait_adaptation=true", "controller.num_samples=64")
+    robot = robot_named("aliengo")
+
+    class IndifferentMPC(SamplingMPC):
+        def rollout(self, params, x0, feet, contact, reference):
+            return torch.zeros(params.shape[0]), self.forces(params, contact)
+
+    mpc = IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia)
+    mpc.step_frequency = torch.tensor(2.4)
+    from tests.test_sampling import problem
+
+    p = problem(robot, cfg)
+    p.gait_phases, p.duty_factor = np.array([0.5, 0.0, 0.0, 0.5]), 0.65
+    assert mpc.solve(p).step_frequency == pytest.approx(1.3)
+
+
+@pytest.mark.parametrize("value", ["[]", "[0.0,1.3]", "[2.0,2.4]", "[-1.0,1.3]"])
+def test_bad_frequency_sets_are_refused(config, value):
+    with pytest.raises(ConfigError, match="controller.step_frequencies"):
+        config("controller=naive", "controller.gait_adaptation=true", f"controller.step_frequencies={value}")
+
+
+def test_gait_adaptation_needs_a_sampling_controller(config):
+    with pytest.raises(ConfigError, match="controller.gait_adaptation"):
+        config("controller=convex_mpc", "controller.gait_adaptation=true")
+
+
+def test_schedule_stance_and_swing_times_follow_the_frequency(config):
+    gait = GaitSchedule(config("gait=trot").gait)
+    for f in (1.3, 2.0, 2.4):
+        gait.set_step_frequency(f)
+        assert gait.stance_duration == pytest.approx(0.65 / f)
+        assert gait.swing_duration == pytest.approx(0.35 / f)
