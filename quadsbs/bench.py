@@ -1,5 +1,8 @@
 """Controller-tick benchmark: ``python -m quadsbs.bench [--samples 1000 10000 50000] [--devices cpu cuda]``.
 
+Each sampling case runs eager and with ``controller.compile=true`` (torch.compile of the rollout and
+cost), with the ratio; the compiled path's first tick, which compiles, is reported apart.
+
 One tick is one whole ``solve``: sampling, splines, feasibility, rollout, cost, update and the copy of
 the forces back to the host (or, for the convex MPC, building and solving the QP). The problem is a
 trotting aliengo with two legs in stance, perturbed each tick so that warm starts do not make it
@@ -38,8 +41,9 @@ def _problem(robot, cfg, rng: np.random.Generator):
                       Reference(com[:2].copy(), np.array([0.5, 0.0, 0.0]), 0.0, 0.0, com[2]))
 
 
-def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int) -> dict:
-    """Time ``ticks`` solves after ``warmup`` ones, in this process."""
+def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int,
+            compiled: bool = False) -> dict:
+    """Time ``ticks`` solves after ``warmup`` ones, in this process (the first tick compiles, if asked)."""
     import torch
 
     from quadsbs.config import load_config
@@ -48,13 +52,16 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
 
     overrides = [f"controller={controller}", f"controller.horizon={horizon}", f"device={device}"]
     if controller != "convex_mpc":
-        overrides.append(f"controller.num_samples={samples}")
+        overrides += [f"controller.num_samples={samples}", f"controller.compile={str(compiled).lower()}"]
     cfg = load_config(overrides)
     robot = load_robot(cfg.robot)
     mpc = make_predictive_controller(cfg.controller, robot, device=device, dtype=cfg.dtype, seed=0)
     rng = np.random.default_rng(0)
     problems = [_problem(robot, cfg, rng) for _ in range(16)]
     cuda = device.startswith("cuda")
+    start = time.perf_counter()
+    mpc.solve(problems[-1])
+    first_tick = time.perf_counter() - start
     times = []
     for i in range(warmup + ticks):
         if cuda:
@@ -68,7 +75,8 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     peak = (torch.cuda.max_memory_allocated() if cuda else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
     return {
         "controller": controller, "device": device, "num_samples": samples if controller != "convex_mpc" else None,
-        "horizon": horizon, "ticks": ticks, "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
+        "horizon": horizon, "path": "compiled" if compiled else "eager", "first_tick_s": first_tick,
+        "ticks": ticks, "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
         "max_ms": float(ms.max()), "peak_memory_mb": peak / 2**20,
         "memory_kind": "CUDA allocated" if cuda else "process max RSS", "fallbacks": mpc.fallbacks,
         "last_status": solution.status,
@@ -97,38 +105,51 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--horizons", type=int, nargs="+", default=[12])
     parser.add_argument("--controllers", nargs="+", default=["naive", "mppi", "cem"])
     parser.add_argument("--devices", nargs="+", default=None, help="default: cpu, plus cuda when present")
+    parser.add_argument("--paths", nargs="+", choices=["eager", "compiled"], default=["eager", "compiled"],
+                        help="eager PyTorch and/or torch.compile of the rollout (sampling controllers)")
     parser.add_argument("--ticks", type=int, default=100)
     parser.add_argument("--warmup", type=int, default=10)
     parser.add_argument("--out", type=Path, default=Path("bench.json"))
-    parser.add_argument("--one", nargs=4, metavar=("CONTROLLER", "DEVICE", "SAMPLES", "HORIZON"),
+    parser.add_argument("--one", nargs=5, metavar=("CONTROLLER", "DEVICE", "SAMPLES", "HORIZON", "PATH"),
                         help=argparse.SUPPRESS)  # internal: measure one case and print JSON
     args = parser.parse_args(argv)
     if args.one:
-        controller, device, samples, horizon = args.one
-        print(json.dumps(measure(controller, device, int(samples), int(horizon), args.ticks, args.warmup)))
+        controller, device, samples, horizon, path = args.one
+        print(json.dumps(measure(controller, device, int(samples), int(horizon), args.ticks, args.warmup,
+                                 compiled=path == "compiled")))
         return
 
     import torch
 
     devices = args.devices or (["cpu", "cuda"] if torch.cuda.is_available() else ["cpu"])
-    cases = [("convex_mpc", "cpu", 0, n) for n in args.horizons]
-    cases += [(c, d, k, n) for d in devices for c in args.controllers for n in args.horizons for k in args.samples]
+    cases = [("convex_mpc", "cpu", 0, n, "eager") for n in args.horizons]
+    cases += [(c, d, k, n, p) for d in devices for c in args.controllers for n in args.horizons for k in args.samples
+              for p in args.paths]
     rows = []
-    header = f"{'controller':<11} {'device':<7} {'samples':>8} {'N':>3} {'median ms':>10} {'p90 ms':>8} {'peak MB':>8}"
+    header = (f"{'controller':<11} {'device':<7} {'samples':>8} {'N':>3} {'path':<9} {'median ms':>10} "
+              f"{'p90 ms':>8} {'vs eager':>8} {'peak MB':>8} {'1st tick s':>10}")
     print(header)
     print("-" * len(header))
-    for i, (controller, device, samples, horizon) in enumerate(cases, 1):
+    eager: dict[tuple, float] = {}
+    for i, (controller, device, samples, horizon, path) in enumerate(cases, 1):
         run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
-                              str(args.warmup), "--one", controller, device, str(samples), str(horizon)],
+                              str(args.warmup), "--one", controller, device, str(samples), str(horizon), path],
                              capture_output=True, text=True)
         if run.returncode != 0:
-            print(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} failed:\n{run.stderr[-2000:]}")
+            print(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} {path} failed:\n"
+                  f"{run.stderr[-2000:]}")
             continue
         row = json.loads(run.stdout.strip().splitlines()[-1])
+        key = (controller, device, samples, horizon)
+        if path == "eager":
+            eager[key] = row["median_ms"]
+        row["speedup_vs_eager"] = eager[key] / row["median_ms"] if key in eager else None
         rows.append(row)
         k = "-" if row["num_samples"] is None else f"{row['num_samples']:,}"
-        print(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} "
-              f"{row['peak_memory_mb']:>8.0f}", flush=True)
+        ratio = "-" if row["speedup_vs_eager"] is None else f"{row['speedup_vs_eager']:.2f}x"
+        print(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {row['median_ms']:>10.2f} "
+              f"{row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} {row['first_tick_s']:>10.1f}",
+              flush=True)
         # Rewritten after every case: an interrupted benchmark keeps what it measured.
         write_json_atomic(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "results": rows})
     print(f"wrote {args.out}")

@@ -120,6 +120,7 @@ class ControllerConfig:
     naive_large_std: float = 3.0  # [N] naive: second third
     naive_uniform_range: float = 10.0  # [N] naive: last third, uniform in +-range
     num_elites: int = 10  # CEM
+    compile: bool = False  # torch.compile the rollout and cost (the eager path stays the reference)
     # Gait frequency adaptation (sampling MPCs): each sample also carries a step frequency.
     gait_adaptation: bool = False
     step_frequencies: list[float] = field(default_factory=lambda: [1.3, 2.0, 2.4])  # [Hz] the sampled set

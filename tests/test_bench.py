@@ -6,7 +6,7 @@ from quadsbs.bench import main
 def test_bench_writes_a_row_per_case(tmp_path, capsys):
     out = tmp_path / "bench.json"
     main(["--samples", "64", "128", "--controllers", "naive", "--ticks", "3", "--warmup", "1", "--devices", "cpu",
-          "--out", str(out)])
+          "--paths", "eager", "--out", str(out)])
     data = json.loads(out.read_text())
     rows = data["results"]
     assert [(r["controller"], r["num_samples"]) for r in rows] == [("convex_mpc", None), ("naive", 64), ("naive", 128)]

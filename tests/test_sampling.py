@@ -5,7 +5,7 @@ import torch
 from quadsbs.config import ConfigError
 from quadsbs.controller import make_predictive_controller
 from quadsbs.gait import GaitSchedule
-from quadsbs.mpc.base import MPCProblem, Reference, RigidBodyState
+from quadsbs.mpc.base import MPCProblem, Reference, RigidBodyState, reference_states
 from quadsbs.mpc.forces import clip_to_friction_box, project_to_friction_cone, spline_matrix
 from quadsbs.mpc.optimizers import MPPIOptimizer, NaiveOptimizer
 
@@ -70,7 +70,7 @@ def problem(robot, cfg):
 
 def tensors(mpc, p):
     return (mpc._tensor(p.state.as_vector()), mpc._tensor(p.foot_positions),
-            torch.as_tensor(p.contact_sequence), mpc._tensor(mpc.reference_states(p)))
+            torch.as_tensor(p.contact_sequence), mpc._tensor(reference_states(p.reference, 12, 0.02)))
 
 
 @pytest.mark.parametrize("name", ["naive", "mppi", "cem"])
@@ -172,3 +172,19 @@ def test_cuda_matches_cpu_under_the_same_seed(config, robot_named):
     cost_gpu, _ = gpu.rollout(samples.cuda(), *tensors(gpu, p))
     torch.testing.assert_close(cost_gpu.cpu(), cost_cpu, rtol=1e-9, atol=1e-6)
     assert np.all(np.isfinite(gpu.solve(p).forces))
+
+
+def test_compiled_rollout_gives_the_eager_costs(config, robot_named):
+    """torch.compile of the rollout: same costs to float32 tolerance for the same samples."""
+    cfg = config("controller=naive", "controller.num_samples=256", "controller.compile=true")
+    robot = robot_named("aliengo")
+    mpc = make_predictive_controller(cfg.controller, robot, seed=7)
+    p = problem(robot, cfg)
+    inputs = tensors(mpc, p)
+    samples = 5 * torch.randn(256, mpc.optimizer.dim, generator=torch.Generator().manual_seed(0))
+    eager = mpc.rollout(samples, *inputs)[0]
+    compiled = mpc._costs(samples, *inputs)
+    torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-3)
+    twin = make_predictive_controller(config("controller=naive", "controller.num_samples=256").controller, robot,
+                                      seed=7)
+    np.testing.assert_allclose(mpc.solve(p).forces, twin.solve(p).forces, rtol=1e-3, atol=1e-2)

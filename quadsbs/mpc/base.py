@@ -41,6 +41,22 @@ class Reference:
     height: float  # desired CoM height [m]
 
 
+def reference_states(reference: Reference, horizon: int, dt: float) -> np.ndarray:
+    """(N, 12) desired rigid-body states after steps 1..N, in :meth:`RigidBodyState.as_vector` order.
+
+    Constant velocity from the desired pose; the desired angular rate is the yaw rate about the vertical
+    (the same in the world and the level body frame).
+    """
+    t = dt * np.arange(1, horizon + 1)
+    states = np.zeros((horizon, 12))
+    states[:, 0:2] = reference.position + t[:, None] * reference.velocity[:2]
+    states[:, 2] = reference.height
+    states[:, 3:6] = reference.velocity
+    states[:, 8] = reference.yaw + t * reference.yaw_rate
+    states[:, 11] = reference.yaw_rate
+    return states
+
+
 @dataclass
 class MPCProblem:
     state: RigidBodyState

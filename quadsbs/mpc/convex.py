@@ -16,7 +16,7 @@ from qpsolvers import Problem, solve_problem
 
 from quadsbs.config import ControllerConfig
 from quadsbs.geometry import rotation_from_euler, skew, yaw_matrix
-from quadsbs.mpc.base import MPCProblem, MPCSolution, PredictiveController
+from quadsbs.mpc.base import MPCProblem, MPCSolution, PredictiveController, reference_states
 from quadsbs.robots.description import GRAVITY
 
 NX = 13
@@ -50,19 +50,6 @@ class ConvexMPC(PredictiveController):
             b[9:12, 3 * leg:3 * leg + 3] = inertia_world_inv @ skew(problem.foot_positions[leg] - s.position)
         return np.eye(NX) + dt * a, dt * b
 
-    def reference_trajectory(self, problem: MPCProblem) -> np.ndarray:
-        """(N, 13) reference states at t + dt, ..., t + N dt."""
-        n, dt, ref = self.cfg.horizon, self.cfg.dt, problem.reference
-        t = dt * np.arange(1, n + 1)[:, None]
-        x_ref = np.zeros((n, NX))
-        x_ref[:, 0:2] = ref.position + t * ref.velocity[:2]
-        x_ref[:, 2] = ref.height
-        x_ref[:, 3:6] = ref.velocity
-        x_ref[:, 8] = ref.yaw + t[:, 0] * ref.yaw_rate
-        x_ref[:, 11] = ref.yaw_rate
-        x_ref[:, 12] = GRAVITY
-        return x_ref
-
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         cfg, n = self.cfg, self.cfg.horizon
         s = problem.state
@@ -86,7 +73,8 @@ class ConvexMPC(PredictiveController):
         su = su[:, active]
         q_diag = np.tile(self.state_weights, n)
         r_diag = np.tile(self.force_weights, n * 4)[active]
-        error0 = sx @ x0 - self.reference_trajectory(problem).reshape(-1)
+        x_ref = np.column_stack([reference_states(problem.reference, n, cfg.dt), np.full(n, GRAVITY)])
+        error0 = sx @ x0 - x_ref.reshape(-1)
         hessian = 2.0 * (su.T @ (q_diag[:, None] * su) + np.diag(r_diag))
         gradient = 2.0 * su.T @ (q_diag * error0)
 

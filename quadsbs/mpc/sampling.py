@@ -25,7 +25,7 @@ import torch
 from quadsbs.config import ControllerConfig
 from quadsbs.dynamics.srbd import RigidBody, derivative_from_wrench, wrench_map
 from quadsbs.gait import batched_contact_sequence
-from quadsbs.mpc.base import MPCProblem, MPCSolution, PredictiveController
+from quadsbs.mpc.base import MPCProblem, MPCSolution, PredictiveController, reference_states
 from quadsbs.mpc.forces import clip_to_friction_box, knot_times, project_to_friction_cone, spline_matrix
 from quadsbs.mpc.optimizers import OPTIMIZERS, SamplingOptimizer
 from quadsbs.robots.description import GRAVITY
@@ -64,6 +64,12 @@ class SamplingMPC(PredictiveController):
         for optimizer in self.optimizers:
             optimizer.scale = scale.clone()
         self._current = 0  # index of the stratum whose mean is the current solution
+        # Compiled once per shape (K, N and the contact layout are fixed per controller); later ticks reuse it.
+        self._costs = torch.compile(self._rollout_costs, dynamic=False) if cfg.compile else self._rollout_costs
+
+    def _rollout_costs(self, params: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
+                       reference: torch.Tensor) -> torch.Tensor:
+        return self.rollout(params, x0, feet, contact, reference)[0]
 
     @property
     def optimizer(self) -> SamplingOptimizer:
@@ -127,18 +133,6 @@ class SamplingMPC(PredictiveController):
         cost = cost + self.cfg.knot_weight * (params * params).sum(dim=1)
         return cost, forces
 
-    def reference_states(self, problem: MPCProblem) -> np.ndarray:
-        """(N, 12) desired states after steps 1..N: constant velocity from the desired pose."""
-        ref, n, dt = problem.reference, self.cfg.horizon, self.cfg.dt
-        t = dt * np.arange(1, n + 1)
-        x_ref = np.zeros((n, 12))
-        x_ref[:, 0:2] = ref.position + t[:, None] * ref.velocity[:2]
-        x_ref[:, 2] = ref.height
-        x_ref[:, 3:6] = ref.velocity
-        x_ref[:, 8] = ref.yaw + t * ref.yaw_rate
-        x_ref[:, 11] = ref.yaw_rate  # body z rate equals the yaw rate when level
-        return x_ref
-
     def _frequencies(self) -> torch.Tensor:
         """(K,) step frequency of every sample, stratum after stratum."""
         if len(self.optimizers) > 1:
@@ -151,7 +145,7 @@ class SamplingMPC(PredictiveController):
         x0 = self._tensor(problem.state.as_vector())
         feet = self._tensor(problem.foot_positions)
         contact = torch.as_tensor(np.asarray(problem.contact_sequence[: cfg.horizon]), device=self.device)
-        reference = self._tensor(self.reference_states(problem))
+        reference = self._tensor(reference_states(problem.reference, cfg.horizon, cfg.dt))
         adapt = cfg.gait_adaptation
         if adapt:
             if problem.gait_phases is None or problem.duty_factor is None:
@@ -164,7 +158,7 @@ class SamplingMPC(PredictiveController):
             if adapt:
                 frequencies = self._frequencies()
                 contact = batched_contact_sequence(phases, frequencies, problem.duty_factor, cfg.horizon, cfg.dt)
-            costs, _ = self.rollout(samples, x0, feet, contact, reference)
+            costs = self._costs(samples, x0, feet, contact, reference)
             if adapt:
                 costs = costs + cfg.frequency_weight * (frequencies - self.nominal).square()
             for optimizer, stratum_samples, stratum_costs in zip(
