@@ -1,0 +1,22 @@
+"""Print the README's benchmark table (Markdown) from a bench.json: python scripts/bench_table.py bench.json"""
+
+import json
+import sys
+
+
+def main(path: str) -> None:
+    data = json.load(open(path))
+    m = data["machine"]
+    print(f"Machine: {m.get('cpu', m['processor'])}, {m['cpu_threads']} torch threads, torch {m['torch']}"
+          + (f", GPU {m['gpu']}" if "gpu" in m else "") + f"; {data['ticks']} ticks after {data['warmup']} warm-up.\n")
+    print("| controller | device | samples | N | path | median ms | p90 ms | vs eager | peak MB | first tick s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in data["results"]:
+        k = "-" if r["num_samples"] is None else f"{r['num_samples']:,}"
+        ratio = "-" if r.get("speedup_vs_eager") is None else f"{r['speedup_vs_eager']:.2f}x"
+        print(f"| {r['controller']} | {r['device']} | {k} | {r['horizon']} | {r['path']} | {r['median_ms']:.2f} | "
+              f"{r['p90_ms']:.2f} | {ratio} | {r['peak_memory_mb']:.0f} | {r['first_tick_s']:.1f} |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "bench.json")
