@@ -19,6 +19,8 @@ def foothold_reference(base_position: np.ndarray, yaw: float, nominal_feet_body:
     velocities; ``velocity`` is a moving average, so the capture-point term reacts to pushes, not to
     the oscillation within a step. Both offsets are clipped so a bad estimate cannot throw a leg far.
     """
+    if not np.isfinite(stance_duration):  # a standing gait never steps
+        stance_duration = 0.0
     rotation = yaw_matrix(yaw)[:2, :2]
     hips = base_position[None, :2] + nominal_feet_body @ rotation.T
     step = np.clip(0.5 * stance_duration * velocity_reference, -max_step_offset, max_step_offset)
