@@ -29,6 +29,20 @@ def _require(ok: bool, key: str, message: str, value: object) -> None:
         raise ConfigError(f"{key} {message} (got {value!r})")
 
 
+def _is_non_negative_number(text: str) -> bool:
+    try:
+        return float(text) >= 0
+    except ValueError:
+        return False
+
+
+def latency_seconds(latency: str) -> float | None:
+    """A fixed latency in seconds, or None for "measured"; "none" is zero."""
+    if latency == "measured":
+        return None
+    return 0.0 if latency == "none" else float(latency) / 1000.0
+
+
 @dataclass
 class RobotConfig:
     """A robot description and the few numbers that cannot be read from it."""
@@ -121,6 +135,9 @@ class ControllerConfig:
     naive_uniform_range: float = 10.0  # [N] naive: last third, uniform in +-range
     num_elites: int = 10  # CEM
     compile: bool = False  # torch.compile the rollout and cost (the eager path stays the reference)
+    # When a solve's forces reach the legs, in simulated time: "none" (at once, the simulation waits for
+    # the controller), "measured" (after the solve's wall time), or a fixed number of milliseconds.
+    latency: str = "none"
     # Gait frequency adaptation (sampling MPCs): each sample also carries a step frequency.
     gait_adaptation: bool = False
     step_frequencies: list[float] = field(default_factory=lambda: [1.3, 2.0, 2.4])  # [Hz] the sampled set
@@ -141,6 +158,8 @@ class ControllerConfig:
         _require(self.force_min >= 0, "controller.force_min", "must be non-negative", self.force_min)
         _require(self.force_max_ratio > 0, "controller.force_max_ratio", "must be positive",
                  self.force_max_ratio)
+        _require(self.latency in ("none", "measured") or _is_non_negative_number(self.latency), "controller.latency",
+                 "must be none, measured or a non-negative number of milliseconds", self.latency)
         _require(self.inertia in INERTIA_MODELS, "controller.inertia", f"must be one of {INERTIA_MODELS}",
                  self.inertia)
         _require(self.num_samples >= 1, "controller.num_samples", "must be a positive integer", self.num_samples)

@@ -19,7 +19,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadsbs.config import CONTROLLER_NAMES, SAMPLING_CONTROLLERS, Config, ControllerConfig, GaitConfig
+from quadsbs.config import (
+    CONTROLLER_NAMES,
+    SAMPLING_CONTROLLERS,
+    Config,
+    ControllerConfig,
+    GaitConfig,
+    latency_seconds,
+)
 from quadsbs.gait import GaitSchedule
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.legs.foothold import foothold_reference
@@ -67,7 +74,10 @@ def make_predictive_controller(cfg: ControllerConfig, robot: RobotModel, device:
 class LocomotionController:
     def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, horizon: int = 12,
                  dt: float = 0.02, mpc_frequency: float = 100.0, velocity_filter_time: float = 0.25,
-                 max_pose_lag: float = 0.1):
+                 max_pose_lag: float = 0.1, latency: float | None = 0.0, torque_period: float = 0.002):
+        """``latency``: seconds from a solve until its forces act (None: the solve's measured wall time),
+        rounded up to whole ``torque_period`` steps; the previous forces hold meanwhile, as on a robot.
+        """
         self.robot = robot
         self.gait_config = gait
         self.mpc = mpc
@@ -77,7 +87,9 @@ class LocomotionController:
         self._velocity_filter_time = velocity_filter_time
         self.max_pose_lag = max_pose_lag  # [m] and [rad]
         self._limits = robot.torque_limits * robot.config.torque_limit_scale
+        self.latency, self.torque_period = latency, torque_period
         self.torque_fallbacks = 0
+        self.overruns = 0  # solves whose latency exceeded the MPC period
         self.reset()
 
     @classmethod
@@ -87,13 +99,15 @@ class LocomotionController:
         gait = cfg.gait
         if c.gait_adaptation:  # start at the nominal rate the sampler regularises towards
             gait = dataclasses.replace(gait, step_frequency=c.nominal_step_frequency)
-        return cls(robot, gait, mpc, horizon=c.horizon, dt=c.dt, mpc_frequency=c.frequency)
+        return cls(robot, gait, mpc, horizon=c.horizon, dt=c.dt, mpc_frequency=c.frequency,
+                   latency=latency_seconds(c.latency), torque_period=cfg.sim_dt)
 
     def reset(self) -> None:
         self.gait = GaitSchedule(self.gait_config)
         self._last_time: float | None = None
         self._next_mpc_time = -np.inf
         self._forces = np.zeros((4, 3))
+        self._incoming: tuple[float, np.ndarray] | None = None  # (time they act, forces) of a solve in flight
         self._lift_off = np.zeros((4, 3))
         self._previous_contact = np.ones(4, dtype=bool)
         self._average_velocity: np.ndarray | None = None
@@ -126,6 +140,7 @@ class LocomotionController:
         targets = np.column_stack([foothold_reference(
             state.base_position, euler[2], self.robot.nominal_foot_positions[:, :2], self.gait.stance_duration,
             reference.velocity[:2], self._average_velocity[:2], state.base_position[2]), self._lift_off[:, 2]])
+        self._land_forces(time)
         solution = None
         if time >= self._next_mpc_time - 1e-9:
             self._next_mpc_time = time + self.mpc_period
@@ -139,9 +154,15 @@ class LocomotionController:
                 gait_phases=self.gait.phases.copy(),
                 duty_factor=self.gait.duty_factor,
             ))
-            self._forces = solution.forces
+            delay = solution.solve_time if self.latency is None else self.latency
+            steps = int(np.ceil(delay / self.torque_period - 1e-9))
+            self._incoming = (time + steps * self.torque_period, solution.forces)
+            if delay > self.mpc_period:
+                self.overruns += 1
+                self._next_mpc_time = self._incoming[0]  # the controller is busy until then
             if solution.step_frequency is not None:
                 self._pending_frequency = solution.step_frequency
+            self._land_forces(time)  # with no latency they act at once
         self._apply_pending_frequency(contact)
         torques = self._leg_torques(legs, contact, targets, state.joint_velocities)
         torque_fallback = not np.all(np.isfinite(torques))
@@ -154,6 +175,10 @@ class LocomotionController:
         self.last = TickInfo(contact=contact, forces=np.where(contact[:, None], self._forces, 0.0), mpc=solution,
                              torque_fallback=torque_fallback)
         return np.clip(torques, -self._limits, self._limits)
+
+    def _land_forces(self, time: float) -> None:
+        if self._incoming is not None and time >= self._incoming[0] - 1e-9:
+            self._forces, self._incoming = self._incoming[1], None
 
     def _apply_pending_frequency(self, contact: np.ndarray) -> None:
         """Switch to the MPC's step frequency only while all four feet are in stance.

@@ -51,6 +51,7 @@ def main(dict_cfg: DictConfig) -> None:
              cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate, cfg.duration)
     result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration))
     metrics = episode_metrics(result, robot.nominal_height, cfg.duration)
+    metrics["latency"] = cfg.controller.latency
     arrays = result.log.arrays()
     s = cfg.scenario
     push = (s.wrench_start, s.wrench_start + s.wrench_duration) if s.wrench_duration > 0 else None

@@ -79,3 +79,43 @@ def test_sampling_controllers_trot(config, robot_named, controller):
     late = a["time"] > 1.5
     assert abs(a["base_velocity_yaw"][late, 0].mean() - 0.5) < 0.1
     assert result.mpc_fallbacks == 0
+
+
+def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_named):
+    from quadsbs.mpc.base import MPCSolution, PredictiveController
+
+    class CountingMPC(PredictiveController):
+        """Our own interface: the n-th solve answers n newtons on every foot, vertically."""
+
+        calls = 0
+
+        def _solve(self, problem):
+            CountingMPC.calls += 1
+            forces = np.zeros((4, 3))
+            forces[:, 2] = CountingMPC.calls
+            return MPCSolution(forces, 0.0, "ok")
+
+        def reset(self):
+            pass
+
+    robot = robot_named("aliengo")
+    cfg = config("gait=stand")
+    controller = LocomotionController(robot, cfg.gait, CountingMPC(robot.mass), latency=0.015, torque_period=0.002)
+    state = World(robot).state()
+    seen = []
+    for step in range(20):
+        controller.compute_torques(state, VelocityCommand(), step * 0.002)
+        seen.append(controller.last.forces[0, 2])
+    # Solve 1 at t = 0 lands at 16 ms (15 ms rounded up to torque steps); the controller is busy until
+    # then, so solve 2 starts at 16 ms and lands at 32 ms; solve 3 starts at 32 ms.
+    assert seen == [0.0] * 8 + [1.0] * 8 + [2.0] * 4, seen
+    assert controller.overruns == 3
+
+
+def test_latency_setting_is_checked(config):
+    from quadsbs.config import ConfigError
+
+    assert config("controller.latency=measured").controller.latency == "measured"
+    assert config("controller.latency=4.5").controller.latency == "4.5"
+    with pytest.raises(ConfigError, match="controller.latency"):
+        config("controller.latency=soon")

@@ -40,6 +40,7 @@ class EpisodeResult:
     mpc_fallbacks: int
     torque_fallbacks: int
     wall_time: float
+    overruns: int = 0  # solves slower than the MPC period (with a latency model on)
 
 
 def scenario_wrench(cfg: Config, time: float) -> np.ndarray:
@@ -89,4 +90,4 @@ def run_episode(cfg: Config, robot: RobotModel | None = None,
             break
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason,
                          mpc_fallbacks=controller.mpc.fallbacks, torque_fallbacks=controller.torque_fallbacks,
-                         wall_time=wall.perf_counter() - start)
+                         wall_time=wall.perf_counter() - start, overruns=controller.overruns)
