@@ -106,7 +106,8 @@ class LocomotionController:
         self.gait = GaitSchedule(self.gait_config)
         self._last_time: float | None = None
         self._next_mpc_time = -np.inf
-        self._forces = np.zeros((4, 3))
+        # Until the first solve lands (with a latency model), stand on the weight shared over four legs.
+        self._forces = safe_forces(np.ones(4, dtype=bool), self.robot.weight)
         self._incoming: tuple[float, np.ndarray] | None = None  # (time they act, forces) of a solve in flight
         self._lift_off = np.zeros((4, 3))
         self._previous_contact = np.ones(4, dtype=bool)

@@ -106,9 +106,10 @@ def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_n
     for step in range(20):
         controller.compute_torques(state, VelocityCommand(), step * 0.002)
         seen.append(controller.last.forces[0, 2])
-    # Solve 1 at t = 0 lands at 16 ms (15 ms rounded up to torque steps); the controller is busy until
-    # then, so solve 2 starts at 16 ms and lands at 32 ms; solve 3 starts at 32 ms.
-    assert seen == [0.0] * 8 + [1.0] * 8 + [2.0] * 4, seen
+    # Until solve 1 lands the legs share the weight. Solve 1 at t = 0 lands at 16 ms (15 ms rounded up to
+    # torque steps); the controller is busy until then, so solve 2 starts at 16 ms and lands at 32 ms;
+    # solve 3 starts at 32 ms.
+    np.testing.assert_allclose(seen, [robot.weight / 4] * 8 + [1.0] * 8 + [2.0] * 4)
     assert controller.overruns == 3
 
 

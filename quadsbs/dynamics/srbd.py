@@ -94,14 +94,19 @@ def world_to_body(euler: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
     return torch.stack([x, y, z], dim=-1)
 
 
+def _times_matrix(vectors: torch.Tensor, matrix: torch.Tensor) -> torch.Tensor:
+    """matrix @ v for (..., 3) vectors, as a broadcast product: no matmul, so torch.compile can fuse it."""
+    return (vectors.unsqueeze(-2) * matrix).sum(dim=-1)
+
+
 def derivative_from_wrench(body: RigidBody, position: torch.Tensor, velocity: torch.Tensor, euler: torch.Tensor,
                            rate: torch.Tensor, force: torch.Tensor, moment: torch.Tensor
                            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """(p', v', Theta', w') under a total ``force`` and a ``moment`` about the world origin, all (..., 3)."""
     acceleration = force / body.mass + body.gravity
     torque_body = world_to_body(euler, moment - torch.linalg.cross(position, force, dim=-1))  # about the CoM
-    momentum = rate @ body.inertia.T
-    rate_dot = (torque_body - torch.linalg.cross(rate, momentum, dim=-1)) @ body.inertia_inverse.T
+    momentum = _times_matrix(rate, body.inertia)
+    rate_dot = _times_matrix(torque_body - torch.linalg.cross(rate, momentum, dim=-1), body.inertia_inverse)
     return velocity, acceleration, euler_rates(euler, rate), rate_dot
 
 

@@ -124,9 +124,9 @@ class SamplingMPC(PredictiveController):
             ref = reference[k]
             euler_error = euler - ref[6:9]
             yaw_error = torch.remainder(euler_error[:, 2:] + torch.pi, 2 * torch.pi) - torch.pi  # yaw wraps
-            euler_error = torch.cat([euler_error[:, :2], yaw_error], dim=1)
-            cost = (cost + (position - ref[0:3]).square() @ w[0:3] + (velocity - ref[3:6]).square() @ w[3:6]
-                    + euler_error.square() @ w[6:9] + (rate - ref[9:12]).square() @ w[9:12])
+            error = torch.cat([position - ref[0:3], velocity - ref[3:6], euler_error[:, :2], yaw_error,
+                               rate - ref[9:12]], dim=1)
+            cost = cost + (error.square() * w).sum(dim=1)
         cost = cost + (forces * forces).sum(dim=(1, 2)) @ self.force_weights
         # Knots of a leg in swing do not change the forces; without this term they would random-walk
         # and hand a wild warm start to the leg's next stance.
