@@ -26,8 +26,6 @@ class LegDynamics:
     mass_matrices: np.ndarray  # (4, 3, 3) joint-space inertia block of each leg
     nonlinear_torques: np.ndarray  # (4, 3) Coriolis, centrifugal and gravity torques h of each leg
     foot_bias_accelerations: np.ndarray  # (4, 3) Jdot qdot: foot acceleration at zero joint acceleration
-    com_position: np.ndarray  # (3,) world
-    com_velocity: np.ndarray  # (3,) world
 
 
 class LegKinematics:
@@ -58,16 +56,9 @@ class LegKinematics:
         pin.framesForwardKinematics(self.model, self.data, q)
         return np.array([self.data.oMf[f].translation for f in self._foot_frames])
 
-    def foot_jacobians(self, q: np.ndarray) -> np.ndarray:
-        """(4, 3, nv) world-aligned linear Jacobians of the feet over all generalised velocities."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        return np.array([pin.getFrameJacobian(self.model, self.data, f, _WORLD_ALIGNED)[:3]
-                         for f in self._foot_frames])
-
     def evaluate(self, q: np.ndarray, v: np.ndarray) -> LegDynamics:
         model, data = self.model, self.data
-        pin.computeAllTerms(model, data, q, v)  # M, h (nle), joint Jacobians, CoM and its velocity
+        pin.computeAllTerms(model, data, q, v)  # M, h (nle) and the joint Jacobians
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))  # zero acceleration: bias terms
         pin.updateFramePlacements(model, data)
         mass = np.triu(data.M) + np.triu(data.M, 1).T  # Pinocchio fills the upper triangle
@@ -84,6 +75,5 @@ class LegKinematics:
         return LegDynamics(
             foot_positions=np.array(feet), foot_velocities=np.array(velocities), jacobians=np.array(jacobians),
             mass_matrices=np.array(masses), nonlinear_torques=np.array(nle),
-            foot_bias_accelerations=np.array(bias), com_position=data.com[0].copy(),
-            com_velocity=data.vcom[0].copy(),
+            foot_bias_accelerations=np.array(bias),
         )
