@@ -103,3 +103,22 @@ def test_world_starts_standing_on_its_feet(robot_named):
         world.step(np.zeros(12))
     assert world.termination() is None
     assert world.foot_contacts().all()
+
+
+def test_a_collapsed_robot_terminates(robot_named):
+    world = World(robot_named("aliengo"))
+    reason = None
+    for _ in range(1500):  # 3 s without torques
+        world.step(np.zeros(12))
+        reason = world.termination()
+        if reason:
+            break
+    assert reason is not None
+
+
+def test_soft_feet_sinking_into_the_ground_are_still_feet(config, robot_named):
+    """go1's feet are soft: its shanks touch the ground right at the foot, which must not end the episode."""
+    from quadsbs.experiments.episode import run_episode
+
+    result = run_episode(config("robot=go1", "duration=0.5"), robot_named("go1"))
+    assert result.fall_reason is None

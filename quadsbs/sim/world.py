@@ -52,6 +52,7 @@ class World:
         self._floor = m.geom("floor").id
         self.foot_bodies = np.array([m.body(name).id for name in cfg.feet])
         self._foot_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in set(self.foot_bodies)}
+        self._foot_radius = max(m.geom_rbound[g] for g in self._foot_geoms)
         self.wrench = np.zeros(6)  # world-frame force and torque on the base, held until changed
         self.reset()
 
@@ -105,10 +106,13 @@ class World:
     def termination(self) -> str | None:
         """Why the episode must end now, or None: a non-foot body on the ground, too low, or tipped over."""
         d = self.data
+        feet = d.xpos[self.foot_bodies]
         for c in d.contact[: d.ncon]:
             if self._floor in (c.geom1, c.geom2):
                 other = c.geom2 if c.geom1 == self._floor else c.geom1
-                if other not in self._foot_geoms:
+                # A shank touching the ground right at its foot is the foot (go1's soft feet sink ~2 cm).
+                at_foot = np.linalg.norm(feet - c.pos, axis=1).min() < 2 * self._foot_radius
+                if other not in self._foot_geoms and not at_foot:
                     return f"body '{self.model.body(self.model.geom_bodyid[other]).name}' touched the ground"
         height = d.qpos[self._base_qpos + 2]
         if height < 0.4 * self.robot.nominal_height:
