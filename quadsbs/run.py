@@ -16,8 +16,8 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from quadsbs.config import ConfigError, register_configs, to_config
-from quadsbs.experiments.episode import run_episode
-from quadsbs.experiments.metrics import episode_metrics, step_frequency_summary, write_json_atomic
+from quadsbs.experiments.episode import push_interval, run_episode
+from quadsbs.experiments.metrics import episode_metrics, write_json_atomic
 from quadsbs.experiments.plots import plot_episode
 from quadsbs.robots.description import load_robot
 
@@ -50,21 +50,14 @@ def main(dict_cfg: DictConfig) -> None:
              robot.name, cfg.gait.name, cfg.controller.name, cfg.scenario.name,
              cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate, cfg.duration)
     result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration))
-    metrics = episode_metrics(result, robot.nominal_height, cfg.duration)
-    metrics["latency"] = cfg.controller.latency
-    arrays = result.log.arrays()
-    s = cfg.scenario
-    push = (s.wrench_start, s.wrench_start + s.wrench_duration) if s.wrench_duration > 0 else None
-    nominal_frequency = cfg.controller.nominal_step_frequency if cfg.controller.gait_adaptation else None
-    if nominal_frequency is not None and len(arrays["time"]):
-        metrics["step_frequency"] = step_frequency_summary(arrays["time"], arrays["step_frequency"],
-                                                           nominal_frequency, push)
-    np.savez_compressed(out_dir / "timeseries.npz", **arrays)
+    metrics = episode_metrics(result, cfg, robot.nominal_height)
+    np.savez_compressed(out_dir / "timeseries.npz", **result.log.arrays())
     write_json_atomic(out_dir / "metrics.json", metrics)
     if cfg.plots:
         adaptive = " + gait adaptation" if cfg.controller.gait_adaptation else ""
         title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}{adaptive}"
-        plot_episode(result.log, out_dir, title, robot.nominal_height, push, nominal_frequency)
+        nominal_frequency = cfg.controller.nominal_step_frequency if cfg.controller.gait_adaptation else None
+        plot_episode(result.log, out_dir, title, robot.nominal_height, push_interval(cfg), nominal_frequency)
     log.info(summary(metrics))
     log.info("outputs in %s", out_dir)
 

@@ -29,7 +29,7 @@ def test_aliengo_trots_and_tracks_the_command(config, robot_named):
 def test_stand_holds_its_place(config, robot_named):
     cfg = config("gait=stand", "command.vx=0", "duration=2.0")
     result = run_episode(cfg, robot_named("aliengo"))
-    metrics = episode_metrics(result, 0.35, 2.0)
+    metrics = episode_metrics(result, cfg, 0.35)
     assert not metrics["fell"]
     assert metrics["base_drift"] < 0.02
 

@@ -72,6 +72,14 @@ def test_world_to_body_is_the_transposed_rotation():
     torch.testing.assert_close(world_to_body(euler, vector), expected)
 
 
+def test_torch_and_numpy_rotations_agree():
+    from quadsbs.geometry import rotation_from_euler
+
+    euler = torch.randn(10, 3, generator=torch.Generator().manual_seed(4), dtype=torch.float64)
+    for e, r in zip(euler, rotation_matrix(euler), strict=True):
+        np.testing.assert_allclose(r.numpy(), rotation_from_euler(e.numpy()), atol=1e-12)
+
+
 def test_standing_forces_hold_the_body_still():
     b = body()
     state = random_states(1)[0] * 0

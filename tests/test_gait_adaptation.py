@@ -56,7 +56,9 @@ def test_frequency_changes_only_in_full_stance_without_phase_jumps(config, robot
 
 
 def test_regulariser_makes_the_nominal_frequency_win_when_all_else_is_equal(config, robot_named):
-    cfg = config("controller=naive", "controller.gait_adaptation=true", "controller.num_samples=64")
+    # Nominal last in the set: with the regulariser off, the tie would go to the first stratum (2.4 Hz).
+    cfg = config("controller=naive", "controller.gait_adaptation=true", "controller.num_samples=64",
+                 "controller.step_frequencies=[2.4,2.0,1.3]")
     robot = robot_named("aliengo")
 
     class IndifferentMPC(SamplingMPC):
@@ -89,3 +91,33 @@ def test_schedule_stance_and_swing_times_follow_the_frequency(config):
         gait.set_step_frequency(f)
         assert gait.stance_duration == pytest.approx(0.65 / f)
         assert gait.swing_duration == pytest.approx(0.35 / f)
+
+
+def test_regulariser_off_lets_the_tie_go_elsewhere(config, robot_named):
+    """The control case of the test above: without rho the nominal frequency does not win by itself."""
+    cfg = config("controller=naive", "controller.gait_adaptation=true", "controller.num_samples=64",
+                 "controller.step_frequencies=[2.4,2.0,1.3]", "controller.frequency_weight=0")
+    robot = robot_named("aliengo")
+
+    class IndifferentMPC(SamplingMPC):
+        def rollout(self, params, x0, feet, contact, reference):
+            return torch.zeros(params.shape[0]), self.forces(params, contact)
+
+    from tests.test_sampling import problem
+
+    p = problem(robot, cfg)
+    p.gait_phases, p.duty_factor = np.array([0.5, 0.0, 0.0, 0.5]), 0.65
+    assert IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia).solve(p).step_frequency != 1.3
+
+
+def test_step_frequency_summary_times_the_return_to_nominal():
+    from quadsbs.experiments.metrics import step_frequency_summary
+
+    time = np.arange(0, 10, 0.01)
+    frequency = np.where((time >= 2.1) & (time < 6.0), 2.4, 1.3)
+    summary = step_frequency_summary(time, frequency, 1.3, push=(2.0, 5.0))
+    assert summary["max_during_push"] == 2.4
+    assert summary["back_to_nominal_after_push_s"] == pytest.approx(1.0)
+    assert summary["share_at_nominal"] == pytest.approx(1 - 3.9 / 10, abs=0.01)
+    stuck = step_frequency_summary(time, np.where(time >= 2.1, 2.4, 1.3), 1.3, push=(2.0, 5.0))
+    assert stuck["back_to_nominal_after_push_s"] is None

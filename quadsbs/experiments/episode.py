@@ -43,10 +43,16 @@ class EpisodeResult:
     overruns: int = 0  # solves slower than the MPC period (with a latency model on)
 
 
-def scenario_wrench(cfg: Config, time: float) -> np.ndarray:
+def push_interval(cfg: Config) -> tuple[float, float] | None:
+    """(start, end) [s] of the scenario's wrench, or None when it has none."""
     s = cfg.scenario
-    active = s.wrench_duration > 0 and s.wrench_start <= time < s.wrench_start + s.wrench_duration
-    return np.asarray(s.wrench, dtype=float) if active else np.zeros(6)
+    return (s.wrench_start, s.wrench_start + s.wrench_duration) if s.wrench_duration > 0 else None
+
+
+def scenario_wrench(cfg: Config, time: float) -> np.ndarray:
+    push = push_interval(cfg)
+    active = push is not None and push[0] <= time < push[1]
+    return np.asarray(cfg.scenario.wrench, dtype=float) if active else np.zeros(6)
 
 
 def run_episode(cfg: Config, robot: RobotModel | None = None,

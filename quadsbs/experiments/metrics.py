@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from quadsbs.experiments.episode import EpisodeResult
+from quadsbs.config import Config
+from quadsbs.experiments.episode import EpisodeResult, push_interval
 
 
 def _distribution_ms(seconds: np.ndarray) -> dict[str, float | None]:
@@ -44,18 +45,18 @@ def step_frequency_summary(time: np.ndarray, frequency: np.ndarray, nominal: flo
     return summary
 
 
-def episode_metrics(result: EpisodeResult, nominal_height: float, duration: float) -> dict[str, Any]:
+def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -> dict[str, Any]:
     """Tracking errors are means over every MPC tick of |base velocity - command| in the yaw-aligned frame."""
     a = result.log.arrays()
     velocity, command = a["base_velocity_yaw"], a["command"]
     error = np.abs(velocity - command) if len(velocity) else np.full((1, 3), np.nan)
     positions = a["base_position"]
     fell = result.fall_reason is not None
-    return {
+    metrics = {
         "fell": fell,
         "fall_time": result.sim_time if fell else None,
         "fall_reason": result.fall_reason,
-        "duration": duration,
+        "duration": cfg.duration,
         "sim_time": result.sim_time,
         "wall_time": result.wall_time,
         "real_time_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
@@ -71,7 +72,12 @@ def episode_metrics(result: EpisodeResult, nominal_height: float, duration: floa
         "fallbacks": result.mpc_fallbacks + result.torque_fallbacks,
         "mpc_fallbacks": result.mpc_fallbacks,
         "torque_fallbacks": result.torque_fallbacks,
+        "latency": cfg.controller.latency,
     }
+    if cfg.controller.gait_adaptation and len(a["time"]):
+        metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"],
+                                                           cfg.controller.nominal_step_frequency, push_interval(cfg))
+    return metrics
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
