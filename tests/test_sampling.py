@@ -7,6 +7,7 @@ from quadsbs.controller import make_predictive_controller
 from quadsbs.gait import GaitSchedule
 from quadsbs.mpc.base import MPCProblem, Reference, RigidBodyState, reference_states
 from quadsbs.mpc.forces import clip_to_friction_box, project_to_friction_cone, spline_matrix
+from quadsbs.mpc.noise import NoiseStream
 from quadsbs.mpc.optimizers import MPPIOptimizer, NaiveOptimizer
 
 MU, F_MIN, F_MAX = 0.5, 5.0, 240.0
@@ -82,7 +83,7 @@ def test_sampling_controllers_improve_on_a_static_problem(config, robot_named, n
     x0, feet, contact, reference = tensors(mpc, p)
     zero = mpc.rollout(torch.zeros(1, mpc.optimizer.dim), x0, feet, contact, reference)[0].item()
     for _ in range(30):
-        samples = mpc.optimizer.sample(mpc.generator)
+        samples = mpc.optimizer.sample(NoiseStream(mpc.noise.next_key()))
         costs, _ = mpc.rollout(samples, x0, feet, contact, reference)
         mpc.optimizer.update(samples, costs)
     best = mpc.rollout(mpc.optimizer.mean[None], x0, feet, contact, reference)[0].item()
@@ -96,7 +97,7 @@ def test_naive_never_gets_worse_on_a_static_problem(config, robot_named):
     x0, feet, contact, reference = tensors(mpc, problem(robot, cfg))
     previous = np.inf
     for _ in range(20):
-        samples = mpc.optimizer.sample(mpc.generator)
+        samples = mpc.optimizer.sample(NoiseStream(mpc.noise.next_key()))
         assert torch.equal(samples[0], mpc.optimizer.mean)  # the previous mean is always a sample
         costs, _ = mpc.rollout(samples, x0, feet, contact, reference)
         mpc.optimizer.update(samples, costs)
@@ -109,7 +110,7 @@ def test_batched_rollout_equals_single_sample_rollouts(config, robot_named):
     robot = robot_named("aliengo")
     mpc = make_predictive_controller(cfg.controller, robot, dtype="float64")
     x0, feet, contact, reference = tensors(mpc, problem(robot, cfg))
-    samples = mpc.optimizer.sample(mpc.generator)
+    samples = mpc.optimizer.sample(NoiseStream(mpc.noise.next_key()))
     costs, forces = mpc.rollout(samples, x0, feet, contact, reference)
     for i in range(16):
         cost, force = mpc.rollout(samples[i:i + 1], x0, feet, contact, reference)
@@ -167,24 +168,26 @@ def test_cuda_matches_cpu_under_the_same_seed(config, robot_named):
     gpu = make_predictive_controller(cfg.controller, robot, device="cuda", dtype="float64", seed=5)
     p = problem(robot, cfg)
     # The generators differ between devices, so feed the CPU samples to both rollouts.
-    samples = cpu.optimizer.sample(cpu.generator)
+    samples = cpu.optimizer.sample(NoiseStream(cpu.noise.next_key()))
     cost_cpu, _ = cpu.rollout(samples, *tensors(cpu, p))
     cost_gpu, _ = gpu.rollout(samples.cuda(), *tensors(gpu, p))
     torch.testing.assert_close(cost_gpu.cpu(), cost_cpu, rtol=1e-9, atol=1e-6)
     assert np.all(np.isfinite(gpu.solve(p).forces))
 
 
-def test_compiled_rollout_gives_the_eager_costs(config, robot_named):
-    """torch.compile of the rollout: same costs to float32 tolerance for the same samples."""
-    cfg = config("controller=naive", "controller.num_samples=256", "controller.compile=true")
+def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_named):
+    """torch.compile of sampling + rollout + cost: same samples, costs and solution as eager for the same seed."""
+    overrides = ("controller=naive", "controller.num_samples=256")
     robot = robot_named("aliengo")
-    mpc = make_predictive_controller(cfg.controller, robot, seed=7)
-    p = problem(robot, cfg)
-    inputs = tensors(mpc, p)
-    samples = 5 * torch.randn(256, mpc.optimizer.dim, generator=torch.Generator().manual_seed(0))
-    eager = mpc.rollout(samples, *inputs)[0]
-    compiled = mpc._costs(samples, *inputs)
-    torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-3)
-    twin = make_predictive_controller(config("controller=naive", "controller.num_samples=256").controller, robot,
-                                      seed=7)
-    np.testing.assert_allclose(mpc.solve(p).forces, twin.solve(p).forces, rtol=1e-3, atol=1e-2)
+    compiled = make_predictive_controller(config(*overrides, "controller.compile=true").controller, robot, seed=7)
+    eager = make_predictive_controller(config(*overrides).controller, robot, seed=7)
+    p = problem(robot, config(*overrides))
+    key = compiled.noise.next_key()
+    inputs = (*tensors(compiled, p), None, None)
+    samples, costs, _ = compiled._evaluate(key, *inputs)
+    eager_samples, eager_costs, _ = eager.evaluate(key, *inputs)
+    torch.testing.assert_close(samples, eager_samples)
+    torch.testing.assert_close(costs, eager_costs, rtol=1e-4, atol=1e-3)
+    compiled.reset()
+    for _ in range(3):
+        np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)

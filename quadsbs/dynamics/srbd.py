@@ -29,14 +29,20 @@ class RigidBody:
     inertia: torch.Tensor  # (3, 3) body frame
     inertia_inverse: torch.Tensor  # (3, 3)
     gravity: torch.Tensor  # (3,)
+    # The same matrices as Python floats: constants that torch.compile bakes into the rollout kernel.
+    inertia_values: tuple[tuple[float, ...], ...] = ()
+    inertia_inverse_values: tuple[tuple[float, ...], ...] = ()
 
     @classmethod
     def create(cls, mass: float, inertia, device: torch.device | str = "cpu",
                dtype: torch.dtype = torch.float32) -> RigidBody:
         inertia = torch.as_tensor(inertia, dtype=torch.float64)
+        inverse = torch.linalg.inv(inertia)
         return cls(mass=float(mass), inertia=inertia.to(device=device, dtype=dtype),
-                   inertia_inverse=torch.linalg.inv(inertia).to(device=device, dtype=dtype),
-                   gravity=torch.tensor([0.0, 0.0, -GRAVITY], device=device, dtype=dtype))
+                   inertia_inverse=inverse.to(device=device, dtype=dtype),
+                   gravity=torch.tensor([0.0, 0.0, -GRAVITY], device=device, dtype=dtype),
+                   inertia_values=tuple(map(tuple, inertia.tolist())),
+                   inertia_inverse_values=tuple(map(tuple, inverse.tolist())))
 
 
 def rotation_matrix(euler: torch.Tensor) -> torch.Tensor:
@@ -65,22 +71,6 @@ def contact_wrench(forces: torch.Tensor, contact: torch.Tensor,
     """Total force and moment about the world origin, (..., 3) each, of the active foot forces."""
     active = forces * contact.unsqueeze(-1)
     return active.sum(dim=-2), torch.linalg.cross(feet.expand_as(active), active, dim=-1).sum(dim=-2)
-
-
-def wrench_map(feet: torch.Tensor) -> torch.Tensor:
-    """(12, 6) matrix W with [total force, moment about the origin] = forces.flatten(-2) @ W.
-
-    With the feet fixed over the horizon the wrench is linear in the forces, so one matrix product
-    replaces four cross products at every step of every rollout.
-    """
-    eye = torch.eye(3, dtype=feet.dtype, device=feet.device)
-    blocks = []
-    for foot in feet:
-        skew = torch.zeros(3, 3, dtype=feet.dtype, device=feet.device)
-        skew[0, 1], skew[0, 2], skew[1, 2] = -foot[2], foot[1], -foot[0]
-        skew = skew - skew.T
-        blocks.append(torch.cat([eye, skew], dim=0).T)  # (3, 6): f -> [f, r x f]
-    return torch.cat(blocks, dim=0)
 
 
 def world_to_body(euler: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
@@ -121,3 +111,41 @@ def step(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, contact: to
          feet: torch.Tensor, dt: float) -> torch.Tensor:
     """One explicit-Euler step (the reference implementation's integrator)."""
     return state + dt * derivative(body, state, forces, contact, feet)
+
+
+def rollout(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: torch.Tensor, dt: float) -> torch.Tensor:
+    """States (N, 12, K) after each of N explicit-Euler steps (the same integrator as ``step``).
+
+    Samples are the last dimension throughout, so every operation runs over contiguous K-vectors:
+    ``state`` (12,) or (12, K), ``forces`` (N, 4, 3, K) world-frame foot forces already zero in swing,
+    ``feet`` (4, 3), fixed over the horizon. The step is written as scalar expressions of K-vectors,
+    which torch.compile turns into one loop over samples with the horizon unrolled inside.
+    """
+    horizon, k = forces.shape[0], forces.shape[-1]
+    state = state.reshape(12, -1).expand(12, k)
+    total = forces.sum(dim=1)  # (N, 3, K)
+    moment = torch.linalg.cross(feet[None, :, :, None], forces, dim=2).sum(dim=1)  # about the world origin
+    m, (_, _, g) = body.mass, body.gravity.unbind(0)
+    (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = body.inertia_values
+    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = body.inertia_inverse_values
+    px, py, pz, vx, vy, vz, roll, pitch, yaw, wx, wy, wz = state.unbind(0)
+    states = []
+    for n in range(horizon):
+        fx, fy, fz = total[n].unbind(0)
+        mx, my, mz = moment[n].unbind(0)
+        tx, ty, tz = mx - (py * fz - pz * fy), my - (pz * fx - px * fz), mz - (px * fy - py * fx)  # about the CoM
+        cr, cp, cy = torch.cos(roll), torch.cos(pitch), torch.cos(yaw)
+        sr, sp, sy = torch.sin(roll), torch.sin(pitch), torch.sin(yaw)
+        tx, ty = cy * tx + sy * ty, cy * ty - sy * tx  # R^T: undo yaw, then pitch, then roll
+        tx, tz = cp * tx - sp * tz, sp * tx + cp * tz
+        ty, tz = cr * ty + sr * tz, cr * tz - sr * ty
+        hx, hy, hz = i00 * wx + i01 * wy + i02 * wz, i10 * wx + i11 * wy + i12 * wz, i20 * wx + i21 * wy + i22 * wz
+        ux, uy, uz = tx - (wy * hz - wz * hy), ty - (wz * hx - wx * hz), tz - (wx * hy - wy * hx)  # tau - w x I w
+        lever = (sr * wy + cr * wz) / cp
+        px, py, pz = px + dt * vx, py + dt * vy, pz + dt * vz
+        vx, vy, vz = vx + (dt / m) * fx, vy + (dt / m) * fy, vz + dt * (fz / m + g)
+        roll, pitch, yaw = roll + dt * (wx + lever * sp), pitch + dt * (cr * wy - sr * wz), yaw + dt * lever
+        wx, wy, wz = (wx + dt * (j00 * ux + j01 * uy + j02 * uz), wy + dt * (j10 * ux + j11 * uy + j12 * uz),
+                      wz + dt * (j20 * ux + j21 * uy + j22 * uz))
+        states.append(torch.stack([px, py, pz, vx, vy, vz, roll, pitch, yaw, wx, wy, wz]))
+    return torch.stack(states)

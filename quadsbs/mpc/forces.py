@@ -28,15 +28,16 @@ def spline_matrix(num_knots: int, times: np.ndarray, knot_span: tuple[float, flo
     return spline(np.clip(times, knots[0], knots[-1]))
 
 
-def project_to_friction_cone(forces: torch.Tensor, mu: float, f_min: float, f_max: float) -> torch.Tensor:
-    """Exact Euclidean projection of (..., 3) forces onto {f_min <= f_z <= f_max, |f_xy| <= mu f_z}.
+def project_to_friction_cone(forces: torch.Tensor, mu: float, f_min: float, f_max: float,
+                             dim: int = -1) -> torch.Tensor:
+    """Exact Euclidean projection of forces (x, y, z along ``dim``) onto {f_min <= f_z <= f_max, |f_xy| <= mu f_z}.
 
     The projection keeps the horizontal direction, so it is computed on (radius, f_z) pairs. It lies on
     the cone's side or on one of the two disks that cut the cone: the cone-side candidate is the answer
     when its f_z is within bounds, otherwise the nearer of the two disk projections is.
     """
-    xy, z = forces[..., :2], forces[..., 2]
-    radius = torch.linalg.vector_norm(xy, dim=-1)
+    x, y, z = forces.unbind(dim)
+    radius = torch.sqrt(x * x + y * y)
     # Onto the cone's side: radius a and height a / mu with a = mu (mu r + z) / (mu^2 + 1), or the apex.
     a = (mu * (mu * radius + z) / (mu * mu + 1.0)).clamp_min(0.0)
     inside = radius <= mu * z
@@ -48,15 +49,15 @@ def project_to_friction_cone(forces: torch.Tensor, mu: float, f_min: float, f_ma
     bottom_nearer = ((radius - bottom_radius) ** 2 + (z - f_min) ** 2
                      <= (radius - top_radius) ** 2 + (z - f_max) ** 2)
     disk_radius = torch.where(bottom_nearer, bottom_radius, top_radius)
-    disk_z = torch.where(bottom_nearer, torch.full_like(z, f_min), torch.full_like(z, f_max))
+    disk_z = torch.where(bottom_nearer, f_min, f_max)
     new_radius = torch.where(side_ok, side_radius, disk_radius)
     new_z = torch.where(side_ok, side_z, disk_z)
     scale = new_radius / radius.clamp_min(1e-12)
-    return torch.cat([xy * scale.unsqueeze(-1), new_z.unsqueeze(-1)], dim=-1)
+    return torch.stack([x * scale, y * scale, new_z], dim=dim)
 
 
-def clip_to_friction_box(forces: torch.Tensor, mu: float, f_min: float, f_max: float) -> torch.Tensor:
+def clip_to_friction_box(forces: torch.Tensor, mu: float, f_min: float, f_max: float, dim: int = -1) -> torch.Tensor:
     """The reference implementation's feasibility: f_z clipped, then f_x and f_y each to +-mu f_z."""
-    z = forces[..., 2:].clamp(f_min, f_max)
-    xy = torch.maximum(torch.minimum(forces[..., :2], mu * z), -mu * z)
-    return torch.cat([xy, z], dim=-1)
+    x, y, z = forces.unbind(dim)
+    z = z.clamp(f_min, f_max)
+    return torch.stack([torch.clamp(x, -mu * z, mu * z), torch.clamp(y, -mu * z, mu * z), z], dim=dim)

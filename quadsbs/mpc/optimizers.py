@@ -11,6 +11,7 @@ from abc import ABC, abstractmethod
 import torch
 
 from quadsbs.config import ControllerConfig
+from quadsbs.mpc.noise import NoiseStream
 
 
 class SamplingOptimizer(ABC):
@@ -26,7 +27,7 @@ class SamplingOptimizer(ABC):
         """Called before a tick's iterations; the mean carries over as the warm start."""
 
     @abstractmethod
-    def sample(self, generator: torch.Generator) -> torch.Tensor:
+    def sample(self, noise: NoiseStream) -> torch.Tensor:
         """(K, D) parameter samples; sample 0 is always the current mean."""
 
     @abstractmethod
@@ -39,12 +40,10 @@ class SamplingOptimizer(ABC):
         self.mean = self.last_weights @ samples
         return self.mean
 
-    def _noise(self, generator: torch.Generator, std: torch.Tensor | float) -> torch.Tensor:
-        k = self.cfg.num_samples
-        noise = torch.randn(k, self.dim, generator=generator, device=self.device, dtype=self.dtype)
-        noise = noise * (std * self.scale)
-        noise[0] = 0.0
-        return noise
+    def _gaussian(self, noise: NoiseStream, std: torch.Tensor | float) -> torch.Tensor:
+        steps = noise.normal((self.cfg.num_samples, self.dim), self.dtype) * (std * self.scale)
+        steps[0] = 0.0
+        return steps
 
 
 class NaiveOptimizer(SamplingOptimizer):
@@ -55,17 +54,15 @@ class NaiveOptimizer(SamplingOptimizer):
     the best cost can never get worse.
     """
 
-    def sample(self, generator: torch.Generator) -> torch.Tensor:
+    def sample(self, noise: NoiseStream) -> torch.Tensor:
         k, cfg = self.cfg.num_samples, self.cfg
         small, large = k // 3, 2 * k // 3
-        noise = torch.empty(k, self.dim, device=self.device, dtype=self.dtype)
-        noise[:large].normal_(generator=generator)
-        noise[:small] *= cfg.naive_small_std
-        noise[small:large] *= cfg.naive_large_std
-        noise[large:].uniform_(-cfg.naive_uniform_range, cfg.naive_uniform_range, generator=generator)
-        noise *= self.scale
-        noise[0] = 0.0
-        return self.mean + noise
+        gaussian = noise.normal((large, self.dim), self.dtype)
+        uniform = noise.uniform((k - large, self.dim), self.dtype)
+        steps = torch.cat([gaussian[:small] * cfg.naive_small_std, gaussian[small:] * cfg.naive_large_std,
+                           (2.0 * uniform - 1.0) * cfg.naive_uniform_range]) * self.scale
+        steps[0] = 0.0
+        return self.mean + steps
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
         return torch.nn.functional.one_hot(torch.argmin(costs), costs.shape[0]).to(costs.dtype)
@@ -74,8 +71,8 @@ class NaiveOptimizer(SamplingOptimizer):
 class MPPIOptimizer(SamplingOptimizer):
     """The paper's Algorithm 4: exponential weights with temperature lambda and beta = the best cost."""
 
-    def sample(self, generator: torch.Generator) -> torch.Tensor:
-        return self.mean + self._noise(generator, self.cfg.noise_std)
+    def sample(self, noise: NoiseStream) -> torch.Tensor:
+        return self.mean + self._gaussian(noise, self.cfg.noise_std)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(-(costs - costs.min()) / self.cfg.temperature, dim=0)
@@ -95,8 +92,8 @@ class CEMOptimizer(SamplingOptimizer):
     def start_tick(self) -> None:
         self.std.fill_(self.cfg.noise_std)
 
-    def sample(self, generator: torch.Generator) -> torch.Tensor:
-        return self.mean + self._noise(generator, self.std)
+    def sample(self, noise: NoiseStream) -> torch.Tensor:
+        return self.mean + self._gaussian(noise, self.std)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
         self._elites = torch.topk(costs, self.cfg.num_elites, largest=False).indices

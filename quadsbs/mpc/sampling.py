@@ -13,6 +13,11 @@ the set and each frequency keeps its own warm-started force mean: a force plan t
 sequence is a poor start for another (measured under the lateral push: the 1.3 Hz plan scored 3x worse
 at 2.0 Hz than a plan made for 2.0 Hz), so a single shared mean never let a new frequency win.
 The chosen frequency is the best sample's.
+
+Speed: inside a tick, tensors keep the samples as their last dimension, so each operation runs over
+contiguous K-vectors. With ``compile=true`` one torch.compile'd function draws the samples (a counter
+hash, see ``noise.py``), builds and projects the forces, rolls out and scores them; the optimizer update
+and the warm start stay eager (a few small ops). The eager path runs the same code.
 """
 
 from __future__ import annotations
@@ -23,10 +28,12 @@ import numpy as np
 import torch
 
 from quadsbs.config import ControllerConfig
-from quadsbs.dynamics.srbd import RigidBody, derivative_from_wrench, wrench_map
+from quadsbs.dynamics.srbd import RigidBody
+from quadsbs.dynamics.srbd import rollout as rigid_body_rollout
 from quadsbs.gait import batched_contact_sequence
 from quadsbs.mpc.base import MPCProblem, MPCSolution, PredictiveController, reference_states
 from quadsbs.mpc.forces import clip_to_friction_box, knot_times, project_to_friction_cone, spline_matrix
+from quadsbs.mpc.noise import NoiseSource, NoiseStream
 from quadsbs.mpc.optimizers import OPTIMIZERS, SamplingOptimizer
 from quadsbs.robots.description import GRAVITY
 
@@ -47,11 +54,11 @@ class SamplingMPC(PredictiveController):
         w = cfg.weights
         self.state_weights = self._tensor(np.concatenate([w.position, w.velocity, w.orientation, w.angular_rate]))
         self.force_weights = self._tensor(w.force)
+        self._force_cost = bool(np.any(np.asarray(w.force) != 0))  # off in the sampling configs
         scale = torch.tensor([cfg.horizontal_scale, cfg.horizontal_scale, 1.0], device=self.device,
                              dtype=self.dtype)
         scale = scale[None, :, None].expand(4, 3, p).reshape(-1)
-        self.generator = torch.Generator(device=self.device)
-        self.generator.manual_seed(seed)
+        self.noise = NoiseSource(seed, self.device)
         self._feasible = project_to_friction_cone if cfg.friction_model == "cone" else clip_to_friction_box
         self.frequency_set = self._tensor(cfg.step_frequencies)
         self.nominal = self._tensor(cfg.nominal_step_frequency)
@@ -65,25 +72,13 @@ class SamplingMPC(PredictiveController):
             optimizer.scale = scale.clone()
         self._current = 0  # index of the stratum whose mean is the current solution
         # Compiled once per shape (K, N and the contact layout are fixed per controller); later ticks reuse it.
-        self._costs = torch.compile(self._rollout_costs, dynamic=False) if cfg.compile else self._rollout_costs
-
-    def _rollout_costs(self, params: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
-                       reference: torch.Tensor) -> torch.Tensor:
-        return self.rollout(params, x0, feet, contact, reference)[0]
+        self._evaluate = torch.compile(self.evaluate, dynamic=False) if cfg.compile else self.evaluate
+        self._plan = torch.compile(self.plan, dynamic=False) if cfg.compile else self.plan
 
     @property
     def optimizer(self) -> SamplingOptimizer:
         """The optimizer holding the current solution."""
         return self.optimizers[self._current]
-
-    def sample_frequencies(self) -> torch.Tensor:
-        """(K,) step frequencies of a continuous range: sample 0 keeps the current one, the rest uniform."""
-        k = self.optimizers[0].cfg.num_samples
-        low, high = self.frequency_set.min(), self.frequency_set.max()
-        frequencies = low + (high - low) * torch.rand(k, generator=self.generator, device=self.device,
-                                                      dtype=self.dtype)
-        frequencies[0] = self.step_frequency
-        return frequencies
 
     def _tensor(self, array) -> torch.Tensor:
         return torch.as_tensor(np.asarray(array, dtype=float), device=self.device, dtype=self.dtype)
@@ -91,19 +86,27 @@ class SamplingMPC(PredictiveController):
     def reset(self) -> None:
         for optimizer in self.optimizers:
             optimizer.reset()
+        self.noise.reset()
         self.step_frequency = self.nominal.clone()
         self._current = 0
 
+    def _forces(self, params: torch.Tensor, contact: torch.Tensor) -> torch.Tensor:
+        """(N, 4, 3, K) feasible world-frame forces of (K, D) parameters; ``contact`` is (N, 4) or (K, N, 4)."""
+        p = self.cfg.num_knots
+        knots = params.T.reshape(4 * 3, p, -1).transpose(0, 1).reshape(p, -1)  # (P, 4 * 3 * K)
+        forces = (self.spline @ knots).reshape(self.cfg.horizon, 4, 3, -1)
+        stance = contact.to(self.dtype)
+        stance = stance.permute(1, 2, 0) if stance.dim() == 3 else stance.unsqueeze(-1)  # (N, 4, K or 1)
+        share = self.mass * GRAVITY / stance.sum(dim=1, keepdim=True).clamp_min(1.0)  # m g / n_stance
+        x, y, z = forces.unbind(2)
+        forces = torch.stack([x, y, z + share * stance], dim=2)
+        f_max = self.cfg.force_max_ratio * self.mass * GRAVITY
+        forces = self._feasible(forces, self.cfg.friction_coefficient, self.cfg.force_min, f_max, dim=2)
+        return forces * stance.unsqueeze(2)
+
     def forces(self, params: torch.Tensor, contact: torch.Tensor) -> torch.Tensor:
         """(K, N, 4, 3) feasible world-frame forces of (K, D) parameters; ``contact`` is (N, 4) or (K, N, 4)."""
-        knots = params.reshape(-1, 4, 3, self.cfg.num_knots)
-        forces = torch.einsum("np,klcp->knlc", self.spline, knots)
-        stance = contact.to(self.dtype)
-        share = self.mass * GRAVITY / stance.sum(dim=-1, keepdim=True).clamp_min(1.0)  # m g / n_stance
-        forces = forces + torch.nn.functional.pad((share * stance).unsqueeze(-1), (2, 0))
-        f_max = self.cfg.force_max_ratio * self.mass * GRAVITY
-        forces = self._feasible(forces, self.cfg.friction_coefficient, self.cfg.force_min, f_max)
-        return forces * stance.unsqueeze(-1)
+        return self._forces(params, contact).permute(3, 0, 1, 2)
 
     def rollout(self, params: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
                 reference: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -111,34 +114,53 @@ class SamplingMPC(PredictiveController):
 
         ``reference`` (N, 12) holds the desired state after each step. No loop runs over samples.
         """
-        forces = self.forces(params, contact)
-        wrench = forces.flatten(-2) @ wrench_map(feet)  # (K, N, 6): swing forces are already zero
-        k_samples, dt, w = params.shape[0], self.cfg.dt, self.state_weights
-        position, velocity, euler, rate = (part.expand(k_samples, 3) for part in x0.split(3))
-        cost = torch.zeros(k_samples, device=self.device, dtype=self.dtype)
-        for k in range(self.cfg.horizon):
-            d_position, d_velocity, d_euler, d_rate = derivative_from_wrench(
-                self.body, position, velocity, euler, rate, wrench[:, k, :3], wrench[:, k, 3:])
-            position, velocity = position + dt * d_position, velocity + dt * d_velocity
-            euler, rate = euler + dt * d_euler, rate + dt * d_rate
-            ref = reference[k]
-            euler_error = euler - ref[6:9]
-            yaw_error = torch.remainder(euler_error[:, 2:] + torch.pi, 2 * torch.pi) - torch.pi  # yaw wraps
-            error = torch.cat([position - ref[0:3], velocity - ref[3:6], euler_error[:, :2], yaw_error,
-                               rate - ref[9:12]], dim=1)
-            cost = cost + (error.square() * w).sum(dim=1)
-        cost = cost + (forces * forces).sum(dim=(1, 2)) @ self.force_weights
+        forces = self._forces(params, contact)
+        states = rigid_body_rollout(self.body, x0, forces, feet, self.cfg.dt)  # (N, 12, K)
+        error = states - reference[:, :, None]
+        yaw = torch.remainder(error[:, 8] + torch.pi, 2 * torch.pi) - torch.pi  # yaw wraps
+        w = self.state_weights
+        cost = (error[:, :8].square() * w[None, :8, None]).sum(dim=(0, 1)) + w[8] * yaw.square().sum(dim=0)
+        cost = cost + (error[:, 9:].square() * w[None, 9:, None]).sum(dim=(0, 1))
+        if self._force_cost:
+            cost = cost + (forces.square().sum(dim=(0, 1)) * self.force_weights[:, None]).sum(dim=0)
         # Knots of a leg in swing do not change the forces; without this term they would random-walk
         # and hand a wild warm start to the leg's next stance.
-        cost = cost + self.cfg.knot_weight * (params * params).sum(dim=1)
-        return cost, forces
+        cost = cost + self.cfg.knot_weight * params.square().sum(dim=1)
+        return cost, forces.permute(3, 0, 1, 2)
 
-    def _frequencies(self) -> torch.Tensor:
-        """(K,) step frequency of every sample, stratum after stratum."""
+    def sample_frequencies(self, noise: NoiseStream) -> torch.Tensor:
+        """(K,) step frequencies: per stratum of a discrete set, or a continuous range (sample 0 keeps
+        the current frequency, the rest uniform)."""
         if len(self.optimizers) > 1:
-            per_stratum = self.optimizers[0].cfg.num_samples
-            return self.frequency_set.repeat_interleave(per_stratum)
-        return self.sample_frequencies()
+            return self.frequency_set.repeat_interleave(self.optimizers[0].cfg.num_samples)
+        low, high = self.frequency_set.min(), self.frequency_set.max()
+        frequencies = low + (high - low) * noise.uniform((self.cfg.num_samples,), self.dtype)
+        frequencies[0] = self.step_frequency
+        return frequencies
+
+    def evaluate(self, key: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
+                 reference: torch.Tensor, phases: torch.Tensor | None, duty_factor: float | None
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """One iteration's samples (K, D), their costs (K,) and, with gait adaptation, step frequencies (K,)."""
+        noise = NoiseStream(key)
+        samples = torch.cat([optimizer.sample(noise) for optimizer in self.optimizers])
+        frequencies = None
+        if self.cfg.gait_adaptation:
+            frequencies = self.sample_frequencies(noise)
+            contact = batched_contact_sequence(phases, frequencies, duty_factor, self.cfg.horizon, self.cfg.dt)
+        costs = self.rollout(samples, x0, feet, contact, reference)[0]
+        if frequencies is not None:
+            costs = costs + self.cfg.frequency_weight * (frequencies - self.nominal).square()
+        return samples, costs, frequencies
+
+    def plan(self, mean: torch.Tensor, contact: torch.Tensor, phases: torch.Tensor | None,
+             duty_factor: float | None) -> torch.Tensor:
+        """Forces (N, 4, 3) of the solution ``mean``, with the chosen step frequency appended: (N * 12 + 1,)."""
+        if self.cfg.gait_adaptation:
+            contact = batched_contact_sequence(phases, self.step_frequency.reshape(1), duty_factor,
+                                               self.cfg.horizon, self.cfg.dt)
+        forces = self._forces(mean[None], contact)[..., 0]
+        return torch.cat([forces.reshape(-1), self.step_frequency.reshape(1)])
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         cfg = self.cfg
@@ -147,6 +169,7 @@ class SamplingMPC(PredictiveController):
         contact = torch.as_tensor(np.asarray(problem.contact_sequence[: cfg.horizon]), device=self.device)
         reference = self._tensor(reference_states(problem.reference, cfg.horizon, cfg.dt))
         adapt = cfg.gait_adaptation
+        phases = None
         if adapt:
             if problem.gait_phases is None or problem.duty_factor is None:
                 raise ValueError("gait adaptation needs the gait phases and duty factor in the MPC problem")
@@ -154,13 +177,8 @@ class SamplingMPC(PredictiveController):
         for optimizer in self.optimizers:
             optimizer.start_tick()
         for _ in range(cfg.iterations):
-            samples = torch.cat([optimizer.sample(self.generator) for optimizer in self.optimizers])
-            if adapt:
-                frequencies = self._frequencies()
-                contact = batched_contact_sequence(phases, frequencies, problem.duty_factor, cfg.horizon, cfg.dt)
-            costs = self._costs(samples, x0, feet, contact, reference)
-            if adapt:
-                costs = costs + cfg.frequency_weight * (frequencies - self.nominal).square()
+            samples, costs, frequencies = self._evaluate(self.noise.next_key(), x0, feet, contact, reference,
+                                                         phases, problem.duty_factor)
             for optimizer, stratum_samples, stratum_costs in zip(
                     self.optimizers, samples.chunk(len(self.optimizers)), costs.chunk(len(self.optimizers)),
                     strict=True):
@@ -172,16 +190,12 @@ class SamplingMPC(PredictiveController):
                     self.step_frequency = self.frequency_set[self._current]
                 else:
                     self.step_frequency = self.optimizer.last_weights @ frequencies
-        if adapt:
-            contact = batched_contact_sequence(phases, self.step_frequency.reshape(1), problem.duty_factor,
-                                               cfg.horizon, cfg.dt)[0]
-        plan = self.forces(self._current_mean()[None], contact)[0]
+        # One host-device transfer per tick: the forces, with the chosen step frequency appended.
+        host = self._plan(self._current_mean(), contact, phases, problem.duty_factor).cpu().numpy().astype(float)
         # Warm start: the next tick's horizon starts one control period later.
         for optimizer in self.optimizers:
             knots = optimizer.mean.reshape(4, 3, cfg.num_knots)
             optimizer.mean = (knots @ self.shift.T).reshape(-1)
-        # One host-device transfer per tick: the forces, with the chosen step frequency appended.
-        host = torch.cat([plan.reshape(-1), self.step_frequency.reshape(1)]).cpu().numpy().astype(float)
         plan = host[:-1].reshape(cfg.horizon, 4, 3)
         return MPCSolution(forces=plan[0].copy(), solve_time=0.0, status="ok", force_plan=plan,
                            step_frequency=float(host[-1]) if adapt else None)

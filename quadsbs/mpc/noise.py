@@ -1,0 +1,76 @@
+"""Counter-based noise for the samplers: every number is a pure function of (seed, draw, stream, index).
+
+Why not ``torch.Generator``: its CPU generator (Mersenne Twister) is serial and took 2.6 ms for the
+360,000 normals of one K = 10,000 tick, more than the whole compiled rollout, and inductor's own CPU
+random numbers were slower still (19 ms). An integer hash is a handful of elementwise tensor ops, so
+``torch.compile`` fuses it into the sampling kernel (0.2 ms for the same count), and it gives the same
+numbers on every device, so CPU and CUDA solves can be compared sample for sample.
+
+The hash is the 32-bit integer mix with multiplier 0x45d9f3b, computed in int64 with 32-bit masks
+(every product stays below 2^63). Normals come from pairs of uniforms by Box-Muller.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+_MASK = 0xFFFFFFFF
+_MULTIPLIER = 0x45D9F3B
+_GOLDEN = 0x9E3779B9  # odd constant that spreads consecutive stream numbers
+
+
+def mix(x):
+    """Hash of 32-bit values (int or int64 tensor) to 32-bit values."""
+    x = (((x >> 16) ^ x) * _MULTIPLIER) & _MASK
+    x = (((x >> 16) ^ x) * _MULTIPLIER) & _MASK
+    return (x >> 16) ^ x
+
+
+class NoiseSource:
+    """Owns the seed and a draw counter on the device; ``next_key`` hands one draw's key to a ``NoiseStream``.
+
+    The counter lives on the device and is advanced in place, so drawing costs no host sync and a
+    compiled consumer sees the same input every tick (no recompilation).
+    """
+
+    def __init__(self, seed: int, device: torch.device):
+        self.seed_key = mix(seed & _MASK)
+        self.draws = torch.zeros((), dtype=torch.int64, device=device)
+
+    def reset(self) -> None:
+        self.draws.zero_()
+
+    def next_key(self) -> torch.Tensor:
+        key = mix(self.draws ^ self.seed_key)
+        self.draws += 1
+        return key
+
+
+class NoiseStream:
+    """Uniform and normal tensors from one draw's key; each call uses a fresh stream of that key."""
+
+    def __init__(self, key: torch.Tensor):
+        self.key = key
+        self.streams = 0
+
+    def _bits(self, count: int) -> torch.Tensor:
+        self.streams += 1
+        stream_key = mix(self.key ^ ((self.streams * _GOLDEN) & _MASK))
+        index = torch.arange(count, dtype=torch.int64, device=self.key.device)
+        return mix(mix(index) ^ stream_key)
+
+    def uniform(self, shape: tuple[int, ...], dtype: torch.dtype) -> torch.Tensor:
+        """Uniform in the open interval (0, 1), 24 bits of resolution."""
+        count = math.prod(shape)
+        return (((self._bits(count) >> 8).to(dtype) + 0.5) * 2.0**-24).reshape(shape)
+
+    def normal(self, shape: tuple[int, ...], dtype: torch.dtype) -> torch.Tensor:
+        """Standard normal by Box-Muller: each pair of uniforms gives a cosine and a sine normal."""
+        count = math.prod(shape)
+        pairs = (count + 1) // 2
+        u = self.uniform((2, pairs), dtype)
+        radius = torch.sqrt(-2.0 * torch.log(u[0]))
+        angle = (2.0 * math.pi) * u[1]
+        return torch.cat([radius * torch.cos(angle), radius * torch.sin(angle)])[:count].reshape(shape)
