@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from time import perf_counter
 
 import numpy as np
 
@@ -28,7 +29,7 @@ from quadsbs.config import (
     latency_seconds,
 )
 from quadsbs.gait import GaitSchedule
-from quadsbs.geometry import euler_zyx, rotation_from_quaternion
+from quadsbs.geometry import euler_zyx, rotation_from_quaternion, skew
 from quadsbs.legs.foothold import foothold_reference
 from quadsbs.legs.swing import swing_reference
 from quadsbs.legs.torques import stance_torques, swing_torques
@@ -118,6 +119,18 @@ class LocomotionController:
         self.last = TickInfo()
         self.mpc.reset()
 
+    def warm_up(self, state: RobotState, command: VelocityCommand) -> float:
+        """Run one tick and forget it; returns its wall time [s].
+
+        With ``controller.compile=true`` the first solve compiles (seconds); a robot does that before
+        it is switched on, so an episode calls this before its clock and its latency model start.
+        """
+        start = perf_counter()
+        self.compute_torques(state, command, 0.0)
+        self.reset()
+        self.torque_fallbacks = self.overruns = self.mpc.fallbacks = 0
+        return perf_counter() - start
+
     def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:
         """Joint torques (12, leg order FL, FR, RL, RR) for the measured ``state`` at ``time`` [s]."""
         elapsed = 0.0 if self._last_time is None else max(time - self._last_time, 0.0)
@@ -200,7 +213,7 @@ class LocomotionController:
         offset = rotation @ self.robot.com_offset
         omega_world = rotation @ state.base_angular_velocity
         return RigidBodyState(position=state.base_position + offset,
-                              velocity=state.base_linear_velocity + np.cross(omega_world, offset),
+                              velocity=state.base_linear_velocity + skew(omega_world) @ offset,
                               euler=euler, angular_velocity=state.base_angular_velocity)
 
     def _reference(self, command: VelocityCommand, body: RigidBodyState, elapsed: float) -> Reference:

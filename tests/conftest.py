@@ -19,6 +19,10 @@ def robot_named():
 @pytest.fixture
 def config():
     def make(*overrides: str) -> Config:
+        # Tests run the eager path (the reference) unless they ask for torch.compile: compiling a new
+        # shape costs about 30 s.
+        if not any(o.startswith("controller.compile=") for o in overrides):
+            overrides = (*overrides, "controller.compile=false")
         return load_config(list(overrides))
 
     return make

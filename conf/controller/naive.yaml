@@ -10,6 +10,8 @@ force_max_ratio: 1.0
 inertia: composite
 num_samples: 10000
 iterations: 1
+# torch.compile of the tick (10x faster here); the first tick compiles, before the episode clock starts.
+compile: true
 # anchor-facts.md has 8 per component (2 segments x 4 points); with 8, naive sampling fell after
 # 4.65 s of the 0.5 m/s trot here, with 4 it kept up (|vx error| 0.049), with 3 it tracked best (0.042).
 num_knots: 3

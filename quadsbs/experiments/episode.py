@@ -41,6 +41,7 @@ class EpisodeResult:
     torque_fallbacks: int
     wall_time: float
     overruns: int = 0  # solves slower than the MPC period (with a latency model on)
+    warm_up_time: float = 0.0  # [s] the untimed first tick (torch.compile compiles there)
 
 
 def push_interval(cfg: Config) -> tuple[float, float] | None:
@@ -67,6 +68,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None,
     log = EpisodeLog()
     steps = int(round(cfg.duration / cfg.sim_dt))
     fall_reason = None
+    warm_up_time = controller.warm_up(world.state(), command)
     start = wall.perf_counter()
     for step in range(steps):
         t = step * cfg.sim_dt
@@ -96,4 +98,5 @@ def run_episode(cfg: Config, robot: RobotModel | None = None,
             break
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason,
                          mpc_fallbacks=controller.mpc.fallbacks, torque_fallbacks=controller.torque_fallbacks,
-                         wall_time=wall.perf_counter() - start, overruns=controller.overruns)
+                         wall_time=wall.perf_counter() - start, overruns=controller.overruns,
+                         warm_up_time=warm_up_time)

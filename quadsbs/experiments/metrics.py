@@ -60,6 +60,7 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "sim_time": result.sim_time,
         "wall_time": result.wall_time,
         "real_time_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
+        "warm_up_s": result.warm_up_time,
         "mean_abs_vx_error": float(error[:, 0].mean()),
         "mean_abs_vy_error": float(error[:, 1].mean()),
         "mean_abs_yaw_rate_error": float(error[:, 2].mean()),

@@ -94,6 +94,8 @@ class SamplingMPC(PredictiveController):
         """(N, 4, 3, K) feasible world-frame forces of (K, D) parameters; ``contact`` is (N, 4) or (K, N, 4)."""
         p = self.cfg.num_knots
         knots = params.T.reshape(4 * 3, p, -1).transpose(0, 1).reshape(p, -1)  # (P, 4 * 3 * K)
+        # One matmul (N, P) @ (P, 4 * 3 * K). Written as a sum of P broadcast products for inductor to
+        # fuse, the tick took 11 ms instead of 4 (strided reads of the knots).
         forces = (self.spline @ knots).reshape(self.cfg.horizon, 4, 3, -1)
         stance = contact.to(self.dtype)
         stance = stance.permute(1, 2, 0) if stance.dim() == 3 else stance.unsqueeze(-1)  # (N, 4, K or 1)

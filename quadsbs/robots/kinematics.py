@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from quadsbs.robots.description import RobotModel, pinocchio_configuration
+from quadsbs.robots.description import RobotModel
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -37,14 +37,19 @@ class LegKinematics:
         self.data = self.model.createData()
         joints = [self.model.joints[self.model.getJointId(n)] for n in robot.config.joints]
         self._v_index = np.array([j.idx_v for j in joints]).reshape(4, 3)
+        self._q_index = np.array([j.idx_q for j in joints])
+        self._neutral = pin.neutral(self.model)
+        self._leg_blocks = [np.ix_(idx, idx) for idx in self._v_index]  # each leg's block of M
         self._foot_frames = [self.model.getFrameId(n) for n in robot.config.feet]
 
     def configuration(self, base_position: np.ndarray, base_quaternion_wxyz: np.ndarray,
                       base_linear_velocity: np.ndarray, base_angular_velocity: np.ndarray,
                       joint_positions: np.ndarray, joint_velocities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pinocchio (q, v). The base linear velocity is given in the world frame, angular in the body frame."""
-        q = pinocchio_configuration(self.model, self.robot.config.joints, base_position,
-                                    base_quaternion_wxyz, joint_positions)
+        q = self._neutral.copy()  # what pinocchio_configuration builds, with the joint indices looked up once
+        q[:3] = base_position
+        q[3:7] = base_quaternion_wxyz[[1, 2, 3, 0]]
+        q[self._q_index] = joint_positions
         v = np.zeros(self.model.nv)
         rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         v[:3] = rotation.T @ base_linear_velocity  # Pinocchio's free-flyer velocity is in the body frame
@@ -70,7 +75,7 @@ class LegKinematics:
             velocities.append(pin.getFrameVelocity(model, data, frame, _WORLD_ALIGNED).linear.copy())
             bias.append(pin.getFrameClassicalAcceleration(model, data, frame, _WORLD_ALIGNED).linear.copy())
             jacobians.append(full[:, idx])
-            masses.append(mass[np.ix_(idx, idx)])
+            masses.append(mass[self._leg_blocks[leg]])
             nle.append(data.nle[idx])
         return LegDynamics(
             foot_positions=np.array(feet), foot_velocities=np.array(velocities), jacobians=np.array(jacobians),

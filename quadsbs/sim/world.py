@@ -53,6 +53,7 @@ class World:
         self.foot_bodies = np.array([m.body(name).id for name in cfg.feet])
         self._foot_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in set(self.foot_bodies)}
         self._foot_radius = max(m.geom_rbound[g] for g in self._foot_geoms)
+        self._is_foot_geom = np.isin(np.arange(m.ngeom), sorted(self._foot_geoms))
         self.wrench = np.zeros(6)  # world-frame force and torque on the base, held until changed
         self.reset()
 
@@ -94,26 +95,31 @@ class World:
         self.data.xfrc_applied[self._base_body] = self.wrench
         mujoco.mj_step(self.model, self.data)
 
+    def _ground_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Geoms touching the floor and the contact points, (n,) and (n, 3), read as arrays (no Python loop)."""
+        contact = self.data.contact
+        geom1, geom2 = contact.geom1, contact.geom2
+        on_floor = (geom1 == self._floor) | (geom2 == self._floor)
+        other = np.where(geom1 == self._floor, geom2, geom1)
+        return other[on_floor], contact.pos[on_floor]
+
     def foot_contacts(self) -> np.ndarray:
         """(4,) whether each foot touches the ground."""
-        touching = np.zeros(4, dtype=bool)
-        for c in self.data.contact[: self.data.ncon]:
-            for geom, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                if other == self._floor and geom in self._foot_geoms:
-                    touching[np.flatnonzero(self.foot_bodies == self.model.geom_bodyid[geom])] = True
-        return touching
+        geoms, _ = self._ground_contacts()
+        bodies = self.model.geom_bodyid[geoms[self._is_foot_geom[geoms]]]
+        return np.isin(self.foot_bodies, bodies)
 
     def termination(self) -> str | None:
         """Why the episode must end now, or None: a non-foot body on the ground, too low, or tipped over."""
         d = self.data
-        feet = d.xpos[self.foot_bodies]
-        for c in d.contact[: d.ncon]:
-            if self._floor in (c.geom1, c.geom2):
-                other = c.geom2 if c.geom1 == self._floor else c.geom1
-                # A shank touching the ground right at its foot is the foot (go1's soft feet sink ~2 cm).
-                at_foot = np.linalg.norm(feet - c.pos, axis=1).min() < 2 * self._foot_radius
-                if other not in self._foot_geoms and not at_foot:
-                    return f"body '{self.model.body(self.model.geom_bodyid[other]).name}' touched the ground"
+        geoms, points = self._ground_contacts()
+        others = ~self._is_foot_geom[geoms]
+        if others.any():
+            # A shank touching the ground right at its foot is the foot (go1's soft feet sink ~2 cm).
+            distance = np.linalg.norm(points[others, None, :] - d.xpos[self.foot_bodies][None], axis=2).min(axis=1)
+            away = geoms[others][distance >= 2 * self._foot_radius]
+            if len(away):
+                return f"body '{self.model.body(self.model.geom_bodyid[away[0]]).name}' touched the ground"
         height = d.qpos[self._base_qpos + 2]
         if height < 0.4 * self.robot.nominal_height:
             return f"base height {height:.3f} m under 40 % of nominal"
