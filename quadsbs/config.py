@@ -135,6 +135,10 @@ class ControllerConfig:
     naive_uniform_range: float = 10.0  # [N] naive: last third, uniform in +-range
     num_elites: int = 10  # CEM
     compile: bool = False  # torch.compile the rollout and cost (the eager path stays the reference)
+    # Samples rolled out per call: chunks keep the working set in cache (measured: 10,000 samples at
+    # N = 24 in one piece took 3x longer per sample than in chunks of 4,096). 0: 131,072 / N rounded
+    # down to a power of two.
+    rollout_chunk: int = 0
     # When a solve's forces reach the legs, in simulated time: "none" (at once, the simulation waits for
     # the controller), "measured" (after the solve's wall time), or a fixed number of milliseconds.
     latency: str = "none"
@@ -163,6 +167,8 @@ class ControllerConfig:
         _require(self.inertia in INERTIA_MODELS, "controller.inertia", f"must be one of {INERTIA_MODELS}",
                  self.inertia)
         _require(self.num_samples >= 1, "controller.num_samples", "must be a positive integer", self.num_samples)
+        _require(self.rollout_chunk >= 0, "controller.rollout_chunk", "must be non-negative (0: automatic)",
+                 self.rollout_chunk)
         _require(self.iterations >= 1, "controller.iterations", "must be a positive integer", self.iterations)
         _require(self.num_knots >= 1, "controller.num_knots", "must be a positive integer", self.num_knots)
         _require(self.friction_model in FRICTION_MODELS, "controller.friction_model",
@@ -202,12 +208,25 @@ class ScenarioConfig:
     wrench: list[float] = field(default_factory=lambda: [0.0] * 6)  # constant world-frame force, torque on the base
     wrench_start: float = 0.0  # [s]
     wrench_duration: float = 0.0  # [s]; 0: no wrench
+    # Random wrenches (the paper's Fig. 3 and Table I): from random_wrench_start, every
+    # random_wrench_period a new wrench, each component uniform in +-random_wrench_bound [N, N m],
+    # acting for random_wrench_hold. Drawn from the episode seed: every controller meets the same ones.
+    random_wrench_bound: float = 0.0  # 0: none
+    random_wrench_start: float = 0.0  # [s]
+    random_wrench_period: float = 2.0  # [s]
+    random_wrench_hold: float = 2.0  # [s]
 
     def __post_init__(self) -> None:
         _require(self.friction > 0, "scenario.friction", "must be positive", self.friction)
         _require(len(self.wrench) == 6, "scenario.wrench", "must have 6 values", list(self.wrench))
         _require(self.wrench_duration >= 0, "scenario.wrench_duration", "must be non-negative",
                  self.wrench_duration)
+        _require(self.random_wrench_bound >= 0, "scenario.random_wrench_bound", "must be non-negative",
+                 self.random_wrench_bound)
+        _require(self.random_wrench_period > 0, "scenario.random_wrench_period", "must be positive",
+                 self.random_wrench_period)
+        _require(0 < self.random_wrench_hold <= self.random_wrench_period, "scenario.random_wrench_hold",
+                 "must be in (0, random_wrench_period]", self.random_wrench_hold)
 
 
 @dataclass
@@ -244,12 +263,30 @@ class Config:
                  f"must divide the simulation rate 1/sim_dt = {1 / self.sim_dt:g} Hz", self.controller.frequency)
 
 
+@dataclass
+class EvaluationConfig(Config):
+    """``python -m quadsbs.evaluate``: ``episodes`` seeded episodes of each of ``controllers``."""
+
+    episodes: int = 50
+    controllers: list[str] = field(default_factory=lambda: ["convex_mpc", "naive", "naive_adaptive"])
+    workers: int = 1  # episodes run in parallel processes; torch threads are shared out between them
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _require(self.episodes > 0, "episodes", "must be positive", self.episodes)
+        _require(len(self.controllers) > 0, "controllers", "must name at least one controller", self.controllers)
+        _require(len(set(self.controllers)) == len(self.controllers), "controllers", "must not repeat",
+                 self.controllers)
+        _require(self.workers > 0, "workers", "must be positive", self.workers)
+
+
 def register_configs() -> None:
     """Register the schemas with Hydra's ConfigStore (``conf/config.yaml`` names ``quadsbs_schema``)."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
     cs.store(name="quadsbs_schema", node=Config)
+    cs.store(name="quadsbs_evaluation_schema", node=EvaluationConfig)
 
 
 def to_config(cfg: DictConfig | Config) -> Config:
@@ -262,12 +299,15 @@ def to_config(cfg: DictConfig | Config) -> Config:
 
 
 def load_config(overrides: list[str] | None = None) -> Config:
-    """Compose ``conf/`` outside a Hydra app (tests, notebooks), with command-line style overrides."""
+    """Compose ``conf/config.yaml`` with command-line style overrides (tests, notebooks, quadsbs.evaluate)."""
     from pathlib import Path
 
     from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
 
     register_configs()
+    if GlobalHydra.instance().is_initialized():  # inside a Hydra app (quadsbs.evaluate): its search path
+        return to_config(compose(config_name="config", overrides=list(overrides or [])))
     conf_dir = Path(__file__).resolve().parent.parent / "conf"
     with initialize_config_dir(config_dir=str(conf_dir), version_base=None):
         return to_config(compose(config_name="config", overrides=list(overrides or [])))

@@ -89,8 +89,6 @@ class LocomotionController:
         self.max_pose_lag = max_pose_lag  # [m] and [rad]
         self._limits = robot.torque_limits * robot.config.torque_limit_scale
         self.latency, self.torque_period = latency, torque_period
-        self.torque_fallbacks = 0
-        self.overruns = 0  # solves whose latency exceeded the MPC period
         self.reset()
 
     @classmethod
@@ -103,7 +101,10 @@ class LocomotionController:
         return cls(robot, gait, mpc, horizon=c.horizon, dt=c.dt, mpc_frequency=c.frequency,
                    latency=latency_seconds(c.latency), torque_period=cfg.sim_dt)
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode: gait, filters, warm starts and counters; ``seed`` reseeds a sampling MPC."""
+        self.torque_fallbacks = 0
+        self.overruns = 0  # solves whose latency exceeded the MPC period
         self.gait = GaitSchedule(self.gait_config)
         self._last_time: float | None = None
         self._next_mpc_time = -np.inf
@@ -117,7 +118,10 @@ class LocomotionController:
         self._desired_yaw = 0.0
         self._pending_frequency: float | None = None
         self.last = TickInfo()
+        if seed is not None:
+            self.mpc.reseed(seed)
         self.mpc.reset()
+        self.mpc.fallbacks = 0
 
     def warm_up(self, state: RobotState, command: VelocityCommand) -> float:
         """Run one tick and forget it; returns its wall time [s].
@@ -128,7 +132,6 @@ class LocomotionController:
         start = perf_counter()
         self.compute_torques(state, command, 0.0)
         self.reset()
-        self.torque_fallbacks = self.overruns = self.mpc.fallbacks = 0
         return perf_counter() - start
 
     def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:

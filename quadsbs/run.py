@@ -16,10 +16,11 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from quadsbs.config import ConfigError, register_configs, to_config
-from quadsbs.experiments.episode import push_interval, run_episode
+from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.metrics import episode_metrics, write_json_atomic
 from quadsbs.experiments.plots import plot_episode
 from quadsbs.robots.description import load_robot
+from quadsbs.sim.disturbances import push_interval
 
 log = logging.getLogger("quadsbs")
 register_configs()
@@ -57,7 +58,7 @@ def main(dict_cfg: DictConfig) -> None:
         adaptive = " + gait adaptation" if cfg.controller.gait_adaptation else ""
         title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}{adaptive}"
         nominal_frequency = cfg.controller.nominal_step_frequency if cfg.controller.gait_adaptation else None
-        plot_episode(result.log, out_dir, title, robot.nominal_height, push_interval(cfg), nominal_frequency)
+        plot_episode(result.log, out_dir, title, robot.nominal_height, push_interval(cfg.scenario), nominal_frequency)
     log.info(summary(metrics))
     log.info("outputs in %s", out_dir)
 

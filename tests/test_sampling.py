@@ -184,7 +184,7 @@ def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_na
     p = problem(robot, config(*overrides))
     key = compiled.noise.next_key()
     inputs = (*tensors(compiled, p), None, None)
-    samples, costs, _ = compiled._evaluate(key, *inputs)
+    samples, costs, _ = compiled.evaluate(key, *inputs)
     eager_samples, eager_costs, _ = eager.evaluate(key, *inputs)
     torch.testing.assert_close(samples, eager_samples)
     torch.testing.assert_close(costs, eager_costs, rtol=1e-4, atol=1e-3)

@@ -11,6 +11,7 @@ from quadsbs.config import Config
 from quadsbs.controller import LocomotionController, VelocityCommand
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.robots.description import RobotModel, load_robot
+from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.world import World
 
 
@@ -21,12 +22,15 @@ class EpisodeLog:
     time: list[float] = field(default_factory=list)
     base_position: list[np.ndarray] = field(default_factory=list)
     base_velocity_yaw: list[np.ndarray] = field(default_factory=list)  # (vx, vy, yaw rate) in the yaw frame
+    vertical_velocity: list[float] = field(default_factory=list)  # world z velocity of the base
+    angular_velocity: list[np.ndarray] = field(default_factory=list)  # body frame
     euler: list[np.ndarray] = field(default_factory=list)
     command: list[np.ndarray] = field(default_factory=list)  # (vx, vy, yaw rate)
     contact: list[np.ndarray] = field(default_factory=list)
     forces: list[np.ndarray] = field(default_factory=list)
     mpc_time: list[float] = field(default_factory=list)
     step_frequency: list[float] = field(default_factory=list)
+    disturbance: list[np.ndarray] = field(default_factory=list)  # (6,) external wrench on the base, world
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.asarray(v) for k, v in self.__dict__.items()}
@@ -44,29 +48,25 @@ class EpisodeResult:
     warm_up_time: float = 0.0  # [s] the untimed first tick (torch.compile compiles there)
 
 
-def push_interval(cfg: Config) -> tuple[float, float] | None:
-    """(start, end) [s] of the scenario's wrench, or None when it has none."""
-    s = cfg.scenario
-    return (s.wrench_start, s.wrench_start + s.wrench_duration) if s.wrench_duration > 0 else None
+def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable[[float], None] | None = None,
+                controller: LocomotionController | None = None) -> EpisodeResult:
+    """Simulate ``cfg.duration`` seconds (or until termination) and log it.
 
-
-def scenario_wrench(cfg: Config, time: float) -> np.ndarray:
-    push = push_interval(cfg)
-    active = push is not None and push[0] <= time < push[1]
-    return np.asarray(cfg.scenario.wrench, dtype=float) if active else np.zeros(6)
-
-
-def run_episode(cfg: Config, robot: RobotModel | None = None,
-                progress: Callable[[float], None] | None = None) -> EpisodeResult:
-    """Simulate ``cfg.duration`` seconds (or until termination) and log it."""
+    A ``controller`` built from the same config may be passed in to be reused (an evaluation does
+    that, so torch.compile compiles once): it is reset and reseeded with ``cfg.seed``.
+    """
     import time as wall
 
     robot = robot or load_robot(cfg.robot)
     world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction)
-    controller = LocomotionController.from_config(cfg, robot)
+    if controller is None:
+        controller = LocomotionController.from_config(cfg, robot)
+    else:
+        controller.reset(cfg.seed)
     command = VelocityCommand(cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate)
     log = EpisodeLog()
     steps = int(round(cfg.duration / cfg.sim_dt))
+    disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
     fall_reason = None
     warm_up_time = controller.warm_up(world.state(), command)
     start = wall.perf_counter()
@@ -83,15 +83,18 @@ def run_episode(cfg: Config, robot: RobotModel | None = None,
             log.time.append(t)
             log.base_position.append(state.base_position)
             log.base_velocity_yaw.append(np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], omega_world[2]]))
+            log.vertical_velocity.append(float(v[2]))
+            log.angular_velocity.append(state.base_angular_velocity)
             log.euler.append(yaw)
             log.command.append(np.array([command.vx, command.vy, command.yaw_rate]))
             log.contact.append(info.contact)
             log.forces.append(info.forces)
             log.mpc_time.append(info.mpc.solve_time)
             log.step_frequency.append(controller.gait.step_frequency)
+            log.disturbance.append(disturbance.wrench(t))
             if progress is not None and len(log.time) % 100 == 0:
                 progress(t)
-        world.wrench = scenario_wrench(cfg, t)
+        world.wrench = disturbance.wrench(t)
         world.step(torques)
         fall_reason = world.termination()
         if fall_reason is not None:

@@ -10,8 +10,14 @@ from typing import Any
 
 import numpy as np
 
-from quadsbs.config import Config
-from quadsbs.experiments.episode import EpisodeResult, push_interval
+from quadsbs.config import Config, CostWeights
+from quadsbs.experiments.episode import EpisodeResult
+from quadsbs.sim.disturbances import push_interval
+
+# The "mean cost" weights: the paper's default state weights Q (anchor-facts.md), the same for every
+# controller whatever weights it optimises with. Order of the error vector below.
+_COST = CostWeights()
+TRACKING_WEIGHTS = np.array([_COST.position[2], *_COST.velocity, *_COST.orientation[:2], *_COST.angular_rate])
 
 
 def _distribution_ms(seconds: np.ndarray) -> dict[str, float | None]:
@@ -45,6 +51,32 @@ def step_frequency_summary(time: np.ndarray, frequency: np.ndarray, nominal: flo
     return summary
 
 
+def tracking_cost(log: dict[str, np.ndarray], nominal_height: float) -> np.ndarray:
+    """(ticks,) e^T Q e per MPC tick, e = (z - nominal height, v - commanded v (vx, vy yaw frame; vz),
+    roll, pitch, body angular rate - (0, 0, commanded yaw rate)), Q = ``TRACKING_WEIGHTS``."""
+    if len(log["time"]) == 0:
+        return np.zeros(0)
+    command = log["command"]
+    error = np.column_stack([
+        log["base_position"][:, 2] - nominal_height,
+        log["base_velocity_yaw"][:, :2] - command[:, :2], log["vertical_velocity"],
+        log["euler"][:, :2],
+        log["angular_velocity"] - np.column_stack([np.zeros((len(command), 2)), command[:, 2]]),
+    ])
+    return (error**2) @ TRACKING_WEIGHTS
+
+
+def friction_cone_violations(forces: np.ndarray, contact: np.ndarray, mu: float) -> float:
+    """Share of stance-leg forces (ticks, 4, 3) outside {f_z >= 0, |f_xy| <= mu f_z} (relative slack 1e-6)."""
+    stance = forces[contact.astype(bool)]
+    if len(stance) == 0:
+        return 0.0
+    radius = np.linalg.norm(stance[:, :2], axis=1)
+    slack = 1e-6 * np.linalg.norm(stance, axis=1) + 1e-9
+    outside = (stance[:, 2] < -slack) | (radius > mu * stance[:, 2] + slack)
+    return float(outside.mean())
+
+
 def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -> dict[str, Any]:
     """Tracking errors are means over every MPC tick of |base velocity - command| in the yaw-aligned frame."""
     a = result.log.arrays()
@@ -52,7 +84,9 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
     error = np.abs(velocity - command) if len(velocity) else np.full((1, 3), np.nan)
     positions = a["base_position"]
     fell = result.fall_reason is not None
+    cost = tracking_cost(a, nominal_height)
     metrics = {
+        "success": not fell,
         "fell": fell,
         "fall_time": result.sim_time if fell else None,
         "fall_reason": result.fall_reason,
@@ -61,6 +95,7 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "wall_time": result.wall_time,
         "real_time_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
         "warm_up_s": result.warm_up_time,
+        "mean_cost": float(cost.mean()) if len(cost) else None,
         "mean_abs_vx_error": float(error[:, 0].mean()),
         "mean_abs_vy_error": float(error[:, 1].mean()),
         "mean_abs_yaw_rate_error": float(error[:, 2].mean()),
@@ -73,12 +108,27 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "fallbacks": result.mpc_fallbacks + result.torque_fallbacks,
         "mpc_fallbacks": result.mpc_fallbacks,
         "torque_fallbacks": result.torque_fallbacks,
+        "friction_cone_violations": friction_cone_violations(a["forces"], a["contact"],
+                                                             cfg.controller.friction_coefficient)
+        if len(a["forces"]) else 0.0,
         "latency": cfg.controller.latency,
     }
     if cfg.controller.gait_adaptation and len(a["time"]):
         metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"],
-                                                           cfg.controller.nominal_step_frequency, push_interval(cfg))
+                                                           cfg.controller.nominal_step_frequency,
+                                                           push_interval(cfg.scenario))
     return metrics
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a success rate (95 % for the default z); (0, 1) without trials."""
+    if trials == 0:
+        return 0.0, 1.0
+    p = successes / trials
+    denominator = 1 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denominator
+    half = z * np.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

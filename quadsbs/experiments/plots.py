@@ -16,7 +16,7 @@ from quadsbs.config import LEG_NAMES  # noqa: E402
 from quadsbs.experiments.episode import EpisodeLog  # noqa: E402
 
 
-def _save(fig: plt.Figure, path: Path) -> None:
+def save_figure(fig: plt.Figure, path: Path) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
     os.close(fd)
     try:
@@ -47,7 +47,7 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
     axes[0].set_title(f"{title}: base velocity (yaw frame) vs command")
     axes[-1].set_xlabel("time [s]")
     paths.append(out_dir / "velocity.png")
-    _save(fig, paths[-1])
+    save_figure(fig, paths[-1])
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     axes[0].plot(t, a["base_position"][:, 2], label="base height")
@@ -63,7 +63,7 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
         ax.grid(alpha=0.3)
     axes[0].set_title(f"{title}: height and orientation")
     paths.append(out_dir / "height_orientation.png")
-    _save(fig, paths[-1])
+    save_figure(fig, paths[-1])
 
     fig, axes = plt.subplots(5, 1, figsize=(9, 9), sharex=True,
                              gridspec_kw={"height_ratios": [1, 1, 1, 1, 0.8]})
@@ -80,7 +80,7 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
     axes[4].set_yticks(range(4), LEG_NAMES)
     axes[4].set_xlabel("time [s] (black: stance)")
     paths.append(out_dir / "forces_contacts.png")
-    _save(fig, paths[-1])
+    save_figure(fig, paths[-1])
 
     if nominal_frequency is not None:
         fig, ax = plt.subplots(figsize=(9, 3))
@@ -94,5 +94,5 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right")
         paths.append(out_dir / "step_frequency.png")
-        _save(fig, paths[-1])
+        save_figure(fig, paths[-1])
     return paths

@@ -101,6 +101,9 @@ class PredictiveController(ABC):
     def reset(self) -> None:
         """Forget warm-start information."""
 
+    def reseed(self, seed: int) -> None:  # noqa: B027 - deterministic controllers have no seed
+        """Seed the controller's random numbers (sampling controllers)."""
+
     def solve(self, problem: MPCProblem) -> MPCSolution:
         start = time.perf_counter()
         failure = None

@@ -16,8 +16,9 @@ The chosen frequency is the best sample's.
 
 Speed: inside a tick, tensors keep the samples as their last dimension, so each operation runs over
 contiguous K-vectors. With ``compile=true`` one torch.compile'd function draws the samples (a counter
-hash, see ``noise.py``), builds and projects the forces, rolls out and scores them; the optimizer update
-and the warm start stay eager (a few small ops). The eager path runs the same code.
+hash, see ``noise.py``) and another builds and projects the forces, rolls out and scores them, chunk
+after chunk of samples so that the working set stays in cache; the optimizer update and the warm start
+stay eager (a few small ops). The eager path runs the same code.
 """
 
 from __future__ import annotations
@@ -71,9 +72,12 @@ class SamplingMPC(PredictiveController):
         for optimizer in self.optimizers:
             optimizer.scale = scale.clone()
         self._current = 0  # index of the stratum whose mean is the current solution
-        # Compiled once per shape (K, N and the contact layout are fixed per controller); later ticks reuse it.
-        self._evaluate = torch.compile(self.evaluate, dynamic=False) if cfg.compile else self.evaluate
-        self._plan = torch.compile(self.plan, dynamic=False) if cfg.compile else self.plan
+        chunk = cfg.rollout_chunk or 2 ** int(np.log2(max(131072 // cfg.horizon, 1)))
+        chunks = -(-cfg.num_samples // chunk)
+        self._chunk = -(-cfg.num_samples // chunks)  # equal chunks; the last one is padded
+        # Compiled once per shape (K, chunk, N and the contact layout are fixed); later ticks reuse them.
+        compiled = (lambda f: torch.compile(f, dynamic=False)) if cfg.compile else (lambda f: f)
+        self._draw, self._score, self._plan = compiled(self.draw), compiled(self.score), compiled(self.plan)
 
     @property
     def optimizer(self) -> SamplingOptimizer:
@@ -82,6 +86,9 @@ class SamplingMPC(PredictiveController):
 
     def _tensor(self, array) -> torch.Tensor:
         return torch.as_tensor(np.asarray(array, dtype=float), device=self.device, dtype=self.dtype)
+
+    def reseed(self, seed: int) -> None:
+        self.noise = NoiseSource(seed, self.device)
 
     def reset(self) -> None:
         for optimizer in self.optimizers:
@@ -140,20 +147,40 @@ class SamplingMPC(PredictiveController):
         frequencies[0] = self.step_frequency
         return frequencies
 
+    def draw(self, key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """One iteration's samples (K, D) and, with gait adaptation, their step frequencies (K,)."""
+        noise = NoiseStream(key)
+        samples = torch.cat([optimizer.sample(noise) for optimizer in self.optimizers])
+        frequencies = self.sample_frequencies(noise) if self.cfg.gait_adaptation else None
+        return samples, frequencies
+
+    def score(self, samples: torch.Tensor, frequencies: torch.Tensor | None, x0: torch.Tensor, feet: torch.Tensor,
+              contact: torch.Tensor, reference: torch.Tensor, phases: torch.Tensor | None,
+              duty_factor: float | None) -> torch.Tensor:
+        """Costs of a chunk of samples, with each sample's contact sequence under gait adaptation."""
+        if frequencies is None:
+            return self.rollout(samples, x0, feet, contact, reference)[0]
+        contact = batched_contact_sequence(phases, frequencies, duty_factor, self.cfg.horizon, self.cfg.dt)
+        costs = self.rollout(samples, x0, feet, contact, reference)[0]
+        return costs + self.cfg.frequency_weight * (frequencies - self.nominal).square()
+
     def evaluate(self, key: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
                  reference: torch.Tensor, phases: torch.Tensor | None, duty_factor: float | None
                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """One iteration's samples (K, D), their costs (K,) and, with gait adaptation, step frequencies (K,)."""
-        noise = NoiseStream(key)
-        samples = torch.cat([optimizer.sample(noise) for optimizer in self.optimizers])
-        frequencies = None
-        if self.cfg.gait_adaptation:
-            frequencies = self.sample_frequencies(noise)
-            contact = batched_contact_sequence(phases, frequencies, duty_factor, self.cfg.horizon, self.cfg.dt)
-        costs = self.rollout(samples, x0, feet, contact, reference)[0]
-        if frequencies is not None:
-            costs = costs + self.cfg.frequency_weight * (frequencies - self.nominal).square()
-        return samples, costs, frequencies
+        samples, frequencies = self._draw(key)
+        k, size = samples.shape[0], self._chunk
+        costs = []
+        for start in range(0, k, size):
+            chunk = samples[start:start + size]
+            chunk_frequencies = None if frequencies is None else frequencies[start:start + size]
+            padding = size - chunk.shape[0]  # the last chunk is topped up with the first samples (same shape)
+            if padding:
+                chunk = torch.cat([chunk, samples[:padding]])
+                if chunk_frequencies is not None:
+                    chunk_frequencies = torch.cat([chunk_frequencies, frequencies[:padding]])
+            costs.append(self._score(chunk, chunk_frequencies, x0, feet, contact, reference, phases, duty_factor))
+        return samples, torch.cat(costs)[:k], frequencies
 
     def plan(self, mean: torch.Tensor, contact: torch.Tensor, phases: torch.Tensor | None,
              duty_factor: float | None) -> torch.Tensor:
@@ -179,8 +206,8 @@ class SamplingMPC(PredictiveController):
         for optimizer in self.optimizers:
             optimizer.start_tick()
         for _ in range(cfg.iterations):
-            samples, costs, frequencies = self._evaluate(self.noise.next_key(), x0, feet, contact, reference,
-                                                         phases, problem.duty_factor)
+            samples, costs, frequencies = self.evaluate(self.noise.next_key(), x0, feet, contact, reference,
+                                                        phases, problem.duty_factor)
             for optimizer, stratum_samples, stratum_costs in zip(
                     self.optimizers, samples.chunk(len(self.optimizers)), costs.chunk(len(self.optimizers)),
                     strict=True):

@@ -1,0 +1,32 @@
+# python -m quadsbs.evaluate scenario=random_wrench_20 controllers=[convex_mpc,naive,naive_adaptive] episodes=50
+# The same robot, gait, scenario and command as quadsbs.run; `controllers` lists controller configs
+# (conf/controller/*.yaml), each run on the same episode seeds. `controller.*` overrides apply to all.
+defaults:
+  - quadsbs_evaluation_schema
+  - _self_
+  - robot: aliengo
+  - gait: trot
+  - controller: convex_mpc  # a stand-in: each entry of `controllers` replaces it
+  - scenario: random_wrench_20
+
+duration: 10.0
+seed: 0
+device: cpu
+dtype: float32
+sim_dt: 0.002
+plots: true
+command:
+  vx: 0.5
+  vy: 0.0
+  yaw_rate: 0.0
+episodes: 50
+controllers: [convex_mpc, naive, naive_adaptive]
+workers: 1
+
+hydra:
+  run:
+    # Rerunning the same command resumes here: finished episodes are kept and not run again.
+    dir: outputs/evaluate/${scenario.name}
+  sweep:
+    dir: outputs/evaluate-sweep/${scenario.name}
+    subdir: ${hydra.job.override_dirname}

@@ -1,0 +1,15 @@
+# @package _global_
+# Random 6-D wrenches on the base, each component uniform in +-5 N / N m, a new one every 2 s held 2 s,
+# under a 0.5 m/s forward command (the paper's Fig. 3).
+scenario:
+  name: random_wrench_5
+  friction: 1.0
+  random_wrench_bound: 5.0
+  random_wrench_start: 1.0  # after the first second of trotting
+  random_wrench_period: 2.0
+  random_wrench_hold: 2.0
+command:
+  vx: 0.5
+  vy: 0.0
+  yaw_rate: 0.0
+duration: 10.0
