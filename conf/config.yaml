@@ -13,6 +13,7 @@ device: cpu
 dtype: float32
 sim_dt: 0.002
 plots: true
+render: false
 command:
   vx: 0.5
   vy: 0.0

@@ -251,6 +251,7 @@ class Config:
     dtype: str = "float32"
     sim_dt: float = 0.002  # MuJoCo step and torque-control period [s]
     plots: bool = True
+    render: bool = False  # quadsbs.run: an MP4 of the episode (MuJoCo offscreen renderer, EGL when headless)
 
     def __post_init__(self) -> None:
         _require(self.duration > 0, "duration", "must be positive", self.duration)

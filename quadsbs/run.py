@@ -1,14 +1,18 @@
 """Run one closed-loop episode: ``python -m quadsbs.run robot=aliengo controller=convex_mpc command.vx=0.5``.
 
-Writes, in Hydra's run folder: ``metrics.json``, ``timeseries.npz`` and PNG plots (velocity vs
-command, height and orientation, forces and contact schedule). Files appear only once complete.
+Writes, in Hydra's run folder: ``metrics.json``, ``timeseries.npz``, PNG plots (velocity vs
+command, height and orientation, forces and contact schedule) and with ``render=true`` ``episode.mp4``.
+Files appear only once complete.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless by default (render=true); MuJoCo reads it on import
 
 import hydra
 import numpy as np
@@ -50,7 +54,8 @@ def main(dict_cfg: DictConfig) -> None:
     log.info("%s | %s gait | %s | %s | command vx=%.2f vy=%.2f yaw_rate=%.2f | %.1f s",
              robot.name, cfg.gait.name, cfg.controller.name, cfg.scenario.name,
              cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate, cfg.duration)
-    result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration))
+    result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration),
+                         video=out_dir / "episode.mp4" if cfg.render else None)
     metrics = episode_metrics(result, cfg, robot.nominal_height)
     np.savez_compressed(out_dir / "timeseries.npz", **result.log.arrays())
     write_json_atomic(out_dir / "metrics.json", metrics)

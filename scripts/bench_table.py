@@ -1,17 +1,18 @@
-"""Print the README's benchmark table (Markdown) from a bench.json: python scripts/bench_table.py bench.json"""
+"""Print the README's benchmark table (Markdown) from bench.json files: python scripts/bench_table.py a.json [b.json]"""
 
 import json
 import sys
 
 
-def main(path: str) -> None:
-    data = json.load(open(path))
-    m = data["machine"]
+def main(paths: list[str]) -> None:
+    runs = [json.load(open(p)) for p in paths]
+    m = runs[0]["machine"]
     print(f"Machine: {m.get('cpu', m['processor'])}, {m['cpu_threads']} torch threads, torch {m['torch']}"
-          + (f", GPU {m['gpu']}" if "gpu" in m else "") + f"; {data['ticks']} ticks after {data['warmup']} warm-up.\n")
+          + (f", GPU {m['gpu']}" if "gpu" in m else "")
+          + f"; {runs[0]['ticks']} ticks after {runs[0]['warmup']} warm-up.\n")
     print("| controller | device | samples | N | path | median ms | p90 ms | vs eager | peak MB | first tick s |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for r in data["results"]:
+    for r in (r for run in runs for r in run["results"]):
         k = "-" if r["num_samples"] is None else f"{r['num_samples']:,}"
         ratio = "-" if r.get("speedup_vs_eager") is None else f"{r['speedup_vs_eager']:.2f}x"
         print(f"| {r['controller']} | {r['device']} | {k} | {r['horizon']} | {r['path']} | {r['median_ms']:.2f} | "
@@ -19,4 +20,4 @@ def main(path: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "bench.json")
+    main(sys.argv[1:] or ["bench.json"])

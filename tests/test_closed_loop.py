@@ -120,3 +120,20 @@ def test_latency_setting_is_checked(config):
     assert config("controller.latency=4.5").controller.latency == "4.5"
     with pytest.raises(ConfigError, match="controller.latency"):
         config("controller.latency=soon")
+
+
+def test_render_writes_an_mp4_of_the_episode(tmp_path):
+    """``render=true`` through the command line (EGL when headless); skipped where no EGL is installed."""
+
+    import imageio_ffmpeg
+
+    run = subprocess.run([sys.executable, "-m", "quadsbs.run", "render=true", "duration=0.5", "plots=false",
+                          f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
+    if run.returncode != 0 and ("EGL" in run.stderr or "gladLoadGL" in run.stderr):
+        pytest.skip(f"no offscreen OpenGL here: {run.stderr.strip().splitlines()[-1]}")
+    assert run.returncode == 0, run.stderr[-2000:]
+    reader = imageio_ffmpeg.read_frames(str(tmp_path / "episode.mp4"))
+    meta = next(reader)
+    frames = [np.frombuffer(frame, np.uint8) for frame in reader]
+    assert meta["size"] == (640, 480) and abs(len(frames) - 0.5 * 30) <= 1  # 30 per simulated second
+    assert 20 < frames[-1].mean() < 235 and frames[-1].std() > 10  # a lit scene, not a blank image

@@ -88,3 +88,22 @@ def test_standing_forces_hold_the_body_still():
     after = step(b, state, weight, torch.ones(4, dtype=torch.float64), FEET, 0.02)
     torch.testing.assert_close(after, state, atol=1e-12, rtol=0)
     assert math.isfinite(after.sum().item())
+
+
+def test_horizon_rollout_equals_repeated_steps():
+    """The samples-last rollout of the sampling MPC integrates exactly like ``step``, sample by sample."""
+    from quadsbs.dynamics.srbd import rollout
+
+    b, k, n, dt = body(), 5, 12, 0.02
+    g = torch.Generator().manual_seed(7)
+    x0 = random_states(1, seed=3)[0]
+    contact = (torch.rand(n, 4, generator=g) > 0.4).double()
+    forces = torch.randn(n, 4, 3, k, generator=g, dtype=torch.float64) * 20 + torch.tensor([0, 0, 60.0])[:, None]
+    forces = forces * contact[:, :, None, None]
+    states = rollout(b, x0, forces, FEET, dt)
+    assert states.shape == (n, 12, k)
+    for i in range(k):
+        x = x0
+        for j in range(n):
+            x = step(b, x, forces[j, :, :, i], contact[j], FEET, dt)
+            torch.testing.assert_close(states[j, :, i], x, rtol=1e-12, atol=1e-12)

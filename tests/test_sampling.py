@@ -191,3 +191,22 @@ def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_na
     compiled.reset()
     for _ in range(3):
         np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)
+
+
+def test_chunked_evaluation_gives_the_costs_of_one_piece(config, robot_named):
+    """Samples scored chunk by chunk (last chunk padded) cost the same as all at once."""
+    robot = robot_named("aliengo")
+    whole = make_predictive_controller(config("controller=naive", "controller.num_samples=50",
+                                              "controller.rollout_chunk=64", "dtype=float64").controller,
+                                       robot, dtype="float64", seed=2)
+    chunked = make_predictive_controller(config("controller=naive", "controller.num_samples=50",
+                                                "controller.rollout_chunk=16", "dtype=float64").controller,
+                                         robot, dtype="float64", seed=2)
+    assert chunked._chunk == 13  # 4 equal chunks; the last has 11 samples plus 2 of padding
+    p = problem(robot, config("controller=naive"))
+    inputs = (*tensors(whole, p), None, None)
+    key = whole.noise.next_key()
+    samples, costs, _ = whole.evaluate(key, *inputs)
+    chunk_samples, chunk_costs, _ = chunked.evaluate(key, *inputs)
+    torch.testing.assert_close(chunk_samples, samples, rtol=0, atol=0)
+    torch.testing.assert_close(chunk_costs, costs, rtol=1e-12, atol=1e-9)

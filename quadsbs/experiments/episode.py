@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -49,8 +50,8 @@ class EpisodeResult:
 
 
 def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable[[float], None] | None = None,
-                controller: LocomotionController | None = None) -> EpisodeResult:
-    """Simulate ``cfg.duration`` seconds (or until termination) and log it.
+                controller: LocomotionController | None = None, video: Path | None = None) -> EpisodeResult:
+    """Simulate ``cfg.duration`` seconds (or until termination) and log it; ``video``: write an MP4 there.
 
     A ``controller`` built from the same config may be passed in to be reused (an evaluation does
     that, so torch.compile compiles once): it is reset and reseeded with ``cfg.seed``.
@@ -69,6 +70,11 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
     fall_reason = None
     warm_up_time = controller.warm_up(world.state(), command)
+    recorder = None
+    if video is not None:
+        from quadsbs.sim.video import VideoRecorder
+
+        recorder = VideoRecorder(world.model, world.base_body, video)
     start = wall.perf_counter()
     for step in range(steps):
         t = step * cfg.sim_dt
@@ -96,9 +102,13 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                 progress(t)
         world.wrench = disturbance.wrench(t)
         world.step(torques)
+        if recorder is not None:
+            recorder.capture(world.data)
         fall_reason = world.termination()
         if fall_reason is not None:
             break
+    if recorder is not None:
+        recorder.close()
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason,
                          mpc_fallbacks=controller.mpc.fallbacks, torque_fallbacks=controller.torque_fallbacks,
                          wall_time=wall.perf_counter() - start, overruns=controller.overruns,

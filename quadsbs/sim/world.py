@@ -32,6 +32,14 @@ class World:
         spec.option.timestep = timestep
         floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05])
         floor.friction = [friction, 0.005, 0.0001]
+        # Looks only (videos): a checker floor and light; no effect on the physics.
+        spec.add_texture(name="floor_checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.35, 0.4, 0.45],
+                         rgb2=[0.25, 0.3, 0.35], width=256, height=256)
+        material = spec.add_material(name="floor_checker", texrepeat=[2, 2], texuniform=True)
+        material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_checker"
+        floor.material = "floor_checker"
+        spec.worldbody.add_light(pos=[0, 0, 5], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -46,7 +54,7 @@ class World:
         free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
         if len(free) != 1:
             raise ValueError(f"robot {robot.name}: expected one free joint, found {len(free)}")
-        self._base_body = int(m.jnt_bodyid[free[0]])
+        self.base_body = int(m.jnt_bodyid[free[0]])
         self._base_qpos = int(m.jnt_qposadr[free[0]])
         self._base_qvel = int(m.jnt_dofadr[free[0]])
         self._floor = m.geom("floor").id
@@ -92,7 +100,7 @@ class World:
         if torques.shape != (12,) or not np.all(np.isfinite(torques)):
             raise ValueError(f"torques must be 12 finite values, got {torques!r}")
         self.data.ctrl[self._actuator_index] = np.clip(torques, self._ctrl_low, self._ctrl_high)
-        self.data.xfrc_applied[self._base_body] = self.wrench
+        self.data.xfrc_applied[self.base_body] = self.wrench
         mujoco.mj_step(self.model, self.data)
 
     def _ground_contacts(self) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,51 @@
+"""MP4 of an episode from MuJoCo's offscreen renderer, a camera following the base.
+
+Headless machines render through EGL (``MUJOCO_GL=egl``, which ``quadsbs.run`` sets when nothing else
+is chosen): on Debian, ``apt install libegl1 libegl-mesa0 libgl1-mesa-dri`` gives Mesa's software
+renderer, no GPU needed. Frames are encoded by the ffmpeg binary that the ``imageio-ffmpeg`` wheel
+ships, so no system ffmpeg is needed either.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+
+class VideoRecorder:
+    def __init__(self, model: mujoco.MjModel, body: int, path: Path, fps: int = 30, width: int = 640,
+                 height: int = 480):
+        import imageio_ffmpeg
+
+        self.path, self.period = Path(path), 1.0 / fps
+        self.tmp = self.path.with_name(f".{self.path.stem}.tmp.mp4")
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+        self.renderer = mujoco.Renderer(model, height, width)
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        self.camera.trackbodyid = body
+        self.camera.distance, self.camera.elevation, self.camera.azimuth = 2.0, -20.0, 135.0
+        self.writer = imageio_ffmpeg.write_frames(str(self.tmp), (width, height), fps=fps, macro_block_size=8,
+                                                  output_params=["-loglevel", "error"])
+        self.writer.send(None)  # start ffmpeg
+        self.next_time = 0.0
+        self.frames = 0
+
+    def capture(self, data: mujoco.MjData) -> None:
+        """Render a frame if one is due at ``data.time``."""
+        if data.time + 1e-9 < self.next_time:
+            return
+        self.next_time += self.period
+        self.renderer.update_scene(data, self.camera)
+        self.writer.send(np.ascontiguousarray(self.renderer.render()))
+        self.frames += 1
+
+    def close(self) -> Path:
+        """Finish the file (it appears under its name only when complete)."""
+        self.writer.close()
+        self.renderer.close()
+        self.tmp.replace(self.path)
+        return self.path

@@ -1,0 +1,112 @@
+import json
+
+import numpy as np
+import pytest
+
+from quadsbs.config import ConfigError, EvaluationConfig, ScenarioConfig
+from quadsbs.evaluate import evaluate, pending_episodes
+from quadsbs.experiments.episode import run_episode
+from quadsbs.experiments.metrics import episode_metrics, tracking_cost, wilson_interval
+from quadsbs.sim.disturbances import Disturbance
+
+
+@pytest.mark.parametrize(("successes", "trials", "low", "high"), [
+    (8, 10, 0.4902, 0.9433),  # textbook values (Wilson 1927 / R's prop.test without correction)
+    (0, 10, 0.0, 0.2775),
+    (10, 10, 0.7225, 1.0),
+    (1, 10, 0.0179, 0.4042),
+])
+def test_wilson_interval_matches_known_values(successes, trials, low, high):
+    lo, hi = wilson_interval(successes, trials)
+    assert lo == pytest.approx(low, abs=1e-4) and hi == pytest.approx(high, abs=1e-4)
+
+
+def test_random_wrenches_are_seeded_piecewise_constant_and_bounded():
+    scenario = ScenarioConfig(name="test", random_wrench_bound=20.0, random_wrench_start=1.0,
+                              random_wrench_period=2.0, random_wrench_hold=1.5)
+    first, again, other = (Disturbance(scenario, s, 10.0) for s in (3, 3, 4))
+    times = np.arange(0.0, 10.0, 0.01)
+    a = np.array([first.wrench(t) for t in times])
+    np.testing.assert_array_equal(a, np.array([again.wrench(t) for t in times]))
+    assert not np.allclose(a, np.array([other.wrench(t) for t in times]))
+    assert np.all(np.abs(a) <= 20.0)
+    assert np.all(a[times < 1.0] == 0)  # before the start
+    assert np.all(a[(times >= 2.5) & (times < 3.0)] == 0)  # between hold and the next period
+    held = a[(times >= 1.0) & (times < 2.5)]
+    assert np.all(held == held[0]) and np.any(held[0] != 0)
+
+
+def test_same_seed_gives_the_same_disturbances_and_metrics(config):
+    cfg = config("scenario=random_wrench_20", "scenario.random_wrench_start=0.2", "scenario.random_wrench_period=0.5",
+                 "scenario.random_wrench_hold=0.5", "duration=1.2", "seed=5")
+    runs = [run_episode(cfg) for _ in range(2)]
+    logs = [r.log.arrays() for r in runs]
+    np.testing.assert_array_equal(logs[0]["disturbance"], logs[1]["disturbance"])
+    assert np.abs(logs[0]["disturbance"]).max() > 0
+    np.testing.assert_array_equal(logs[0]["base_position"], logs[1]["base_position"])
+    m = [episode_metrics(r, cfg, 0.35) for r in runs]
+    for key in ("success", "mean_cost", "mean_abs_vx_error", "friction_cone_violations"):
+        assert m[0][key] == m[1][key]
+
+
+def test_tracking_cost_is_zero_on_the_reference_and_weighs_each_error():
+    n = 4
+    log = {"time": np.arange(n), "base_position": np.tile([0.0, 0.0, 0.35], (n, 1)),
+           "base_velocity_yaw": np.tile([0.5, 0.0, 0.2], (n, 1)), "command": np.tile([0.5, 0.0, 0.2], (n, 1)),
+           "vertical_velocity": np.zeros(n), "euler": np.zeros((n, 3)),
+           "angular_velocity": np.tile([0, 0, 0.2], (n, 1))}
+    np.testing.assert_allclose(tracking_cost(log, 0.35), 0.0, atol=1e-12)
+    log["base_velocity_yaw"] = log["base_velocity_yaw"] + [0.1, 0.0, 0.0]
+    np.testing.assert_allclose(tracking_cost(log, 0.35), 200 * 0.1**2)  # the paper's vx weight
+
+
+def _evaluation(tmp_path, config, episodes):
+    base = config("scenario=random_wrench_20", "duration=0.4", "plots=false")
+    fields = {f: getattr(base, f) for f in ("robot", "gait", "controller", "scenario", "command", "duration", "seed",
+                                            "device", "dtype", "sim_dt", "plots")}
+    return EvaluationConfig(**fields, episodes=episodes, controllers=["convex_mpc"], workers=1)
+
+
+def test_an_interrupted_evaluation_resumes_without_repeating_or_losing_episodes(tmp_path, config, monkeypatch):
+    import quadsbs.evaluate as module
+
+    calls = []
+    real = module.run_one
+
+    def interrupted(cfg, name, seed, out_dir):
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # as if the user pressed Ctrl-C during the third episode
+        calls.append(seed)
+        return real(cfg, name, seed, out_dir)
+
+    monkeypatch.setattr(module, "run_one", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        evaluate(_evaluation(tmp_path, config, 4), [], tmp_path)
+    assert calls == [0, 1]
+    assert pending_episodes(tmp_path, ["convex_mpc"], [0, 1, 2, 3]) == [("convex_mpc", 2), ("convex_mpc", 3)]
+    first = json.loads((tmp_path / "episodes" / "convex_mpc" / "seed_0000.json").read_text())
+
+    calls.clear()
+    monkeypatch.setattr(module, "run_one", lambda *a: calls.append(a[2]) or real(*a))
+    summary = evaluate(_evaluation(tmp_path, config, 4), [], tmp_path)
+    assert calls == [2, 3]  # only the missing ones
+    assert summary["convex_mpc"]["episodes"] == 4
+    assert json.loads((tmp_path / "episodes" / "convex_mpc" / "seed_0000.json").read_text()) == first
+    assert len((tmp_path / "episodes.csv").read_text().strip().splitlines()) == 1 + 4
+
+
+def test_an_evaluation_folder_refuses_another_configuration(tmp_path, config):
+    evaluate(_evaluation(tmp_path, config, 1), [], tmp_path)
+    changed = _evaluation(tmp_path, config, 1)
+    changed.duration = 0.3
+    with pytest.raises(ConfigError, match="another configuration"):
+        evaluate(changed, [], tmp_path)
+
+
+def test_bad_evaluation_settings_are_refused(tmp_path, config):
+    with pytest.raises(ConfigError, match="episodes"):
+        _evaluation(tmp_path, config, 0)
+    with pytest.raises(ConfigError, match="controllers"):
+        evaluate(_evaluation(tmp_path, config, 1), ["controller=naive"], tmp_path)
+    with pytest.raises(ConfigError, match="random_wrench_hold"):
+        config("scenario=random_wrench_5", "scenario.random_wrench_hold=3.0")

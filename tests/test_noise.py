@@ -1,0 +1,34 @@
+import numpy as np
+import torch
+
+from quadsbs.mpc.noise import NoiseSource, NoiseStream
+
+
+def test_uniform_and_normal_have_the_right_moments_and_shape():
+    stream = NoiseStream(NoiseSource(0, torch.device("cpu")).next_key())
+    u = stream.uniform((200_000,), torch.float64)
+    assert 0 < u.min() and u.max() < 1
+    assert abs(u.mean().item() - 0.5) < 3e-3 and abs(u.var().item() - 1 / 12) < 2e-3
+    counts = torch.histc(u, bins=20, min=0, max=1)  # chi-square against uniform, 19 dof: p=0.001 at 43.8
+    assert ((counts - 10_000) ** 2 / 10_000).sum() < 43.8
+    z = stream.normal((1001, 3), torch.float64)
+    assert z.shape == (1001, 3)
+    z = stream.normal((200_000,), torch.float64)
+    assert abs(z.mean().item()) < 0.01 and abs(z.std().item() - 1) < 0.01
+    assert abs((z.abs() < 1.959964).double().mean().item() - 0.95) < 3e-3
+
+
+def test_draws_are_reproducible_and_distinct():
+    a, b = NoiseSource(1, torch.device("cpu")), NoiseSource(1, torch.device("cpu"))
+    first = [NoiseStream(a.next_key()).normal((1000,), torch.float64) for _ in range(3)]
+    again = [NoiseStream(b.next_key()).normal((1000,), torch.float64) for _ in range(3)]
+    for x, y in zip(first, again, strict=True):
+        torch.testing.assert_close(x, y, rtol=0, atol=0)
+    other = NoiseStream(NoiseSource(2, torch.device("cpu")).next_key()).normal((1000,), torch.float64)
+    for x, y in ((first[0], first[1]), (first[1], first[2]), (first[0], other)):
+        assert abs(np.corrcoef(x.numpy(), y.numpy())[0, 1]) < 0.1  # |r| < 0.1 at n = 1000: no correlation
+    stream = NoiseStream(a.next_key())
+    x, y = stream.normal((1000,), torch.float64), stream.normal((1000,), torch.float64)  # two streams of one draw
+    assert abs(np.corrcoef(x.numpy(), y.numpy())[0, 1]) < 0.1
+    a.reset()
+    torch.testing.assert_close(NoiseStream(a.next_key()).normal((1000,), torch.float64), first[0], rtol=0, atol=0)
