@@ -35,9 +35,9 @@ from quadsbs.experiments.metrics import wilson_interval, write_json_atomic
 log = logging.getLogger("quadsbs")
 register_configs()
 
-CSV_COLUMNS = ("controller", "seed", "success", "fall_time", "fall_reason", "mean_cost", "mean_abs_vx_error",
-               "mean_abs_vy_error", "mpc_median_ms", "mpc_p90_ms", "fallbacks", "friction_cone_violations",
-               "mpc_overruns", "wall_time")
+CSV_COLUMNS = ("controller", "seed", "success", "fall_time", "fall_reason", "duration", "mean_cost",
+               "mean_abs_vx_error", "mean_abs_vy_error", "mpc_median_ms", "mpc_p90_ms", "fallbacks",
+               "friction_cone_violations", "mpc_overruns", "wall_time")
 
 
 def controller_configs(evaluation: EvaluationConfig, overrides: list[str]) -> dict[str, Config]:
@@ -57,8 +57,8 @@ def controller_configs(evaluation: EvaluationConfig, overrides: list[str]) -> di
 
 
 def _config_yaml(cfg: Config) -> str:
-    """What must match for episodes to be comparable (whether plots are drawn does not matter)."""
-    return OmegaConf.to_yaml(OmegaConf.structured(dataclasses.replace(cfg, plots=True)))
+    """What must match for episodes to be comparable (plots and videos do not change an episode)."""
+    return OmegaConf.to_yaml(OmegaConf.structured(dataclasses.replace(cfg, plots=True, render=False)))
 
 
 def check_folder(out_dir: Path, configs: dict[str, Config]) -> None:
@@ -122,11 +122,11 @@ def run_one(cfg: Config, controller_name: str, seed: int, out_dir: str) -> dict:
 
 def csv_row(controller: str, seed: int, m: dict) -> dict:
     return {"controller": controller, "seed": seed, "success": m["success"], "fall_time": m["fall_time"],
-            "fall_reason": m["fall_reason"], "mean_cost": m["mean_cost"], "mean_abs_vx_error": m["mean_abs_vx_error"],
-            "mean_abs_vy_error": m["mean_abs_vy_error"], "mpc_median_ms": m["mpc_time_ms"]["median"],
-            "mpc_p90_ms": m["mpc_time_ms"]["p90"], "fallbacks": m["fallbacks"],
-            "friction_cone_violations": m["friction_cone_violations"], "mpc_overruns": m["mpc_overruns"],
-            "wall_time": m["wall_time"]}
+            "fall_reason": m["fall_reason"], "duration": m["duration"], "mean_cost": m["mean_cost"],
+            "mean_abs_vx_error": m["mean_abs_vx_error"], "mean_abs_vy_error": m["mean_abs_vy_error"],
+            "mpc_median_ms": m["mpc_time_ms"]["median"], "mpc_p90_ms": m["mpc_time_ms"]["p90"],
+            "fallbacks": m["fallbacks"], "friction_cone_violations": m["friction_cone_violations"],
+            "mpc_overruns": m["mpc_overruns"], "wall_time": m["wall_time"]}
 
 
 def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> list[dict]:
@@ -152,6 +152,9 @@ def summarize(rows: list[dict], controllers: list[str]) -> dict[str, dict]:
         summary[name] = {
             "episodes": len(mine), "successes": successes, "success_rate": successes / len(mine),
             "success_rate_ci95": [low, high],
+            # How long episodes lasted: tells controllers apart when few succeed.
+            "mean_survived_s": float(np.mean([r["fall_time"] if r["fall_time"] is not None else r["duration"]
+                                              for r in mine])),
             "mean_cost": float(costs.mean()) if len(costs) else None,
             "mean_cost_std": float(costs.std(ddof=1)) if len(costs) > 1 else None,
             "mean_abs_vx_error": float(np.mean([r["mean_abs_vx_error"] for r in mine])),
@@ -164,13 +167,14 @@ def summarize(rows: list[dict], controllers: list[str]) -> dict[str, dict]:
 
 
 def summary_markdown(summary: dict[str, dict]) -> str:
-    lines = ["| controller | episodes | success % | 95 % CI | mean cost | mean abs vx error m/s | MPC median ms |"
-             " fallbacks |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| controller | episodes | success % | 95 % CI | mean time up s | mean cost | mean abs vx error m/s |"
+             " MPC median ms | fallbacks |", "|---|---|---|---|---|---|---|---|---|"]
     for name, s in summary.items():
         low, high = s["success_rate_ci95"]
         cost = "-" if s["mean_cost"] is None else f"{s['mean_cost']:.3f}"
         lines.append(f"| {name} | {s['episodes']} | {100 * s['success_rate']:.0f} | {100 * low:.0f}-{100 * high:.0f} | "
-                     f"{cost} | {s['mean_abs_vx_error']:.3f} | {s['mpc_median_ms']:.2f} | {s['fallbacks']} |")
+                     f"{s['mean_survived_s']:.2f} | {cost} | {s['mean_abs_vx_error']:.3f} | {s['mpc_median_ms']:.2f} | "
+                     f"{s['fallbacks']} |")
     return "\n".join(lines) + "\n"
 
 

@@ -33,6 +33,8 @@ def evaluation_figures(out_dir: Path, controllers: list[str], seeds: list[int],
         return []
     names = list(data)
     paths = []
+    bound = scenario.random_wrench_bound
+    label = scenario.name + (f" (random wrenches +-{bound:g} N, N m)" if bound > 0 else "")
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     times = [1e3 * np.concatenate([s["mpc_time"] for s in data[c]]) for c in names]
@@ -46,7 +48,7 @@ def evaluation_figures(out_dir: Path, controllers: list[str], seeds: list[int],
     for ax in axes:
         ax.set_xticks(range(1, len(names) + 1), names, rotation=15)
         ax.grid(alpha=0.3, axis="y")
-    fig.suptitle(f"{scenario.name}: every MPC tick of {max(len(v) for v in data.values())} episodes "
+    fig.suptitle(f"{label}: every MPC tick of {max(len(v) for v in data.values())} episodes "
                  "(boxes: quartiles, whiskers: 1.5 IQR)")
     fig.tight_layout()
     paths.append(out_dir / "timing_tracking_boxplots.png")
@@ -65,7 +67,7 @@ def evaluation_figures(out_dir: Path, controllers: list[str], seeds: list[int],
     ax.set_xticks(range(len(names)), names, rotation=15)
     ax.set_ylabel("success rate [%] (95 % Wilson interval)")
     ax.set_ylim(0, 105)
-    ax.set_title(scenario.name)
+    ax.set_title(label)
     fig.tight_layout()
     paths.append(out_dir / "success_rate.png")
     save_figure(fig, paths[-1])
