@@ -85,7 +85,7 @@ def pending_episodes(out_dir: Path, controllers: list[str], seeds: list[int]) ->
     return [(c, s) for s in seeds for c in controllers if not episode_path(out_dir, c, s).exists()]
 
 
-_worker_controllers: dict = {}
+_worker_controllers: dict = {}  # per process: torch.compile compiles once per controller config
 
 
 def _init_worker(threads: int) -> None:
@@ -102,10 +102,11 @@ def run_one(cfg: Config, controller_name: str, seed: int, out_dir: str) -> dict:
     from quadsbs.robots.description import load_robot
 
     cfg = dataclasses.replace(cfg, seed=seed)
-    if controller_name not in _worker_controllers:
+    key = repr((cfg.robot, cfg.gait, cfg.controller, cfg.device, cfg.dtype, cfg.sim_dt))  # what builds one
+    if key not in _worker_controllers:
         robot = load_robot(cfg.robot)
-        _worker_controllers[controller_name] = (robot, LocomotionController.from_config(cfg, robot))
-    robot, controller = _worker_controllers[controller_name]
+        _worker_controllers[key] = (robot, LocomotionController.from_config(cfg, robot))
+    robot, controller = _worker_controllers[key]
     result = run_episode(cfg, robot, controller=controller)
     metrics = episode_metrics(result, cfg, robot.nominal_height)
     path = episode_path(Path(out_dir), controller_name, seed)
