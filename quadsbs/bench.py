@@ -1,7 +1,7 @@
 """Controller-tick benchmark: ``python -m quadsbs.bench [--samples 1000 10000 50000] [--devices cpu cuda]``.
 
-Each sampling case runs eager and with ``controller.compile=true`` (torch.compile of the rollout and
-cost), with the ratio; the compiled path's first tick, which compiles, is reported apart.
+Each sampling case runs eager and with ``controller.compile=true`` (torch.compile of the sampling,
+rollout and cost), with the ratio; the compiled path's first tick, which compiles, is reported apart.
 
 One tick is one whole ``solve``: sampling, splines, feasibility, rollout, cost, update and the copy of
 the forces back to the host (or, for the convex MPC, building and solving the QP). The problem is a
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--controllers", nargs="+", default=["naive", "mppi", "cem"])
     parser.add_argument("--devices", nargs="+", default=None, help="default: cpu, plus cuda when present")
     parser.add_argument("--paths", nargs="+", choices=["eager", "compiled"], default=["eager", "compiled"],
-                        help="eager PyTorch and/or torch.compile of the rollout (sampling controllers)")
+                        help="eager PyTorch and/or torch.compile of sampling and rollout (sampling controllers)")
     parser.add_argument("--ticks", type=int, default=100)
     parser.add_argument("--warmup", type=int, default=10)
     parser.add_argument("--out", type=Path, default=Path("bench.json"))

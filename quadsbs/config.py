@@ -134,7 +134,7 @@ class ControllerConfig:
     naive_large_std: float = 3.0  # [N] naive: second third
     naive_uniform_range: float = 10.0  # [N] naive: last third, uniform in +-range
     num_elites: int = 10  # CEM
-    compile: bool = False  # torch.compile the rollout and cost (the eager path stays the reference)
+    compile: bool = False  # torch.compile sampling, rollout and cost (the eager path stays the reference)
     # Samples rolled out per call: chunks keep the working set in cache (measured: 10,000 samples at
     # N = 24 in one piece took 3x longer per sample than in chunks of 4,096). 0: 131,072 / N rounded
     # down to a power of two.
