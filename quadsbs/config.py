@@ -135,9 +135,9 @@ class ControllerConfig:
     naive_uniform_range: float = 10.0  # [N] naive: last third, uniform in +-range
     num_elites: int = 10  # CEM
     compile: bool = False  # torch.compile sampling, rollout and cost (the eager path stays the reference)
-    # Samples rolled out per call: chunks keep the working set in cache (measured: 10,000 samples at
-    # N = 24 in one piece took 3x longer per sample than in chunks of 4,096). 0: 131,072 / N rounded
-    # down to a power of two.
+    # Samples rolled out per call: chunks keep the working set in cache (measured: a 10,000-sample tick at
+    # N = 24 took 26 ms in one piece, 12 ms in chunks of 4,096; at N = 12 two chunks of 5,000 were slower
+    # than one piece, 8.3 against 6.2 ms). 0: 131,072 / N.
     rollout_chunk: int = 0
     # When a solve's forces reach the legs, in simulated time: "none" (at once, the simulation waits for
     # the controller), "measured" (after the solve's wall time), or a fixed number of milliseconds.

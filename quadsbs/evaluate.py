@@ -130,14 +130,10 @@ def csv_row(controller: str, seed: int, m: dict) -> dict:
             "mpc_overruns": m["mpc_overruns"], "wall_time": m["wall_time"]}
 
 
-def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> list[dict]:
-    rows = []
-    for s in seeds:
-        for c in controllers:
-            path = episode_path(out_dir, c, s)
-            if path.exists():
-                rows.append(csv_row(c, s, json.loads(path.read_text())))
-    return rows
+def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> dict[tuple[str, int], dict]:
+    """CSV rows of the finished episodes, by (controller, seed)."""
+    return {(c, s): csv_row(c, s, json.loads(episode_path(out_dir, c, s).read_text()))
+            for s in seeds for c in controllers if episode_path(out_dir, c, s).exists()}
 
 
 def summarize(rows: list[dict], controllers: list[str]) -> dict[str, dict]:
@@ -206,13 +202,19 @@ def evaluate(evaluation: EvaluationConfig, overrides: list[str], out_dir: Path) 
         log.info("resuming: %d of %d episodes already in %s", done, total, out_dir)
     extra = {"scenario": evaluation.scenario.name, "random_wrench_bound": evaluation.scenario.random_wrench_bound,
              "seeds": [seeds[0], seeds[-1]], "duration": evaluation.duration}
+    rows = load_rows(out_dir, evaluation.controllers, seeds)
+
+    def write() -> dict[str, dict]:
+        ordered = [rows[(c, s)] for s in seeds for c in evaluation.controllers if (c, s) in rows]
+        return write_tables(out_dir, ordered, evaluation.controllers, extra)
+
     start = time.perf_counter()
     workers = min(evaluation.workers, max(len(todo), 1))
     threads = max(1, (os.cpu_count() or 1) // workers)
     if workers == 1:
         _init_worker(threads)
         results = (((c, s), run_one(configs[c], c, s, str(out_dir))) for c, s in todo)
-        _consume(results, out_dir, evaluation, seeds, extra, done, total, start)
+        _consume(results, rows, write, done, total, start)
     else:
         import multiprocessing
 
@@ -220,24 +222,24 @@ def evaluate(evaluation: EvaluationConfig, overrides: list[str], out_dir: Path) 
         with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(threads,)) as pool:
             futures = {pool.submit(run_one, configs[c], c, s, str(out_dir)): (c, s) for c, s in todo}
             results = ((futures[f], f.result()) for f in as_completed(futures))
-            _consume(results, out_dir, evaluation, seeds, extra, done, total, start)
-    rows = load_rows(out_dir, evaluation.controllers, seeds)
-    summary = write_tables(out_dir, rows, evaluation.controllers, extra)
+            _consume(results, rows, write, done, total, start)
+    summary = write()
     if evaluation.plots:
         from quadsbs.experiments.figures import evaluation_figures
 
-        evaluation_figures(out_dir, evaluation.controllers, seeds, evaluation.scenario)
+        evaluation_figures(out_dir, summary, seeds, evaluation.scenario)
     return summary
 
 
-def _consume(results, out_dir: Path, evaluation: EvaluationConfig, seeds: list[int], extra: dict, done: int,
-             total: int, start: float) -> None:
+def _consume(results, rows: dict, write, done: int, total: int, start: float) -> None:
+    """Log each finished episode and rewrite the tables with it."""
     for (controller, seed), row in results:
         done += 1
+        rows[(controller, seed)] = row
         status = "ok" if row["success"] else f"FELL at {row['fall_time']:.2f} s"
         log.info("[%d/%d] %s seed %d: %s, mean cost %.3f, |vx err| %.3f (%.0f s elapsed)", done, total, controller,
                  seed, status, row["mean_cost"] or float("nan"), row["mean_abs_vx_error"], time.perf_counter() - start)
-        write_tables(out_dir, load_rows(out_dir, evaluation.controllers, seeds), evaluation.controllers, extra)
+        write()
 
 
 @hydra.main(config_path="../conf", config_name="evaluate", version_base=None)

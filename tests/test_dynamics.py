@@ -12,7 +12,7 @@ FEET = torch.tensor([[0.24, 0.13, 0.0], [0.24, -0.13, 0.0], [-0.24, 0.13, 0.0], 
 
 
 def body():
-    return RigidBody.create(24.6, INERTIA, dtype=torch.float64)
+    return RigidBody.create(24.6, INERTIA)
 
 
 def random_states(k, seed=0):
@@ -55,7 +55,7 @@ def test_free_body_keeps_its_world_angular_momentum():
     state[9:12] = torch.tensor([2.0, 0.5, -1.0])
 
     def momentum(x):
-        return rotation_matrix(x[6:9]) @ (b.inertia @ x[9:12])
+        return rotation_matrix(x[6:9]) @ (torch.tensor(b.inertia, dtype=torch.float64) @ x[9:12])
 
     start = momentum(state)
     for _ in range(2000):
@@ -91,7 +91,7 @@ def test_standing_forces_hold_the_body_still():
 
 
 def test_horizon_rollout_equals_repeated_steps():
-    """The samples-last rollout of the sampling MPC integrates exactly like ``step``, sample by sample."""
+    """The samples-last horizon loop (one call for all samples and steps) equals stepping each sample alone."""
     from quadsbs.dynamics.srbd import rollout
 
     b, k, n, dt = body(), 5, 12, 0.02

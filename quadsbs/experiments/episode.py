@@ -80,6 +80,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         t = step * cfg.sim_dt
         state = world.state()
         torques = controller.compute_torques(state, command, t)
+        world.wrench = disturbance.wrench(t)
         info = controller.last
         if info.mpc is not None:
             yaw = euler_zyx(state.base_quaternion)
@@ -97,10 +98,9 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             log.forces.append(info.forces)
             log.mpc_time.append(info.mpc.solve_time)
             log.step_frequency.append(controller.gait.step_frequency)
-            log.disturbance.append(disturbance.wrench(t))
+            log.disturbance.append(world.wrench)
             if progress is not None and len(log.time) % 100 == 0:
                 progress(t)
-        world.wrench = disturbance.wrench(t)
         world.step(torques)
         if recorder is not None:
             recorder.capture(world.data)

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 
 from quadsbs.config import ScenarioConfig
-from quadsbs.experiments.metrics import wilson_interval
 from quadsbs.experiments.plots import plt, save_figure
 from quadsbs.sim.disturbances import push_interval
 
@@ -23,11 +22,12 @@ def _series(out_dir: Path, controller: str, seeds: list[int]) -> list[dict[str, 
     return series
 
 
-def evaluation_figures(out_dir: Path, controllers: list[str], seeds: list[int],
+def evaluation_figures(out_dir: Path, summary: dict[str, dict], seeds: list[int],
                        scenario: ScenarioConfig) -> list[Path]:
-    """Controller-time and tracking-error box plots over all ticks of all episodes, success rates, and
-    with a scheduled push the CoM path and step frequency of the first episode."""
-    data = {c: _series(out_dir, c, seeds) for c in controllers}
+    """Controller-time and tracking-error box plots over all ticks of all episodes, success rates (from
+    an evaluation's ``summary``), and with a scheduled push the CoM path and step frequency of the first
+    episode."""
+    data = {c: _series(out_dir, c, seeds) for c in summary}
     data = {c: s for c, s in data.items() if s}
     if not data:
         return []
@@ -56,14 +56,10 @@ def evaluation_figures(out_dir: Path, controllers: list[str], seeds: list[int],
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for i, c in enumerate(names):
-        summaries = [json.loads((out_dir / "episodes" / c / f"seed_{seed:04d}.json").read_text())
-                     for seed in seeds if (out_dir / "episodes" / c / f"seed_{seed:04d}.json").exists()]
-        successes = sum(m["success"] for m in summaries)
-        low, high = wilson_interval(successes, len(summaries))
-        rate = successes / len(summaries)
+        rate, (low, high) = summary[c]["success_rate"], summary[c]["success_rate_ci95"]
         ax.bar(i, 100 * rate, color=f"C{i}")
         ax.errorbar(i, 100 * rate, yerr=[[100 * (rate - low)], [100 * (high - rate)]], color="k", capsize=6)
-        ax.text(i, 2, f"{successes}/{len(summaries)}", ha="center")
+        ax.text(i, 2, f"{summary[c]['successes']}/{summary[c]['episodes']}", ha="center")
     ax.set_xticks(range(len(names)), names, rotation=15)
     ax.set_ylabel("success rate [%] (95 % Wilson interval)")
     ax.set_ylim(0, 105)

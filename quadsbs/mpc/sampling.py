@@ -46,7 +46,7 @@ class SamplingMPC(PredictiveController):
         self.cfg = cfg
         self.device = torch.device(device)
         self.dtype = getattr(torch, dtype)
-        self.body = RigidBody.create(mass, body_inertia, self.device, self.dtype)
+        self.body = RigidBody.create(mass, body_inertia)
         n, p = cfg.horizon, cfg.num_knots
         span = (0.0, (n - 1) * cfg.dt)
         steps = np.arange(n) * cfg.dt
@@ -72,7 +72,7 @@ class SamplingMPC(PredictiveController):
         for optimizer in self.optimizers:
             optimizer.scale = scale.clone()
         self._current = 0  # index of the stratum whose mean is the current solution
-        chunk = cfg.rollout_chunk or 2 ** int(np.log2(max(131072 // cfg.horizon, 1)))
+        chunk = cfg.rollout_chunk or max(131072 // cfg.horizon, 1)
         chunks = -(-cfg.num_samples // chunk)
         self._chunk = -(-cfg.num_samples // chunks)  # equal chunks; the last one is padded
         # Compiled once per shape (K, chunk, N and the contact layout are fixed); later ticks reuse them.
