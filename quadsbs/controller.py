@@ -187,7 +187,7 @@ class LocomotionController:
             # Leg control produced NaN (a singular leg, a bad estimate): hold the weight with J^T f alone.
             self.torque_fallbacks += 1
             forces = safe_forces(contact, self.robot.weight)
-            torques = np.concatenate([stance_torques(legs.jacobians[i], forces[i]) for i in range(4)])
+            torques = stance_torques(legs.jacobians, forces).reshape(-1)
             torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
         self.last = TickInfo(contact=contact, forces=np.where(contact[:, None], self._forces, 0.0), mpc=solution,
                              torque_fallback=torque_fallback)
@@ -247,15 +247,16 @@ class LocomotionController:
     def _leg_torques(self, legs: LegDynamics, contact: np.ndarray, targets: np.ndarray,
                      joint_velocities: np.ndarray) -> np.ndarray:
         robot, cfg = self.robot, self.robot.config
-        torques = np.zeros((4, 3))
-        progress = self.gait.swing_progress()
-        for leg in range(4):
-            if contact[leg]:
-                torques[leg] = stance_torques(legs.jacobians[leg], self._forces[leg])
-            else:
-                position, velocity, acceleration = swing_reference(
-                    self._lift_off[leg], targets[leg], robot.step_height, progress[leg], self.gait.swing_duration)
-                torques[leg] = swing_torques(legs, leg, position, velocity, acceleration, cfg.swing_kp, cfg.swing_kd)
+        torques = stance_torques(legs.jacobians, self._forces)  # (4, 3); swing legs replaced below
+        swing = ~contact
+        if swing.any():
+            position, velocity, acceleration = swing_reference(
+                self._lift_off[swing], targets[swing], robot.step_height, self.gait.swing_progress()[swing],
+                self.gait.swing_duration)
+            torques[swing] = swing_torques(
+                legs.jacobians[swing], legs.mass_matrices[swing], legs.nonlinear_torques[swing],
+                legs.foot_positions[swing], legs.foot_velocities[swing], legs.foot_bias_accelerations[swing],
+                position, velocity, acceleration, cfg.swing_kp, cfg.swing_kd)
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity).
         qd = joint_velocities
         return torques.reshape(-1) + robot.joint_damping * qd + robot.joint_friction * np.tanh(qd / 0.05)

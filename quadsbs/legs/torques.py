@@ -1,23 +1,31 @@
-"""Low-level leg control: ground reaction forces to joint torques for stance legs, swing tracking for the rest."""
+"""Low-level leg control: ground reaction forces to joint torques for stance legs, swing tracking for the rest.
+
+Leading axes are legs: each function takes stacked (..., 3, 3) Jacobians and (..., 3) vectors, so the
+500 Hz loop handles all four legs in one call.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from quadsbs.robots.kinematics import LegDynamics
+
+def stance_torques(jacobians: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """tau = -J^T f: the joint torques that make the ground push on each foot with ``forces`` (world)."""
+    return -np.einsum("...ji,...j->...i", jacobians, forces)
 
 
-def stance_torques(jacobian: np.ndarray, force: np.ndarray) -> np.ndarray:
-    """tau = -J^T f: the joint torques that make the ground push on the foot with ``force`` (world)."""
-    return -jacobian.T @ force
-
-
-def swing_torques(dynamics: LegDynamics, leg: int, position: np.ndarray, velocity: np.ndarray,
-                  acceleration: np.ndarray, kp: float, kd: float) -> np.ndarray:
+def swing_torques(jacobians: np.ndarray, mass_matrices: np.ndarray, nonlinear_torques: np.ndarray,
+                  foot_positions: np.ndarray, foot_velocities: np.ndarray, bias_accelerations: np.ndarray,
+                  position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, kp: float,
+                  kd: float) -> np.ndarray:
     """Cartesian PD through J^T plus the inertial feed-forward M J^-1 (a_des - Jdot qdot) + h."""
-    jacobian = dynamics.jacobians[leg]
-    error = kp * (position - dynamics.foot_positions[leg]) + kd * (velocity - dynamics.foot_velocities[leg])
-    joint_acceleration = np.linalg.lstsq(jacobian, acceleration - dynamics.foot_bias_accelerations[leg],
-                                         rcond=1e-6)[0]
-    feed_forward = dynamics.mass_matrices[leg] @ joint_acceleration + dynamics.nonlinear_torques[leg]
-    return jacobian.T @ error + feed_forward
+    error = kp * (position - foot_positions) + kd * (velocity - foot_velocities)
+    target = acceleration - bias_accelerations
+    try:
+        joint_acceleration = np.linalg.solve(jacobians, target[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # a leg at a singularity: least squares, leg by leg
+        joint_acceleration = np.array([np.linalg.lstsq(j, a, rcond=1e-6)[0]
+                                       for j, a in zip(jacobians.reshape(-1, 3, 3), target.reshape(-1, 3),
+                                                       strict=True)]).reshape(target.shape)
+    feed_forward = np.einsum("...ij,...j->...i", mass_matrices, joint_acceleration) + nonlinear_torques
+    return np.einsum("...ji,...j->...i", jacobians, error) + feed_forward

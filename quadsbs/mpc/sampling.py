@@ -76,7 +76,10 @@ class SamplingMPC(PredictiveController):
         chunks = -(-cfg.num_samples // chunk)
         self._chunk = -(-cfg.num_samples // chunks)  # equal chunks; the last one is padded
         # Compiled once per shape (K, chunk, N and the contact layout are fixed); later ticks reuse them.
-        compiled = (lambda f: torch.compile(f, dynamic=False)) if cfg.compile else (lambda f: f)
+        # cpp_wrapper: the code between kernels is C++, not Python (measured at 10k x 12: median 5.0-5.7
+        # against 5.9-6.3 ms, p90 5.4-6.4 against 10.4-10.8 ms; one-time compile ~60 s longer, cached).
+        compiled = ((lambda f: torch.compile(f, dynamic=False, options={"cpp_wrapper": True})) if cfg.compile
+                    else (lambda f: f))
         self._draw, self._score, self._plan = compiled(self.draw), compiled(self.score), compiled(self.plan)
 
     @property

@@ -39,7 +39,7 @@ class LegKinematics:
         self._v_index = np.array([j.idx_v for j in joints]).reshape(4, 3)
         self._q_index = np.array([j.idx_q for j in joints])
         self._neutral = pin.neutral(self.model)
-        self._leg_blocks = [np.ix_(idx, idx) for idx in self._v_index]  # each leg's block of M
+        self._upper = np.triu(np.ones((self.model.nv, self.model.nv), dtype=bool))
         self._foot_frames = [self.model.getFrameId(n) for n in robot.config.feet]
 
     def configuration(self, base_position: np.ndarray, base_quaternion_wxyz: np.ndarray,
@@ -63,22 +63,20 @@ class LegKinematics:
 
     def evaluate(self, q: np.ndarray, v: np.ndarray) -> LegDynamics:
         model, data = self.model, self.data
-        pin.computeAllTerms(model, data, q, v)  # M, h (nle) and the joint Jacobians
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))  # zero acceleration: bias terms
+        # M, h (nle), the joint Jacobians and, since nle runs RNEA at zero joint acceleration, the bias
+        # accelerations Jdot v: one pass. Called at 500 Hz, so the per-leg reads below stay minimal.
+        pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
-        mass = np.triu(data.M) + np.triu(data.M, 1).T  # Pinocchio fills the upper triangle
-        feet, velocities, jacobians, masses, nle, bias = [], [], [], [], [], []
-        for leg, frame in enumerate(self._foot_frames):
-            idx = self._v_index[leg]
-            full = pin.getFrameJacobian(model, data, frame, _WORLD_ALIGNED)[:3]
-            feet.append(data.oMf[frame].translation.copy())
-            velocities.append(pin.getFrameVelocity(model, data, frame, _WORLD_ALIGNED).linear.copy())
-            bias.append(pin.getFrameClassicalAcceleration(model, data, frame, _WORLD_ALIGNED).linear.copy())
-            jacobians.append(full[:, idx])
-            masses.append(mass[self._leg_blocks[leg]])
-            nle.append(data.nle[idx])
+        frames = self._foot_frames
+        full = np.array([pin.getFrameJacobian(model, data, f, _WORLD_ALIGNED)[:3] for f in frames])  # (4, 3, nv)
+        mass = np.where(self._upper, data.M, data.M.T)  # Pinocchio fills the upper triangle
+        idx = self._v_index
         return LegDynamics(
-            foot_positions=np.array(feet), foot_velocities=np.array(velocities), jacobians=np.array(jacobians),
-            mass_matrices=np.array(masses), nonlinear_torques=np.array(nle),
-            foot_bias_accelerations=np.array(bias),
+            foot_positions=np.array([data.oMf[f].translation for f in frames]),
+            foot_velocities=np.array([pin.getFrameVelocity(model, data, f, _WORLD_ALIGNED).linear for f in frames]),
+            jacobians=np.take_along_axis(full, idx[:, None, :], axis=2),
+            mass_matrices=mass[idx[:, :, None], idx[:, None, :]],
+            nonlinear_torques=data.nle[idx],
+            foot_bias_accelerations=np.array([
+                pin.getFrameClassicalAcceleration(model, data, f, _WORLD_ALIGNED).linear for f in frames]),
         )
