@@ -38,7 +38,8 @@ def _problem(robot, cfg, rng: np.random.Generator):
     state = RigidBodyState(com + rng.normal(0, 0.005, 3), np.array([0.5, 0.0, 0.0]) + rng.normal(0, 0.05, 3),
                            rng.normal(0, 0.02, 3), rng.normal(0, 0.1, 3))
     return MPCProblem(state, feet, gait.contact_sequence(cfg.controller.horizon, cfg.controller.dt),
-                      Reference(com[:2].copy(), np.array([0.5, 0.0, 0.0]), 0.0, 0.0, com[2]))
+                      Reference(com[:2].copy(), np.array([0.5, 0.0, 0.0]), 0.0, 0.0, com[2]),
+                      gait_phases=gait.phases.copy(), duty_factor=gait.duty_factor)
 
 
 def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int,

@@ -134,6 +134,10 @@ class ControllerConfig:
     naive_large_std: float = 3.0  # [N] naive: second third
     naive_uniform_range: float = 10.0  # [N] naive: last third, uniform in +-range
     num_elites: int = 10  # CEM
+    # Beyond the paper: step sizes along a Gauss-Newton direction (residuals linearised by finite
+    # differences over D + 1 rollouts) added as candidates among each stratum's samples; [] = off.
+    gauss_newton_steps: list[float] = field(default_factory=list)
+    gauss_newton_damping: float = 1e-2  # lambda of (J^T J + lambda I)
     compile: bool = False  # torch.compile sampling, rollout and cost (the eager path stays the reference)
     # Samples rolled out per call: chunks keep the working set in cache (measured: a 10,000-sample tick at
     # N = 24 took 26 ms in one piece, 12 ms in chunks of 4,096; at N = 12 two chunks of 5,000 were slower
@@ -177,6 +181,10 @@ class ControllerConfig:
         _require(self.knot_weight >= 0, "controller.knot_weight", "must be non-negative", self.knot_weight)
         for key in ("noise_std", "temperature", "naive_small_std", "naive_large_std", "naive_uniform_range"):
             _require(getattr(self, key) > 0, f"controller.{key}", "must be positive", getattr(self, key))
+        _require(all(step > 0 for step in self.gauss_newton_steps), "controller.gauss_newton_steps",
+                 "must all be positive", list(self.gauss_newton_steps))
+        _require(self.gauss_newton_damping > 0, "controller.gauss_newton_damping", "must be positive",
+                 self.gauss_newton_damping)
         frequencies = list(self.step_frequencies)
         _require(len(frequencies) > 0, "controller.step_frequencies", "must not be empty", frequencies)
         _require(all(f > 0 for f in frequencies), "controller.step_frequencies", "must all be positive", frequencies)
@@ -190,8 +198,9 @@ class ControllerConfig:
         _require(not self.gait_adaptation or self.name in SAMPLING_CONTROLLERS, "controller.gait_adaptation",
                  f"needs a sampling controller {SAMPLING_CONTROLLERS}", self.name)
         strata = len(frequencies) if self.gait_adaptation and self.frequency_sampling == "discrete" else 1
-        _require(self.num_samples >= strata, "controller.num_samples",
-                 "must be at least the number of step frequencies", self.num_samples)
+        _require(self.num_samples >= strata * (len(self.gauss_newton_steps) + 1), "controller.num_samples",
+                 "must be at least the number of step frequencies x (1 + len(controller.gauss_newton_steps))",
+                 self.num_samples)
         if self.name == "cem":
             _require(2 <= self.num_elites <= self.num_samples // strata, "controller.num_elites",
                      "must be at least 2 and at most the samples per step frequency", self.num_elites)

@@ -15,6 +15,8 @@ from quadsbs.config import ConfigError
     ("controller.dt=0", "controller.dt"),
     ("controller.frequency=333", "controller.frequency"),
     ("duration=-1", "duration"),
+    ("controller.gauss_newton_steps=[1.0,-0.5]", "controller.gauss_newton_steps"),
+    ("controller.gauss_newton_damping=0", "controller.gauss_newton_damping"),
 ])
 def test_impossible_values_are_refused_with_the_field_named(config, override, field):
     with pytest.raises(ConfigError, match=field):

@@ -210,3 +210,49 @@ def test_chunked_evaluation_gives_the_costs_of_one_piece(config, robot_named):
     chunk_samples, chunk_costs, _ = chunked.evaluate(key, *inputs)
     torch.testing.assert_close(chunk_samples, samples, rtol=0, atol=0)
     torch.testing.assert_close(chunk_costs, costs, rtol=1e-12, atol=1e-9)
+
+
+def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_sampling(config, robot_named):
+    """On a pushed state, one Gauss-Newton step (37 rollouts) does better than 10 naive iterations of 500."""
+    cfg = config("controller=naive", "controller.num_samples=500", "dtype=float64",
+                 "controller.gauss_newton_steps=[1.0]")
+    robot = robot_named("aliengo")
+    mpc = make_predictive_controller(cfg.controller, robot, dtype="float64", seed=1)
+    p = problem(robot, cfg)
+    p.state.velocity[:] = [0.0, 0.6, 0.0]  # drifting sideways and rolling, as under the lateral push
+    p.state.angular_velocity[:] = [-0.7, 0.0, 0.0]
+    x0, feet, contact, reference = tensors(mpc, p)
+    mean = mpc.optimizer.mean.clone()
+    direction = mpc.gauss_newton_directions(mean[None], x0, feet, contact, reference)[0]
+
+    def cost(params):
+        return mpc.rollout(params[None], x0, feet, contact, reference)[0].item()
+
+    start, stepped = cost(mean), cost(mean + direction)
+    # The step minimises the linearised cost: half or twice the step is worse on the real one.
+    assert stepped < 0.5 * start
+    assert stepped < cost(mean + 0.5 * direction) and stepped < cost(mean + 2.0 * direction)
+    for _ in range(10):
+        samples = mpc.optimizer.sample(NoiseStream(mpc.noise.next_key()))
+        costs, _ = mpc.rollout(samples, x0, feet, contact, reference)
+        mpc.optimizer.update(samples, costs)
+    assert stepped < cost(mpc.optimizer.mean)
+
+
+def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_mean(config, robot_named):
+    cfg = config("controller=naive", "controller.num_samples=300", "controller.gait_adaptation=true",
+                 "controller.gauss_newton_steps=[0.5,1.0]")
+    robot = robot_named("aliengo")
+    mpc = make_predictive_controller(cfg.controller, robot)
+    p = problem(robot, cfg)
+    x0, feet, contact, reference = tensors(mpc, p)
+    phases = mpc._tensor(GaitSchedule(cfg.gait).phases)
+    candidates = mpc._candidates(x0, feet, contact, reference, phases, cfg.gait.duty_factor)
+    assert candidates.shape == (3, 2, mpc.optimizer.dim)
+    samples, costs, frequencies = mpc.evaluate(mpc.noise.next_key(), x0, feet, contact, reference, phases,
+                                               cfg.gait.duty_factor, candidates)
+    per_stratum = samples.view(3, 100, -1)
+    torch.testing.assert_close(per_stratum[:, 1:3], candidates)
+    for stratum, optimizer in enumerate(mpc.optimizers):
+        torch.testing.assert_close(per_stratum[stratum, 0], optimizer.mean)
+        assert torch.all(frequencies.view(3, 100)[stratum] == mpc.frequency_set[stratum])

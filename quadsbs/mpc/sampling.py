@@ -81,6 +81,8 @@ class SamplingMPC(PredictiveController):
         compiled = ((lambda f: torch.compile(f, dynamic=False, options={"cpp_wrapper": True})) if cfg.compile
                     else (lambda f: f))
         self._draw, self._score, self._plan = compiled(self.draw), compiled(self.score), compiled(self.plan)
+        self._normal_equations = compiled(self.normal_equations)
+        self.gauss_newton_step_sizes = self._tensor(cfg.gauss_newton_steps)
 
     @property
     def optimizer(self) -> SamplingOptimizer:
@@ -120,25 +122,59 @@ class SamplingMPC(PredictiveController):
         """(K, N, 4, 3) feasible world-frame forces of (K, D) parameters; ``contact`` is (N, 4) or (K, N, 4)."""
         return self._forces(params, contact).permute(3, 0, 1, 2)
 
-    def rollout(self, params: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
-                reference: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Costs (K,) and forces (K, N, 4, 3) of (K, D) parameters from state ``x0`` (12,).
+    def residuals(self, params: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
+                  reference: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """Weighted residuals whose squares sum to the cost, each (..., K), and forces (N, 4, 3, K).
 
         ``reference`` (N, 12) holds the desired state after each step. No loop runs over samples.
         """
         forces = self._forces(params, contact)
         states = rigid_body_rollout(self.body, x0, forces, feet, self.cfg.dt)  # (N, 12, K)
         error = states - reference[:, :, None]
-        yaw = torch.remainder(error[:, 8] + torch.pi, 2 * torch.pi) - torch.pi  # yaw wraps
-        w = self.state_weights
-        cost = (error[:, :8].square() * w[None, :8, None]).sum(dim=(0, 1)) + w[8] * yaw.square().sum(dim=0)
-        cost = cost + (error[:, 9:].square() * w[None, 9:, None]).sum(dim=(0, 1))
+        yaw = torch.remainder(error[:, 8:9] + torch.pi, 2 * torch.pi) - torch.pi  # yaw wraps
+        root = self.state_weights.sqrt()[None, :, None]
+        # Pieces, not one concatenated tensor: a cat here made the compiled tick 60 % slower (measured).
+        terms = [error[:, :8] * root[:, :8], yaw * root[:, 8:9], error[:, 9:] * root[:, 9:]]
         if self._force_cost:
-            cost = cost + (forces.square().sum(dim=(0, 1)) * self.force_weights[:, None]).sum(dim=0)
+            terms.append(forces * self.force_weights.sqrt()[None, None, :, None])
         # Knots of a leg in swing do not change the forces; without this term they would random-walk
         # and hand a wild warm start to the leg's next stance.
-        cost = cost + self.cfg.knot_weight * params.square().sum(dim=1)
+        terms.append(params.T * self.cfg.knot_weight ** 0.5)
+        return terms, forces
+
+    def rollout(self, params: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
+                reference: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Costs (K,) and forces (K, N, 4, 3) of (K, D) parameters from state ``x0`` (12,)."""
+        terms, forces = self.residuals(params, x0, feet, contact, reference)
+        cost = sum(term.square().reshape(-1, term.shape[-1]).sum(dim=0) for term in terms)
         return cost, forces.permute(3, 0, 1, 2)
+
+    def gauss_newton_directions(self, means: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor,
+                                contact: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+        """(S, D) Gauss-Newton steps from S means (S, D); ``contact`` (N, 4) or (S, N, 4), one per mean.
+
+        The residuals are linearised by finite differences over D + 1 batched rollouts per mean (no
+        autograd), then (J^T J + lambda I) delta = -J^T r; the projection onto the friction cone is part
+        of the rollout, so a bound that is active gives no slope. Used as candidates among the samples,
+        so a bad step is simply not chosen.
+        """
+        hessian, gradient = self._normal_equations(means, x0, feet, contact, reference)
+        return -torch.linalg.solve(hessian, gradient)  # eager: inductor's C++ wrapper has no solve
+
+    def normal_equations(self, means: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
+                         reference: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(S, D, D) J^T J + lambda I and (S, D) J^T r of the residuals at each of S means."""
+        s, d = means.shape
+        h = 1.0  # [N] the knots are forces; the cost is close to quadratic at this scale
+        eye = torch.eye(d, dtype=means.dtype, device=means.device)
+        probes = means[:, None, :] + torch.cat([means.new_zeros(1, d), h * eye])
+        if contact.dim() == 3:
+            contact = contact.repeat_interleave(d + 1, dim=0)
+        terms, _ = self.residuals(probes.reshape(-1, d), x0, feet, contact, reference)
+        r = torch.cat([term.reshape(-1, term.shape[-1]) for term in terms]).T.reshape(s, d + 1, -1)
+        jacobian = (r[:, 1:] - r[:, :1]) / h  # (S, D, R): row i is d r / d knot i
+        hessian = jacobian @ jacobian.transpose(1, 2) + self.cfg.gauss_newton_damping * eye
+        return hessian, (jacobian @ r[:, 0, :, None])[..., 0]
 
     def sample_frequencies(self, noise: NoiseStream) -> torch.Tensor:
         """(K,) step frequencies: per stratum of a discrete set, or a continuous range (sample 0 keeps
@@ -168,10 +204,19 @@ class SamplingMPC(PredictiveController):
         return costs + self.cfg.frequency_weight * (frequencies - self.nominal).square()
 
     def evaluate(self, key: torch.Tensor, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor,
-                 reference: torch.Tensor, phases: torch.Tensor | None, duty_factor: float | None
-                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        """One iteration's samples (K, D), their costs (K,) and, with gait adaptation, step frequencies (K,)."""
+                 reference: torch.Tensor, phases: torch.Tensor | None, duty_factor: float | None,
+                 candidates: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """One iteration's samples (K, D), their costs (K,) and, with gait adaptation, step frequencies (K,).
+
+        ``candidates`` (S, L, D), one row per stratum: they replace samples 1..L of their stratum (sample
+        0 stays the mean) and keep the current step frequency where frequencies are drawn per sample.
+        """
         samples, frequencies = self._draw(key)
+        if candidates is not None:
+            strata, count = candidates.shape[:2]
+            samples.view(strata, -1, samples.shape[1])[:, 1:1 + count] = candidates
+            if frequencies is not None and strata == 1:
+                frequencies[1:1 + count] = frequencies[0]
         k, size = samples.shape[0], self._chunk
         costs = []
         for start in range(0, k, size):
@@ -184,6 +229,19 @@ class SamplingMPC(PredictiveController):
                     chunk_frequencies = torch.cat([chunk_frequencies, frequencies[:padding]])
             costs.append(self._score(chunk, chunk_frequencies, x0, feet, contact, reference, phases, duty_factor))
         return samples, torch.cat(costs)[:k], frequencies
+
+    def _candidates(self, x0: torch.Tensor, feet: torch.Tensor, contact: torch.Tensor, reference: torch.Tensor,
+                    phases: torch.Tensor | None, duty_factor: float | None) -> torch.Tensor | None:
+        """(S, L, D) means + step sizes x Gauss-Newton directions, each stratum under its own contacts."""
+        steps = self.cfg.gauss_newton_steps
+        if not steps:
+            return None
+        means = torch.stack([optimizer.mean for optimizer in self.optimizers])
+        if self.cfg.gait_adaptation:
+            frequencies = self.frequency_set if len(self.optimizers) > 1 else self.step_frequency.reshape(1)
+            contact = batched_contact_sequence(phases, frequencies, duty_factor, self.cfg.horizon, self.cfg.dt)
+        directions = self.gauss_newton_directions(means, x0, feet, contact, reference)
+        return means[:, None] + self.gauss_newton_step_sizes[None, :, None] * directions[:, None]
 
     def plan(self, mean: torch.Tensor, contact: torch.Tensor, phases: torch.Tensor | None,
              duty_factor: float | None) -> torch.Tensor:
@@ -209,8 +267,9 @@ class SamplingMPC(PredictiveController):
         for optimizer in self.optimizers:
             optimizer.start_tick()
         for _ in range(cfg.iterations):
+            candidates = self._candidates(x0, feet, contact, reference, phases, problem.duty_factor)
             samples, costs, frequencies = self.evaluate(self.noise.next_key(), x0, feet, contact, reference,
-                                                        phases, problem.duty_factor)
+                                                        phases, problem.duty_factor, candidates)
             for optimizer, stratum_samples, stratum_costs in zip(
                     self.optimizers, samples.chunk(len(self.optimizers)), costs.chunk(len(self.optimizers)),
                     strict=True):
