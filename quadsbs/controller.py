@@ -15,6 +15,7 @@ Example::
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from time import perf_counter
 
@@ -191,7 +192,7 @@ class LocomotionController:
             torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
         self.last = TickInfo(contact=contact, forces=np.where(contact[:, None], self._forces, 0.0), mpc=solution,
                              torque_fallback=torque_fallback)
-        return np.clip(torques, -self._limits, self._limits)
+        return np.minimum(np.maximum(torques, -self._limits), self._limits)  # np.clip costs 2x more at 500 Hz
 
     def _land_forces(self, time: float) -> None:
         if self._incoming is not None and time >= self._incoming[0] - 1e-9:
@@ -224,16 +225,16 @@ class LocomotionController:
 
         The bound keeps a push from turning into a position error the robot would chase back.
         """
-        yaw = body.euler[2]
-        c, s = np.cos(yaw), np.sin(yaw)
+        yaw = float(body.euler[2])
+        c, s = math.cos(yaw), math.sin(yaw)
         velocity = np.array([c * command.vx - s * command.vy, s * command.vx + c * command.vy, 0.0])
         if self._desired_position is None:
             self._desired_position, self._desired_yaw = body.position[:2].copy(), yaw
         lag = self.max_pose_lag
-        self._desired_position = body.position[:2] + np.clip(
-            self._desired_position + elapsed * velocity[:2] - body.position[:2], -lag, lag)
-        yaw_error = np.angle(np.exp(1j * (self._desired_yaw + elapsed * command.yaw_rate - yaw)))
-        self._desired_yaw = yaw + float(np.clip(yaw_error, -lag, lag))
+        self._desired_position = body.position[:2] + np.minimum(np.maximum(
+            self._desired_position + elapsed * velocity[:2] - body.position[:2], -lag), lag)
+        yaw_error = math.remainder(self._desired_yaw + elapsed * command.yaw_rate - yaw, 2 * math.pi)  # in [-pi, pi]
+        self._desired_yaw = yaw + min(max(yaw_error, -lag), lag)
         return Reference(position=self._desired_position.copy(), velocity=velocity, yaw=self._desired_yaw,
                          yaw_rate=command.yaw_rate, height=self.robot.nominal_height + self.robot.com_offset[2])
 

@@ -37,7 +37,8 @@ register_configs()
 
 CSV_COLUMNS = ("controller", "seed", "success", "fall_time", "fall_reason", "duration", "mean_cost",
                "mean_abs_vx_error", "mean_abs_vy_error", "mpc_median_ms", "mpc_p90_ms", "fallbacks",
-               "friction_cone_violations", "mpc_overruns", "wall_time")
+               "friction_cone_violations", "mpc_overruns", "wall_time", "share_at_nominal_step_frequency",
+               "max_step_frequency_during_push")
 
 
 def controller_configs(evaluation: EvaluationConfig, overrides: list[str]) -> dict[str, Config]:
@@ -127,7 +128,10 @@ def csv_row(controller: str, seed: int, m: dict) -> dict:
             "mean_abs_vx_error": m["mean_abs_vx_error"], "mean_abs_vy_error": m["mean_abs_vy_error"],
             "mpc_median_ms": m["mpc_time_ms"]["median"], "mpc_p90_ms": m["mpc_time_ms"]["p90"],
             "fallbacks": m["fallbacks"], "friction_cone_violations": m["friction_cone_violations"],
-            "mpc_overruns": m["mpc_overruns"], "wall_time": m["wall_time"]}
+            "mpc_overruns": m["mpc_overruns"], "wall_time": m["wall_time"],
+            # Gait adaptation only (empty otherwise).
+            "share_at_nominal_step_frequency": m.get("step_frequency", {}).get("share_at_nominal"),
+            "max_step_frequency_during_push": m.get("step_frequency", {}).get("max_during_push")}
 
 
 def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> dict[tuple[str, int], dict]:
@@ -155,6 +159,8 @@ def summarize(rows: list[dict], controllers: list[str]) -> dict[str, dict]:
             "mean_cost": float(costs.mean()) if len(costs) else None,
             "mean_cost_std": float(costs.std(ddof=1)) if len(costs) > 1 else None,
             "mean_abs_vx_error": float(np.mean([r["mean_abs_vx_error"] for r in mine])),
+            "mean_abs_vy_error": float(np.mean([r["mean_abs_vy_error"] for r in mine])),
+            "share_at_nominal_step_frequency": _mean_or_none(r["share_at_nominal_step_frequency"] for r in mine),
             "mpc_median_ms": float(np.median([r["mpc_median_ms"] for r in mine if r["mpc_median_ms"] is not None])),
             "fallbacks": int(sum(r["fallbacks"] for r in mine)),
             "friction_cone_violations": float(np.mean([r["friction_cone_violations"] for r in mine])),
@@ -163,15 +169,24 @@ def summarize(rows: list[dict], controllers: list[str]) -> dict[str, dict]:
     return summary
 
 
+def _mean_or_none(values) -> float | None:
+    values = [v for v in values if v is not None and v != ""]
+    return float(np.mean(np.asarray(values, dtype=float))) if values else None
+
+
 def summary_markdown(summary: dict[str, dict]) -> str:
     lines = ["| controller | episodes | success % | 95 % CI | mean time up s | mean cost | mean abs vx error m/s |"
-             " MPC median ms | fallbacks |", "|---|---|---|---|---|---|---|---|---|"]
+             " mean abs vy error m/s | MPC median ms | fallbacks | time at nominal step frequency % |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, s in summary.items():
         low, high = s["success_rate_ci95"]
         cost = "-" if s["mean_cost"] is None else f"{s['mean_cost']:.3f}"
+        nominal = s.get("share_at_nominal_step_frequency")
+        nominal = "-" if nominal is None else f"{100 * nominal:.1f}"
         lines.append(f"| {name} | {s['episodes']} | {100 * s['success_rate']:.0f} | {100 * low:.0f}-{100 * high:.0f} | "
-                     f"{s['mean_survived_s']:.2f} | {cost} | {s['mean_abs_vx_error']:.3f} | {s['mpc_median_ms']:.2f} | "
-                     f"{s['fallbacks']} |")
+                     f"{s['mean_survived_s']:.2f} | {cost} | {s['mean_abs_vx_error']:.3f} | "
+                     f"{s.get('mean_abs_vy_error', float('nan')):.3f} | {s['mpc_median_ms']:.2f} | "
+                     f"{s['fallbacks']} | {nominal} |")
     return "\n".join(lines) + "\n"
 
 

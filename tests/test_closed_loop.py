@@ -70,7 +70,7 @@ def test_invalid_config_writes_no_results(tmp_path):
     assert not (tmp_path / "metrics.json").exists()
 
 
-@pytest.mark.parametrize("controller", ["naive", "mppi", "cem"])
+@pytest.mark.parametrize("controller", ["naive", "mppi", "cem", "naive_gn"])
 def test_sampling_controllers_trot(config, robot_named, controller):
     cfg = config(f"controller={controller}", "controller.num_samples=1000", "duration=2.5", "command.vx=0.5")
     result = run_episode(cfg, robot_named("aliengo"))
@@ -79,6 +79,21 @@ def test_sampling_controllers_trot(config, robot_named, controller):
     late = a["time"] > 1.5
     assert abs(a["base_velocity_yaw"][late, 0].mean() - 0.5) < 0.1
     assert result.mpc_fallbacks == 0
+
+
+def test_gauss_newton_candidates_carry_naive_sampling_through_a_lateral_push(config, robot_named):
+    """40 N sideways from t = 0.5 s: naive sampling alone tips over, with the Gauss-Newton candidates it
+    stays up and keeps its lateral drift bounded (1,000 samples, eager)."""
+    outcomes = {}
+    for controller in ("naive", "naive_gn"):
+        cfg = config(f"controller={controller}", "controller.num_samples=1000", "scenario=lateral_push",
+                     "scenario.wrench_start=0.5", "scenario.wrench_duration=2.0", "duration=3.0")
+        outcomes[controller] = run_episode(cfg, robot_named("aliengo"))
+    assert outcomes["naive"].fall_reason is not None
+    result = outcomes["naive_gn"]
+    assert result.fall_reason is None
+    lateral = result.log.arrays()["base_velocity_yaw"][:, 1]
+    assert abs(lateral).max() < 1.0  # [m/s]: 0.69 here; naive reached 1.56 m/s as it fell
 
 
 def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_named):

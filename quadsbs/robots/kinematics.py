@@ -39,6 +39,7 @@ class LegKinematics:
         self._v_index = np.array([j.idx_v for j in joints]).reshape(4, 3)
         self._q_index = np.array([j.idx_q for j in joints])
         self._neutral = pin.neutral(self.model)
+        self._legs = np.arange(4)[:, None]
         self._upper = np.triu(np.ones((self.model.nv, self.model.nv), dtype=bool))
         self._foot_frames = [self.model.getFrameId(n) for n in robot.config.feet]
 
@@ -73,8 +74,8 @@ class LegKinematics:
         idx = self._v_index
         return LegDynamics(
             foot_positions=np.array([data.oMf[f].translation for f in frames]),
-            foot_velocities=np.array([pin.getFrameVelocity(model, data, f, _WORLD_ALIGNED).linear for f in frames]),
-            jacobians=np.take_along_axis(full, idx[:, None, :], axis=2),
+            foot_velocities=full @ v,  # the world-aligned linear Jacobian times v
+            jacobians=full[self._legs, :, idx].transpose(0, 2, 1),  # each leg's own 3 joint columns
             mass_matrices=mass[idx[:, :, None], idx[:, None, :]],
             nonlinear_torques=data.nle[idx],
             foot_bias_accelerations=np.array([

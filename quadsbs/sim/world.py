@@ -99,7 +99,7 @@ class World:
         torques = np.asarray(torques, dtype=float)
         if torques.shape != (12,) or not np.all(np.isfinite(torques)):
             raise ValueError(f"torques must be 12 finite values, got {torques!r}")
-        self.data.ctrl[self._actuator_index] = np.clip(torques, self._ctrl_low, self._ctrl_high)
+        self.data.ctrl[self._actuator_index] = np.minimum(np.maximum(torques, self._ctrl_low), self._ctrl_high)
         self.data.xfrc_applied[self.base_body] = self.wrench
         mujoco.mj_step(self.model, self.data)
 
