@@ -14,6 +14,11 @@ sequence is a poor start for another (measured under the lateral push: the 1.3 H
 at 2.0 Hz than a plan made for 2.0 Hz), so a single shared mean never let a new frequency win.
 The chosen frequency is the best sample's.
 
+Beyond the paper, ``gauss_newton_steps`` adds candidates to each stratum's samples: the mean moved along
+the Gauss-Newton direction of the cost's residuals, linearised by finite differences over D + 1
+rollouts (docs/architecture.md: under a sustained push one iteration of 10,000 samples lags the optimum
+of its own cost far behind, and this candidate closes most of that gap).
+
 Speed: inside a tick, tensors keep the samples as their last dimension, so each operation runs over
 contiguous K-vectors. With ``compile=true`` one torch.compile'd function draws the samples (a counter
 hash, see ``noise.py``) and another builds and projects the forces, rolls out and scores them, chunk
