@@ -30,7 +30,10 @@ from hydra.errors import MissingConfigException
 from omegaconf import DictConfig, OmegaConf
 
 from quadsbs.config import Config, ConfigError, EvaluationConfig, load_config, register_configs, to_config
-from quadsbs.experiments.metrics import wilson_interval, write_json_atomic
+from quadsbs.controller import LocomotionController
+from quadsbs.experiments.episode import episode_file, run_episode
+from quadsbs.experiments.metrics import episode_metrics, wilson_interval, write_json_atomic
+from quadsbs.robots.description import load_robot
 
 log = logging.getLogger("quadsbs")
 register_configs()
@@ -77,13 +80,9 @@ def check_folder(out_dir: Path, configs: dict[str, Config]) -> None:
             path.write_text(text)
 
 
-def episode_path(out_dir: Path, controller: str, seed: int) -> Path:
-    return out_dir / "episodes" / controller / f"seed_{seed:04d}.json"
-
-
 def pending_episodes(out_dir: Path, controllers: list[str], seeds: list[int]) -> list[tuple[str, int]]:
     """(controller, seed) pairs without a finished episode file, seed by seed (controllers interleaved)."""
-    return [(c, s) for s in seeds for c in controllers if not episode_path(out_dir, c, s).exists()]
+    return [(c, s) for s in seeds for c in controllers if not episode_file(out_dir, c, s).exists()]
 
 
 _worker_controllers: dict = {}  # per process: torch.compile compiles once per controller config
@@ -97,11 +96,6 @@ def _init_worker(threads: int) -> None:
 
 def run_one(cfg: Config, controller_name: str, seed: int, out_dir: str) -> dict:
     """Run one episode and write its files; returns its CSV row. Controllers are reused per process."""
-    from quadsbs.controller import LocomotionController
-    from quadsbs.experiments.episode import run_episode
-    from quadsbs.experiments.metrics import episode_metrics
-    from quadsbs.robots.description import load_robot
-
     cfg = dataclasses.replace(cfg, seed=seed)
     key = repr((cfg.robot, cfg.gait, cfg.controller, cfg.device, cfg.dtype, cfg.sim_dt))  # what builds one
     if key not in _worker_controllers:
@@ -110,7 +104,7 @@ def run_one(cfg: Config, controller_name: str, seed: int, out_dir: str) -> dict:
     robot, controller = _worker_controllers[key]
     result = run_episode(cfg, robot, controller=controller)
     metrics = episode_metrics(result, cfg, robot.nominal_height)
-    path = episode_path(Path(out_dir), controller_name, seed)
+    path = episode_file(Path(out_dir), controller_name, seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     a = result.log.arrays()
     series = {k: a[k] for k in ("time", "base_position", "base_velocity_yaw", "command", "mpc_time",
@@ -136,8 +130,8 @@ def csv_row(controller: str, seed: int, m: dict) -> dict:
 
 def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> dict[tuple[str, int], dict]:
     """CSV rows of the finished episodes, by (controller, seed)."""
-    return {(c, s): csv_row(c, s, json.loads(episode_path(out_dir, c, s).read_text()))
-            for s in seeds for c in controllers if episode_path(out_dir, c, s).exists()}
+    return {(c, s): csv_row(c, s, json.loads(episode_file(out_dir, c, s).read_text()))
+            for s in seeds for c in controllers if episode_file(out_dir, c, s).exists()}
 
 
 def summarize(rows: list[dict], controllers: list[str]) -> dict[str, dict]:
@@ -170,7 +164,7 @@ def summarize(rows: list[dict], controllers: list[str]) -> dict[str, dict]:
 
 
 def _mean_or_none(values) -> float | None:
-    values = [v for v in values if v is not None and v != ""]
+    values = [v for v in values if v is not None]
     return float(np.mean(np.asarray(values, dtype=float))) if values else None
 
 
@@ -181,11 +175,11 @@ def summary_markdown(summary: dict[str, dict]) -> str:
     for name, s in summary.items():
         low, high = s["success_rate_ci95"]
         cost = "-" if s["mean_cost"] is None else f"{s['mean_cost']:.3f}"
-        nominal = s.get("share_at_nominal_step_frequency")
+        nominal = s["share_at_nominal_step_frequency"]
         nominal = "-" if nominal is None else f"{100 * nominal:.1f}"
         lines.append(f"| {name} | {s['episodes']} | {100 * s['success_rate']:.0f} | {100 * low:.0f}-{100 * high:.0f} | "
                      f"{s['mean_survived_s']:.2f} | {cost} | {s['mean_abs_vx_error']:.3f} | "
-                     f"{s.get('mean_abs_vy_error', float('nan')):.3f} | {s['mpc_median_ms']:.2f} | "
+                     f"{s['mean_abs_vy_error']:.3f} | {s['mpc_median_ms']:.2f} | "
                      f"{s['fallbacks']} | {nominal} |")
     return "\n".join(lines) + "\n"
 

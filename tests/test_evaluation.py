@@ -110,3 +110,24 @@ def test_bad_evaluation_settings_are_refused(tmp_path, config):
         evaluate(_evaluation(tmp_path, config, 1), ["controller=naive"], tmp_path)
     with pytest.raises(ConfigError, match="random_wrench_hold"):
         config("scenario=random_wrench_5", "scenario.random_wrench_hold=3.0")
+
+
+def test_summary_averages_the_step_frequency_share_only_over_adaptive_episodes():
+    from quadsbs.evaluate import summarize, summary_markdown
+
+    def row(controller, success, vy, share):
+        return {"controller": controller, "success": success, "fall_time": None if success else 3.0,
+                "duration": 10.0, "mean_cost": 1.0, "mean_abs_vx_error": 0.1, "mean_abs_vy_error": vy,
+                "mpc_median_ms": 5.0, "fallbacks": 0, "friction_cone_violations": 0.0, "wall_time": 1.0,
+                "share_at_nominal_step_frequency": share}
+
+    rows = [row("fixed", True, 0.1, None), row("fixed", False, 0.3, None),
+            row("adaptive", True, 0.2, 0.9), row("adaptive", True, 0.4, 0.7)]
+    summary = summarize(rows, ["fixed", "adaptive"])
+    assert summary["fixed"]["share_at_nominal_step_frequency"] is None
+    assert summary["adaptive"]["share_at_nominal_step_frequency"] == pytest.approx(0.8)
+    assert summary["fixed"]["mean_abs_vy_error"] == pytest.approx(0.2)
+    assert summary["fixed"]["mean_survived_s"] == pytest.approx(6.5)
+    table = summary_markdown(summary)
+    assert "| fixed | 2 | 50 |" in table and table.splitlines()[2].endswith("| - |")
+    assert table.splitlines()[3].endswith("| 80.0 |")

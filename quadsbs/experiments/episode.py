@@ -49,6 +49,11 @@ class EpisodeResult:
     warm_up_time: float = 0.0  # [s] the untimed first tick (torch.compile compiles there)
 
 
+def episode_file(out_dir: Path, controller: str, seed: int, suffix: str = ".json") -> Path:
+    """Where an evaluation keeps one episode: its metrics (``.json``) or time series (``.npz``)."""
+    return Path(out_dir) / "episodes" / controller / f"seed_{seed:04d}{suffix}"
+
+
 def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable[[float], None] | None = None,
                 controller: LocomotionController | None = None, video: Path | None = None) -> EpisodeResult:
     """Simulate ``cfg.duration`` seconds (or until termination) and log it; ``video``: write an MP4 there.

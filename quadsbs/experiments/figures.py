@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from quadsbs.config import ScenarioConfig
+from quadsbs.experiments.episode import episode_file
 from quadsbs.experiments.plots import plt, save_figure
 from quadsbs.sim.disturbances import push_interval
 
@@ -15,7 +16,7 @@ from quadsbs.sim.disturbances import push_interval
 def _series(out_dir: Path, controller: str, seeds: list[int]) -> list[dict[str, np.ndarray]]:
     series = []
     for seed in seeds:
-        path = out_dir / "episodes" / controller / f"seed_{seed:04d}.npz"
+        path = episode_file(out_dir, controller, seed, ".npz")
         if path.exists():
             with np.load(path) as data:
                 series.append(dict(data))
@@ -78,7 +79,7 @@ def evaluation_figures(out_dir: Path, summary: dict[str, dict], seeds: list[int]
         for ax in axes:
             ax.axvspan(*push, color="0.85", label="push")
             ax.grid(alpha=0.3)
-        axes[0].set_ylabel("CoM lateral displacement [m]")
+        axes[0].set_ylabel("base lateral displacement [m]")
         axes[0].legend(loc="upper left")
         axes[1].set_ylabel("step frequency [Hz]")
         axes[1].set_xlabel("time [s]")

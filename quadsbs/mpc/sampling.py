@@ -58,8 +58,10 @@ class SamplingMPC(PredictiveController):
         self.spline = self._tensor(spline_matrix(p, steps, span))  # (N, P)
         self.shift = self._tensor(spline_matrix(p, knot_times(p, n, cfg.dt) + 1.0 / cfg.frequency, span))
         w = cfg.weights
-        self.state_weights = self._tensor(np.concatenate([w.position, w.velocity, w.orientation, w.angular_rate]))
-        self.force_weights = self._tensor(w.force)
+        # Square roots of the diagonal weights: the cost is the sum of squared weighted residuals.
+        self.state_root_weights = self._tensor(np.sqrt(np.concatenate([w.position, w.velocity, w.orientation,
+                                                                       w.angular_rate])))
+        self.force_root_weights = self._tensor(np.sqrt(w.force))
         self._force_cost = bool(np.any(np.asarray(w.force) != 0))  # off in the sampling configs
         scale = torch.tensor([cfg.horizontal_scale, cfg.horizontal_scale, 1.0], device=self.device,
                              dtype=self.dtype)
@@ -137,11 +139,11 @@ class SamplingMPC(PredictiveController):
         states = rigid_body_rollout(self.body, x0, forces, feet, self.cfg.dt)  # (N, 12, K)
         error = states - reference[:, :, None]
         yaw = torch.remainder(error[:, 8:9] + torch.pi, 2 * torch.pi) - torch.pi  # yaw wraps
-        root = self.state_weights.sqrt()[None, :, None]
+        root = self.state_root_weights[None, :, None]
         # Pieces, not one concatenated tensor: a cat here made the compiled tick 60 % slower (measured).
         terms = [error[:, :8] * root[:, :8], yaw * root[:, 8:9], error[:, 9:] * root[:, 9:]]
         if self._force_cost:
-            terms.append(forces * self.force_weights.sqrt()[None, None, :, None])
+            terms.append(forces * self.force_root_weights[None, None, :, None])
         # Knots of a leg in swing do not change the forces; without this term they would random-walk
         # and hand a wild warm start to the leg's next stance.
         terms.append(params.T * self.cfg.knot_weight ** 0.5)
@@ -182,13 +184,13 @@ class SamplingMPC(PredictiveController):
         return hessian, (jacobian @ r[:, 0, :, None])[..., 0]
 
     def sample_frequencies(self, noise: NoiseStream) -> torch.Tensor:
-        """(K,) step frequencies: per stratum of a discrete set, or a continuous range (sample 0 keeps
-        the current frequency, the rest uniform)."""
+        """(K,) step frequencies: per stratum of a discrete set, or a continuous range (the mean, sample 0,
+        and its Gauss-Newton candidates keep the current frequency, the rest uniform)."""
         if len(self.optimizers) > 1:
             return self.frequency_set.repeat_interleave(self.optimizers[0].cfg.num_samples)
         low, high = self.frequency_set.min(), self.frequency_set.max()
         frequencies = low + (high - low) * noise.uniform((self.cfg.num_samples,), self.dtype)
-        frequencies[0] = self.step_frequency
+        frequencies[:1 + len(self.cfg.gauss_newton_steps)] = self.step_frequency
         return frequencies
 
     def draw(self, key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -214,14 +216,12 @@ class SamplingMPC(PredictiveController):
         """One iteration's samples (K, D), their costs (K,) and, with gait adaptation, step frequencies (K,).
 
         ``candidates`` (S, L, D), one row per stratum: they replace samples 1..L of their stratum (sample
-        0 stays the mean) and keep the current step frequency where frequencies are drawn per sample.
+        0 stays the mean; ``sample_frequencies`` gives them the mean's step frequency).
         """
         samples, frequencies = self._draw(key)
         if candidates is not None:
             strata, count = candidates.shape[:2]
             samples.view(strata, -1, samples.shape[1])[:, 1:1 + count] = candidates
-            if frequencies is not None and strata == 1:
-                frequencies[1:1 + count] = frequencies[0]
         k, size = samples.shape[0], self._chunk
         costs = []
         for start in range(0, k, size):
@@ -285,7 +285,7 @@ class SamplingMPC(PredictiveController):
                     self._current = best // self.optimizers[0].cfg.num_samples  # stays a tensor: no sync
                     self.step_frequency = self.frequency_set[self._current]
                 else:
-                    self.step_frequency = self.optimizer.last_weights @ frequencies
+                    self.step_frequency = self.optimizer.average(frequencies)
         # One host-device transfer per tick: the forces, with the chosen step frequency appended.
         host = self._plan(self._current_mean(), contact, phases, problem.duty_factor).cpu().numpy().astype(float)
         # Warm start: the next tick's horizon starts one control period later.

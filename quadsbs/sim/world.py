@@ -59,9 +59,8 @@ class World:
         self._base_qvel = int(m.jnt_dofadr[free[0]])
         self._floor = m.geom("floor").id
         self.foot_bodies = np.array([m.body(name).id for name in cfg.feet])
-        self._foot_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in set(self.foot_bodies)}
-        self._foot_radius = max(m.geom_rbound[g] for g in self._foot_geoms)
-        self._is_foot_geom = np.isin(np.arange(m.ngeom), sorted(self._foot_geoms))
+        self._is_foot_geom = np.isin(m.geom_bodyid, self.foot_bodies)  # (ngeom,) mask
+        self._foot_radius = float(m.geom_rbound[self._is_foot_geom].max())
         self.wrench = np.zeros(6)  # world-frame force and torque on the base, held until changed
         self.reset()
 
@@ -77,7 +76,7 @@ class World:
         d.qpos[self._qpos_index] = self.robot.stance_joint_positions
         d.qpos[self._base_qpos + 2] = 0.0
         mujoco.mj_kinematics(self.model, self.data)
-        lowest = min(d.geom_xpos[g, 2] - self.model.geom_rbound[g] for g in self._foot_geoms)
+        lowest = (d.geom_xpos[self._is_foot_geom, 2] - self.model.geom_rbound[self._is_foot_geom]).min()
         d.qpos[self._base_qpos + 2] = -lowest
         self.wrench[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
