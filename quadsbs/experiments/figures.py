@@ -26,7 +26,7 @@ def _series(out_dir: Path, controller: str, seeds: list[int]) -> list[dict[str, 
 def evaluation_figures(out_dir: Path, summary: dict[str, dict], seeds: list[int],
                        scenario: ScenarioConfig) -> list[Path]:
     """Controller-time and tracking-error box plots over all ticks of all episodes, success rates (from
-    an evaluation's ``summary``), and with a scheduled push the CoM path and step frequency of the first
+    an evaluation's ``summary``), and with a scheduled push the base path and step frequency of the first
     episode."""
     data = {c: _series(out_dir, c, seeds) for c in summary}
     data = {c: s for c, s in data.items() if s}
