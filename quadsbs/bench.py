@@ -28,7 +28,7 @@ from quadsbs.experiments.metrics import write_json_atomic
 
 def _problem(robot, cfg, rng: np.random.Generator):
     from quadsbs.gait import GaitSchedule
-    from quadsbs.mpc.base import MPCProblem, Reference, RigidBodyState
+    from quadsbs.mpc.problem import MPCProblem, Reference, RigidBodyState
 
     gait = GaitSchedule(cfg.gait)
     gait.advance(0.2)
@@ -37,9 +37,8 @@ def _problem(robot, cfg, rng: np.random.Generator):
     com = np.array([0.0, 0.0, robot.nominal_height + robot.com_offset[2]])
     state = RigidBodyState(com + rng.normal(0, 0.005, 3), np.array([0.5, 0.0, 0.0]) + rng.normal(0, 0.05, 3),
                            rng.normal(0, 0.02, 3), rng.normal(0, 0.1, 3))
-    return MPCProblem(state, feet, gait.contact_sequence(cfg.controller.horizon, cfg.controller.dt),
-                      Reference(com[:2].copy(), np.array([0.5, 0.0, 0.0]), 0.0, 0.0, com[2]),
-                      gait_phases=gait.phases.copy(), duty_factor=gait.duty_factor)
+    return MPCProblem(state, feet, gait.schedule(), Reference(com[:2].copy(), np.array([0.5, 0.0, 0.0]), 0.0, 0.0,
+                                                              com[2]))
 
 
 def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int,
@@ -48,7 +47,7 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     import torch
 
     from quadsbs.config import load_config
-    from quadsbs.controller import make_predictive_controller
+    from quadsbs.mpc.registry import make_predictive_controller
     from quadsbs.robots.description import load_robot
 
     overrides = [f"controller={controller}", f"controller.horizon={horizon}", f"device={device}"]
@@ -56,7 +55,8 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
         overrides += [f"controller.num_samples={samples}", f"controller.compile={str(compiled).lower()}"]
     cfg = load_config(overrides)
     robot = load_robot(cfg.robot)
-    mpc = make_predictive_controller(cfg.controller, robot, device=device, dtype=cfg.dtype, seed=0)
+    mpc = make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia), device=device,
+                                     dtype=cfg.dtype, seed=0)
     rng = np.random.default_rng(0)
     problems = [_problem(robot, cfg, rng) for _ in range(16)]
     cuda = device.startswith("cuda")

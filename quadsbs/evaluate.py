@@ -29,11 +29,12 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.errors import MissingConfigException
 from omegaconf import DictConfig, OmegaConf
 
-from quadsbs.config import Config, ConfigError, EvaluationConfig, load_config, register_configs, to_config
-from quadsbs.controller import LocomotionController
+from quadsbs.config import Config, EvaluationConfig, load_config, register_configs, to_config
+from quadsbs.control.locomotion import LocomotionController
 from quadsbs.experiments.episode import episode_file, run_episode
 from quadsbs.experiments.metrics import episode_metrics, wilson_interval, write_json_atomic
 from quadsbs.robots.description import load_robot
+from quadsbs.validation import ConfigError
 
 log = logging.getLogger("quadsbs")
 register_configs()

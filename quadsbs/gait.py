@@ -6,28 +6,29 @@ frequency mid-run can never make a phase jump.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-import torch
+from omegaconf import MISSING
 
-from quadsbs.config import GaitConfig
-
-
-def contact_sequence(phases: np.ndarray, step_frequency: float, duty_factor: float, horizon: int,
-                     dt: float) -> np.ndarray:
-    """(horizon, 4) contact flags at t = 0, dt, ..., (horizon - 1) dt from the given leg phases."""
-    steps = np.arange(horizon)[:, None] * dt * step_frequency
-    return (np.mod(phases[None, :] + steps, 1.0) < duty_factor)
+from quadsbs.schedule import ContactSchedule, contact_sequence
+from quadsbs.validation import require
 
 
-def batched_contact_sequence(phases: torch.Tensor, step_frequencies: torch.Tensor, duty_factor: float,
-                             horizon: int, dt: float) -> torch.Tensor:
-    """(K, horizon, 4) contact flags for K step frequencies (K,), all starting from the same leg phases (4,).
+@dataclass
+class GaitConfig:
+    """A periodic gait (the ``gait`` config group). ``step_frequency = 0`` freezes the phases (``stand``)."""
 
-    Each sample's stance time D_f / f_s and swing time (1 - D_f) / f_s follow from its own frequency.
-    """
-    steps = torch.arange(horizon, device=phases.device, dtype=phases.dtype) * dt
-    advanced = phases + steps[None, :, None] * step_frequencies[:, None, None]
-    return torch.remainder(advanced, 1.0) < duty_factor
+    name: str = MISSING
+    step_frequency: float = MISSING  # [Hz]
+    duty_factor: float = MISSING  # share of the cycle a leg is in stance
+    phase_offsets: list[float] = MISSING  # FL, FR, RL, RR, in cycles
+
+    def __post_init__(self) -> None:
+        require(self.step_frequency >= 0, "gait.step_frequency", "must be non-negative", self.step_frequency)
+        require(0 < self.duty_factor < 1, "gait.duty_factor", "must be in (0, 1)", self.duty_factor)
+        require(len(self.phase_offsets) == 4, "gait.phase_offsets", "must have 4 values (FL, FR, RL, RR)",
+                list(self.phase_offsets))
 
 
 class GaitSchedule:
@@ -36,6 +37,7 @@ class GaitSchedule:
         self.step_frequency = float(cfg.step_frequency)
         self.duty_factor = float(cfg.duty_factor)
         self.phases = np.mod(np.asarray(cfg.phase_offsets, dtype=float), 1.0)
+        self._requested_frequency: float | None = None
 
     def advance(self, dt: float) -> None:
         self.phases = np.mod(self.phases + dt * self.step_frequency, 1.0)
@@ -45,12 +47,30 @@ class GaitSchedule:
             raise ValueError(f"step_frequency must be non-negative, got {step_frequency}")
         self.step_frequency = float(step_frequency)
 
+    def request_step_frequency(self, step_frequency: float) -> None:
+        """Ask for a new rate; :meth:`apply_requested_step_frequency` switches to it in full stance."""
+        self._requested_frequency = step_frequency
+
+    def apply_requested_step_frequency(self) -> None:
+        """Switch to the requested rate only while all four feet are in stance.
+
+        Phases never jump (only their rate changes), and no swing is in progress whose duration the new
+        rate would cut short; swing trajectories and footholds read the new T_sw, T_st from then on.
+        """
+        if self._requested_frequency is not None and self.contact().all():
+            self.set_step_frequency(self._requested_frequency)
+            self._requested_frequency = None
+
     def contact(self) -> np.ndarray:
         """(4,) whether each leg is scheduled in stance now."""
         return self.phases < self.duty_factor
 
     def contact_sequence(self, horizon: int, dt: float) -> np.ndarray:
         return contact_sequence(self.phases, self.step_frequency, self.duty_factor, horizon, dt)
+
+    def schedule(self) -> ContactSchedule:
+        """The schedule from now, as the predictive controllers see it."""
+        return ContactSchedule(self.phases.copy(), self.step_frequency, self.duty_factor)
 
     @property
     def stance_duration(self) -> float:

@@ -19,12 +19,13 @@ import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from quadsbs.config import ConfigError, register_configs, to_config
+from quadsbs.config import register_configs, to_config
 from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.metrics import episode_metrics, write_json_atomic
 from quadsbs.experiments.plots import plot_episode
 from quadsbs.robots.description import load_robot
 from quadsbs.sim.disturbances import push_interval
+from quadsbs.validation import ConfigError
 
 log = logging.getLogger("quadsbs")
 register_configs()
@@ -60,9 +61,9 @@ def main(dict_cfg: DictConfig) -> None:
     np.savez_compressed(out_dir / "timeseries.npz", **result.log.arrays())
     write_json_atomic(out_dir / "metrics.json", metrics)
     if cfg.plots:
-        adaptive = " + gait adaptation" if cfg.controller.gait_adaptation else ""
+        adaptive = " + gait adaptation" if cfg.controller.adapts_gait else ""
         title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}{adaptive}"
-        nominal_frequency = cfg.controller.nominal_step_frequency if cfg.controller.gait_adaptation else None
+        nominal_frequency = cfg.controller.nominal_step_frequency if cfg.controller.adapts_gait else None
         plot_episode(result.log, out_dir, title, robot.nominal_height, push_interval(cfg.scenario), nominal_frequency)
     log.info(summary(metrics))
     log.info("outputs in %s", out_dir)

@@ -14,7 +14,7 @@ import numpy as np
 
 from quadsbs.bench import _problem
 from quadsbs.config import load_config
-from quadsbs.controller import make_predictive_controller
+from quadsbs.mpc.registry import make_predictive_controller
 from quadsbs.robots.description import load_robot
 
 
@@ -29,7 +29,8 @@ def main() -> None:
     for overrides in args.configs:
         cfg = load_config(overrides.split())
         robot = load_robot(cfg.robot)
-        mpc = make_predictive_controller(cfg.controller, robot, device=cfg.device, dtype=cfg.dtype)
+        mpc = make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia),
+                                         device=cfg.device, dtype=cfg.dtype)
         problems = [_problem(robot, cfg, rng) for _ in range(16)]
         for problem in problems[:3]:  # compiles, when compiled
             mpc.solve(problem)

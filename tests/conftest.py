@@ -3,6 +3,7 @@ from functools import cache
 import pytest
 
 from quadsbs.config import Config, load_config
+from quadsbs.mpc.sampling import SamplingConfig
 from quadsbs.robots.description import RobotModel, load_robot
 
 
@@ -21,8 +22,10 @@ def config():
     def make(*overrides: str) -> Config:
         # Tests run the eager path (the reference) unless they ask for torch.compile: compiling a new
         # shape costs about 30 s.
-        if not any(o.startswith("controller.compile=") for o in overrides):
-            overrides = (*overrides, "controller.compile=false")
-        return load_config(list(overrides))
+        cfg = load_config(list(overrides))
+        if isinstance(cfg.controller, SamplingConfig) and not any(o.startswith("controller.compile=")
+                                                                  for o in overrides):
+            cfg = load_config([*overrides, "controller.compile=false"])
+        return cfg
 
     return make

@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from quadsbs.controller import LocomotionController, VelocityCommand
+from quadsbs import LocomotionController, VelocityCommand
 from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.sim.world import World
@@ -41,10 +41,10 @@ def test_non_finite_state_never_reaches_the_motors(config, robot_named):
     state = World(robot).state()
     state.base_linear_velocity[:] = np.nan  # the MPC falls back to sharing the weight
     torques = controller.compute_torques(state, VelocityCommand(0.5), 0.0)
-    assert np.all(np.isfinite(torques)) and controller.mpc.fallbacks == 1
+    assert np.all(np.isfinite(torques)) and controller.last.mpc_fallbacks == 1
     state.joint_velocities[0] = np.nan  # now leg control itself produces NaN
     torques = controller.compute_torques(state, VelocityCommand(0.5), 0.002)
-    assert np.all(np.isfinite(torques)) and controller.torque_fallbacks == 1
+    assert np.all(np.isfinite(torques)) and controller.last.torque_fallbacks == 1
 
 
 def test_run_app_writes_metrics_and_plots(tmp_path):
@@ -97,7 +97,8 @@ def test_gauss_newton_candidates_carry_naive_sampling_through_a_lateral_push(con
 
 
 def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_named):
-    from quadsbs.mpc.base import MPCSolution, PredictiveController
+    from quadsbs.mpc.config import PredictiveConfig
+    from quadsbs.mpc.problem import MPCSolution, PredictiveController
 
     class CountingMPC(PredictiveController):
         """Our own interface: the n-th solve answers n newtons on every foot, vertically."""
@@ -115,7 +116,8 @@ def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_n
 
     robot = robot_named("aliengo")
     cfg = config("gait=stand")
-    controller = LocomotionController(robot, cfg.gait, CountingMPC(robot.mass), latency=0.015, torque_period=0.002)
+    mpc = CountingMPC(PredictiveConfig(name="counting", latency="15"), robot.mass)
+    controller = LocomotionController(robot, cfg.gait, mpc, torque_period=0.002)
     state = World(robot).state()
     seen = []
     for step in range(20):
@@ -125,11 +127,11 @@ def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_n
     # torque steps); the controller is busy until then, so solve 2 starts at 16 ms and lands at 32 ms;
     # solve 3 starts at 32 ms.
     np.testing.assert_allclose(seen, [robot.weight / 4] * 8 + [1.0] * 8 + [2.0] * 4)
-    assert controller.overruns == 3
+    assert controller.last.overruns == 3
 
 
 def test_latency_setting_is_checked(config):
-    from quadsbs.config import ConfigError
+    from quadsbs.validation import ConfigError
 
     assert config("controller.latency=measured").controller.latency == "measured"
     assert config("controller.latency=4.5").controller.latency == "4.5"

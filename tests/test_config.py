@@ -4,7 +4,7 @@ import sys
 import pytest
 from hydra.errors import ConfigCompositionException
 
-from quadsbs.config import ConfigError
+from quadsbs.validation import ConfigError
 
 
 @pytest.mark.parametrize(("override", "field"), [
@@ -15,18 +15,34 @@ from quadsbs.config import ConfigError
     ("controller.dt=0", "controller.dt"),
     ("controller.frequency=333", "controller.frequency"),
     ("duration=-1", "duration"),
-    ("controller.gauss_newton_steps=[1.0,-0.5]", "controller.gauss_newton_steps"),
-    ("controller.gauss_newton_damping=0", "controller.gauss_newton_damping"),
 ])
 def test_impossible_values_are_refused_with_the_field_named(config, override, field):
     with pytest.raises(ConfigError, match=field):
         config(override)
 
 
+@pytest.mark.parametrize(("override", "field"), [
+    ("controller.gauss_newton_steps=[1.0,-0.5]", "controller.gauss_newton_steps"),
+    ("controller.gauss_newton_damping=0", "controller.gauss_newton_damping"),
+    ("controller.num_samples=0", "controller.num_samples"),
+    ("controller.rollout_chunk=-1", "controller.rollout_chunk"),
+])
+def test_impossible_sampling_values_are_refused_with_the_field_named(config, override, field):
+    with pytest.raises(ConfigError, match=field):
+        config("controller=naive_gn", override)
+
+
+def test_a_key_of_another_controller_is_unknown(config):
+    with pytest.raises(ConfigCompositionException, match="controller.temperature") as error:
+        config("controller=naive", "controller.temperature=2.0")  # an MPPI setting
+    assert "not in 'NaiveConfig'" in str(error.value.__cause__)
+    assert config("controller=mppi", "controller.temperature=2.0").controller.temperature == 2.0
+
+
 def test_typos_and_wrong_types_fail_loudly(config):
     with pytest.raises(ConfigCompositionException, match="horizn") as typo:
         config("controller.horizn=3")
-    assert "not in 'ControllerConfig'" in str(typo.value.__cause__)
+    assert "not in 'ConvexMPCConfig'" in str(typo.value.__cause__)
     with pytest.raises(ConfigCompositionException, match="horizon") as wrong_type:
         config("controller.horizon=abc")
     assert "abc" in str(wrong_type.value.__cause__)

@@ -1,19 +1,21 @@
 import numpy as np
 import pytest
 
+from quadsbs.constants import GRAVITY
 from quadsbs.gait import GaitSchedule
-from quadsbs.mpc.base import MPCProblem, Reference, RigidBodyState
 from quadsbs.mpc.convex import ConvexMPC
-from quadsbs.robots.description import GRAVITY
+from quadsbs.mpc.problem import MPCProblem, Reference, RigidBodyState
+from quadsbs.schedule import ContactSchedule
+
+STANDING = ContactSchedule(np.zeros(4), 0.0, 0.65)  # every leg in stance, over any horizon
 
 
-def standing_problem(robot, velocity=(0.0, 0.0, 0.0), contact=None, horizon=12):
+def standing_problem(robot, velocity=(0.0, 0.0, 0.0), schedule=STANDING):
     feet = robot.nominal_foot_positions.copy()
     feet[:, 2] = 0.0
     com = np.array([0.0, 0.0, robot.nominal_height + robot.com_offset[2]])
-    sequence = np.ones((horizon, 4), dtype=bool) if contact is None else contact
     state = RigidBodyState(com, np.asarray(velocity, dtype=float), np.zeros(3), np.zeros(3))
-    return MPCProblem(state, feet, sequence, Reference(com[:2].copy(), np.zeros(3), 0.0, 0.0, com[2]))
+    return MPCProblem(state, feet, schedule, Reference(com[:2].copy(), np.zeros(3), 0.0, 0.0, com[2]))
 
 
 @pytest.fixture
@@ -38,7 +40,7 @@ def test_forces_respect_the_friction_pyramid_and_swing_legs_push_nothing(mpc_and
     gait = GaitSchedule(cfg.gait)
     gait.advance(0.2)  # FL and RR in swing
     sequence = gait.contact_sequence(12, 0.02)
-    solution = mpc.solve(standing_problem(robot, velocity=(0.0, 0.6, 0.0), contact=sequence))
+    solution = mpc.solve(standing_problem(robot, velocity=(0.0, 0.6, 0.0), schedule=gait.schedule()))
     assert not solution.fallback, solution.status
     plan = solution.force_plan
     mu = cfg.controller.friction_coefficient

@@ -1,29 +1,38 @@
 import numpy as np
 import pytest
 import torch
+from hydra.errors import ConfigCompositionException
 
-from quadsbs.config import ConfigError
-from quadsbs.controller import LocomotionController, VelocityCommand
-from quadsbs.gait import GaitSchedule, batched_contact_sequence, contact_sequence
-from quadsbs.mpc.base import MPCSolution, PredictiveController, safe_forces
+from quadsbs import LocomotionController, VelocityCommand
+from quadsbs.gait import GaitSchedule
+from quadsbs.mpc.config import PredictiveConfig
+from quadsbs.mpc.problem import MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.sampling import SamplingMPC
+from quadsbs.mpc.sampling.kernel import contact_sequences
+from quadsbs.schedule import ContactSchedule, contact_sequence
 from quadsbs.sim.world import World
+from quadsbs.validation import ConfigError
 
 
 def test_per_sample_sequences_equal_the_single_frequency_generator():
     phases = np.array([0.57, 0.07, 0.07, 0.57])
     frequencies = torch.tensor([1.3, 2.0, 2.4, 1.3, 2.4], dtype=torch.float64)
-    batched = batched_contact_sequence(torch.tensor(phases), frequencies, 0.65, 12, 0.02)
+    batched = contact_sequences(torch.tensor(phases), frequencies, 0.65, 12, 0.02)
     for k, f in enumerate(frequencies.tolist()):
         np.testing.assert_array_equal(batched[k].numpy(), contact_sequence(phases, f, 0.65, 12, 0.02))
 
 
 class FixedFrequencyMPC(PredictiveController):
-    """Our own interface, answering weight-sharing forces and always asking for 2.4 Hz."""
+    """Our own interface: weight-sharing forces; from its ``first``-th solve on it asks for 2.4 Hz."""
+
+    def __init__(self, mass, first=1):
+        super().__init__(PredictiveConfig(name="fixed_frequency"), mass)
+        self.first, self.calls = first, 0
 
     def _solve(self, problem):
-        return MPCSolution(safe_forces(problem.contact_sequence[0], self.mass * 9.81), 0.0, "ok",
-                           step_frequency=2.4)
+        self.calls += 1
+        return MPCSolution(safe_forces(problem.schedule.contact(), self.mass * 9.81), 0.0, "ok",
+                           step_frequency=2.4 if self.calls >= self.first else None)
 
     def reset(self):
         pass
@@ -32,27 +41,42 @@ class FixedFrequencyMPC(PredictiveController):
 def test_frequency_changes_only_in_full_stance_without_phase_jumps(config, robot_named):
     cfg = config("gait=trot")
     robot = robot_named("aliengo")
-    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass))
     state = World(robot).state()
+    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass))
     controller.compute_torques(state, VelocityCommand(), 0.0)  # t = 0: all legs in stance
     assert controller.gait.step_frequency == 2.4
-    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass))
-    controller.gait.advance(0.15)  # FL and RR mid-swing
-    controller._last_time = 0.0
-    controller._next_mpc_time = 0.0
-    assert not controller.gait.contact().all()
-    t = 0.0
-    while t < 1.0:
+    # Asked from t = 0.15 s on, with FL and RR mid-swing: the switch waits for the next full stance.
+    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass, first=16))
+    switched, t = None, 0.0
+    for step in range(500):
+        t = 0.002 * step
         previous_phases, previous_frequency = controller.gait.phases.copy(), controller.gait.step_frequency
-        t += 0.002
         controller.compute_torques(state, VelocityCommand(), t)
         advanced = np.mod(controller.gait.phases - previous_phases, 1.0)
-        np.testing.assert_allclose(advanced, 0.002 * previous_frequency, atol=1e-12)  # continuous phases
+        np.testing.assert_allclose(advanced, (0.002 if step else 0.0) * previous_frequency, atol=1e-12)
+        if step == 75:
+            assert not controller.gait.contact().all()  # the request meets a swing in progress
         if controller.gait.step_frequency != previous_frequency:
             assert controller.gait.contact().all()  # switched in full stance: no swing was cut short
+            switched = t
             break
-        assert not controller.gait.contact().all()  # a full stance would have switched
-    assert controller.gait.step_frequency == 2.4
+    assert controller.gait.step_frequency == 2.4 and switched is not None and switched > 0.15
+
+
+class IndifferentMPC(SamplingMPC):
+    """Every force plan costs the same, so only the frequency regulariser tells the strata apart."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.kernel.costs = lambda params, batch, contact: torch.zeros(params.shape[0])
+
+
+def indifferent_problem(robot, cfg):
+    from tests.test_sampling import problem
+
+    p = problem(robot, cfg)
+    p.schedule = ContactSchedule(np.array([0.5, 0.0, 0.0, 0.5]), 1.4, 0.65)
+    return p
 
 
 def test_regulariser_makes_the_nominal_frequency_win_when_all_else_is_equal(config, robot_named):
@@ -61,17 +85,9 @@ def test_regulariser_makes_the_nominal_frequency_win_when_all_else_is_equal(conf
                  "controller.step_frequencies=[2.4,2.0,1.3]")
     robot = robot_named("aliengo")
 
-    class IndifferentMPC(SamplingMPC):
-        def rollout(self, params, x0, feet, contact, reference):
-            return torch.zeros(params.shape[0]), self.forces(params, contact)
-
     mpc = IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia)
     mpc.step_frequency = torch.tensor(2.4)
-    from tests.test_sampling import problem
-
-    p = problem(robot, cfg)
-    p.gait_phases, p.duty_factor = np.array([0.5, 0.0, 0.0, 0.5]), 0.65
-    assert mpc.solve(p).step_frequency == pytest.approx(1.3)
+    assert mpc.solve(indifferent_problem(robot, cfg)).step_frequency == pytest.approx(1.3)
 
 
 @pytest.mark.parametrize("value", ["[]", "[0.0,1.3]", "[2.0,2.4]", "[-1.0,1.3]"])
@@ -81,7 +97,7 @@ def test_bad_frequency_sets_are_refused(config, value):
 
 
 def test_gait_adaptation_needs_a_sampling_controller(config):
-    with pytest.raises(ConfigError, match="controller.gait_adaptation"):
+    with pytest.raises(ConfigCompositionException, match="controller.gait_adaptation"):
         config("controller=convex_mpc", "controller.gait_adaptation=true")
 
 
@@ -99,15 +115,8 @@ def test_regulariser_off_lets_the_tie_go_elsewhere(config, robot_named):
                  "controller.step_frequencies=[2.4,2.0,1.3]", "controller.frequency_weight=0")
     robot = robot_named("aliengo")
 
-    class IndifferentMPC(SamplingMPC):
-        def rollout(self, params, x0, feet, contact, reference):
-            return torch.zeros(params.shape[0]), self.forces(params, contact)
-
-    from tests.test_sampling import problem
-
-    p = problem(robot, cfg)
-    p.gait_phases, p.duty_factor = np.array([0.5, 0.0, 0.0, 0.5]), 0.65
-    assert IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia).solve(p).step_frequency != 1.3
+    mpc = IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia)
+    assert mpc.solve(indifferent_problem(robot, cfg)).step_frequency != 1.3
 
 
 def test_step_frequency_summary_times_the_return_to_nominal():

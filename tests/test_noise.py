@@ -1,7 +1,7 @@
 import numpy as np
 import torch
 
-from quadsbs.mpc.noise import NoiseSource, NoiseStream
+from quadsbs.mpc.sampling.noise import NoiseSource, NoiseStream
 
 
 def test_uniform_and_normal_have_the_right_moments_and_shape():

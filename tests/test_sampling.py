@@ -2,13 +2,13 @@ import numpy as np
 import pytest
 import torch
 
-from quadsbs.config import ConfigError
-from quadsbs.controller import make_predictive_controller
 from quadsbs.gait import GaitSchedule
-from quadsbs.mpc.base import MPCProblem, Reference, RigidBodyState, reference_states
-from quadsbs.mpc.forces import clip_to_friction_box, project_to_friction_cone, spline_matrix
-from quadsbs.mpc.noise import NoiseStream
-from quadsbs.mpc.optimizers import MPPIOptimizer, NaiveOptimizer
+from quadsbs.mpc.problem import MPCProblem, Reference, RigidBodyState
+from quadsbs.mpc.registry import make_predictive_controller
+from quadsbs.mpc.sampling.noise import NoiseStream
+from quadsbs.mpc.sampling.optimizers import MPPIOptimizer, NaiveOptimizer
+from quadsbs.mpc.sampling.spline import clip_to_friction_box, project_to_friction_cone, spline_matrix
+from quadsbs.validation import ConfigError
 
 MU, F_MIN, F_MAX = 0.5, 5.0, 240.0
 
@@ -65,63 +65,64 @@ def problem(robot, cfg):
     feet[:, 2] = 0.0
     com = np.array([0.0, 0.0, robot.nominal_height + robot.com_offset[2]])
     state = RigidBodyState(com, np.array([0.2, 0.1, 0.0]), np.array([0.03, -0.02, 0.0]), np.zeros(3))
-    return MPCProblem(state, feet, gait.contact_sequence(12, 0.02),
-                      Reference(com[:2].copy(), np.array([0.5, 0.0, 0.0]), 0.0, 0.0, com[2]))
+    return MPCProblem(state, feet, gait.schedule(), Reference(com[:2].copy(), np.array([0.5, 0.0, 0.0]), 0.0, 0.0,
+                                                              com[2]))
 
 
-def tensors(mpc, p):
-    return (mpc._tensor(p.state.as_vector()), mpc._tensor(p.foot_positions),
-            torch.as_tensor(p.contact_sequence), mpc._tensor(reference_states(p.reference, 12, 0.02)))
+def make(cfg, robot, **settings):
+    return make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia), **settings)
+
+
+def costs(mpc, params, batch):
+    return mpc.kernel.costs(params, batch, batch.contact)
 
 
 @pytest.mark.parametrize("name", ["naive", "mppi", "cem"])
 def test_sampling_controllers_improve_on_a_static_problem(config, robot_named, name):
     cfg = config(f"controller={name}", "controller.num_samples=500", "controller.iterations=1")
     robot = robot_named("aliengo")
-    mpc = make_predictive_controller(cfg.controller, robot, seed=3)
-    p = problem(robot, cfg)
-    x0, feet, contact, reference = tensors(mpc, p)
-    zero = mpc.rollout(torch.zeros(1, mpc.optimizer.dim), x0, feet, contact, reference)[0].item()
+    mpc = make(cfg, robot, seed=3)
+    batch = mpc.batch(problem(robot, cfg))
+    zero = costs(mpc, torch.zeros(1, mpc.optimizer.dim), batch).item()
     for _ in range(30):
         samples = mpc.optimizer.sample(NoiseStream(mpc.noise.next_key()))
-        costs, _ = mpc.rollout(samples, x0, feet, contact, reference)
-        mpc.optimizer.update(samples, costs)
-    best = mpc.rollout(mpc.optimizer.mean[None], x0, feet, contact, reference)[0].item()
+        mpc.optimizer.update(samples, costs(mpc, samples, batch))
+    best = costs(mpc, mpc.optimizer.mean[None], batch).item()
     assert best < 0.5 * zero
 
 
 def test_naive_never_gets_worse_on_a_static_problem(config, robot_named):
     cfg = config("controller=naive", "controller.num_samples=200")
     robot = robot_named("aliengo")
-    mpc = make_predictive_controller(cfg.controller, robot)
-    x0, feet, contact, reference = tensors(mpc, problem(robot, cfg))
+    mpc = make(cfg, robot)
+    batch = mpc.batch(problem(robot, cfg))
     previous = np.inf
     for _ in range(20):
         samples = mpc.optimizer.sample(NoiseStream(mpc.noise.next_key()))
         assert torch.equal(samples[0], mpc.optimizer.mean)  # the previous mean is always a sample
-        costs, _ = mpc.rollout(samples, x0, feet, contact, reference)
-        mpc.optimizer.update(samples, costs)
-        assert costs.min().item() <= previous + 1e-6
-        previous = costs.min().item()
+        sample_costs = costs(mpc, samples, batch)
+        mpc.optimizer.update(samples, sample_costs)
+        assert sample_costs.min().item() <= previous + 1e-6
+        previous = sample_costs.min().item()
 
 
 def test_batched_rollout_equals_single_sample_rollouts(config, robot_named):
     cfg = config("controller=naive", "controller.num_samples=16", "dtype=float64")
     robot = robot_named("aliengo")
-    mpc = make_predictive_controller(cfg.controller, robot, dtype="float64")
-    x0, feet, contact, reference = tensors(mpc, problem(robot, cfg))
+    mpc = make(cfg, robot, dtype="float64")
+    batch = mpc.batch(problem(robot, cfg))
     samples = mpc.optimizer.sample(NoiseStream(mpc.noise.next_key()))
-    costs, forces = mpc.rollout(samples, x0, feet, contact, reference)
+    batched_costs, forces = costs(mpc, samples, batch), mpc.spline.forces(samples, batch.contact)
     for i in range(16):
-        cost, force = mpc.rollout(samples[i:i + 1], x0, feet, contact, reference)
-        torch.testing.assert_close(cost[0], costs[i], rtol=1e-12, atol=1e-9)
-        torch.testing.assert_close(force[0], forces[i])
+        torch.testing.assert_close(costs(mpc, samples[i:i + 1], batch)[0], batched_costs[i], rtol=1e-12, atol=1e-9)
+        torch.testing.assert_close(mpc.spline.forces(samples[i:i + 1], batch.contact)[..., 0], forces[..., i])
 
 
 def test_mppi_with_a_tiny_temperature_picks_the_best_sample(config):
     cfg = config("controller=mppi", "controller.num_samples=64", "controller.temperature=1e-6").controller
-    mppi = MPPIOptimizer(cfg, 5, torch.device("cpu"), torch.float64)
-    naive = NaiveOptimizer(cfg, 5, torch.device("cpu"), torch.float64)
+    naive_cfg = config("controller=naive").controller
+    scale = torch.ones(5, dtype=torch.float64)
+    mppi, naive = MPPIOptimizer(cfg, 64, scale), NaiveOptimizer(naive_cfg, 64, scale)
     samples = torch.randn(64, 5, dtype=torch.float64)
     costs = torch.rand(64, dtype=torch.float64) * 10
     torch.testing.assert_close(mppi.update(samples, costs), naive.update(samples, costs))
@@ -130,10 +131,9 @@ def test_mppi_with_a_tiny_temperature_picks_the_best_sample(config):
 def test_forces_are_zero_in_swing_and_carry_the_weight_in_stance(config, robot_named):
     cfg = config("controller=naive", "controller.num_samples=8")
     robot = robot_named("aliengo")
-    mpc = make_predictive_controller(cfg.controller, robot)
-    p = problem(robot, cfg)
-    contact = torch.as_tensor(p.contact_sequence)
-    forces = mpc.forces(torch.zeros(1, mpc.optimizer.dim), contact)[0]
+    mpc = make(cfg, robot)
+    contact = mpc.batch(problem(robot, cfg)).contact
+    forces = mpc.spline.forces(torch.zeros(1, mpc.optimizer.dim), contact)[..., 0]  # (N, 4, 3)
     assert torch.all(forces[~contact] == 0)
     totals = forces.sum(dim=1)[:, 2]
     torch.testing.assert_close(totals, torch.full_like(totals, robot.weight), rtol=1e-5, atol=1e-3)
@@ -142,7 +142,7 @@ def test_forces_are_zero_in_swing_and_carry_the_weight_in_stance(config, robot_n
 def test_nan_state_falls_back(config, robot_named):
     cfg = config("controller=mppi", "controller.num_samples=64")
     robot = robot_named("aliengo")
-    mpc = make_predictive_controller(cfg.controller, robot)
+    mpc = make(cfg, robot)
     p = problem(robot, cfg)
     p.state.position[2] = np.nan
     solution = mpc.solve(p)
@@ -164,13 +164,14 @@ def test_bad_sampling_settings_are_refused(config, override, field):
 def test_cuda_matches_cpu_under_the_same_seed(config, robot_named):
     cfg = config("controller=naive", "controller.num_samples=2000", "dtype=float64")
     robot = robot_named("aliengo")
-    cpu = make_predictive_controller(cfg.controller, robot, device="cpu", dtype="float64", seed=5)
-    gpu = make_predictive_controller(cfg.controller, robot, device="cuda", dtype="float64", seed=5)
+    cpu = make(cfg, robot, device="cpu", dtype="float64", seed=5)
+    gpu = make(cfg, robot, device="cuda", dtype="float64", seed=5)
     p = problem(robot, cfg)
-    # The generators differ between devices, so feed the CPU samples to both rollouts.
     samples = cpu.optimizer.sample(NoiseStream(cpu.noise.next_key()))
-    cost_cpu, _ = cpu.rollout(samples, *tensors(cpu, p))
-    cost_gpu, _ = gpu.rollout(samples.cuda(), *tensors(gpu, p))
+    gpu_samples = gpu.optimizer.sample(NoiseStream(gpu.noise.next_key()))
+    torch.testing.assert_close(gpu_samples.cpu(), samples)  # the counter-hash noise is the same on every device
+    cost_cpu = costs(cpu, samples, cpu.batch(p))
+    cost_gpu = costs(gpu, samples.cuda(), gpu.batch(p))
     torch.testing.assert_close(cost_gpu.cpu(), cost_cpu, rtol=1e-9, atol=1e-6)
     assert np.all(np.isfinite(gpu.solve(p).forces))
 
@@ -179,15 +180,16 @@ def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_na
     """torch.compile of sampling + rollout + cost: same samples, costs and solution as eager for the same seed."""
     overrides = ("controller=naive", "controller.num_samples=256")
     robot = robot_named("aliengo")
-    compiled = make_predictive_controller(config(*overrides, "controller.compile=true").controller, robot, seed=7)
-    eager = make_predictive_controller(config(*overrides).controller, robot, seed=7)
+    compiled = make(config(*overrides, "controller.compile=true"), robot, seed=7)
+    eager = make(config(*overrides), robot, seed=7)
     p = problem(robot, config(*overrides))
     key = compiled.noise.next_key()
-    inputs = (*tensors(compiled, p), None, None)
-    samples, costs, _ = compiled.evaluate(key, *inputs)
-    eager_samples, eager_costs, _ = eager.evaluate(key, *inputs)
+    batch = compiled.batch(p)
+    samples, _ = compiled._sample(key)
+    eager_samples, _ = eager.sample(key)
     torch.testing.assert_close(samples, eager_samples)
-    torch.testing.assert_close(costs, eager_costs, rtol=1e-4, atol=1e-3)
+    torch.testing.assert_close(compiled.score_samples(samples, None, batch), eager.score_samples(samples, None, batch),
+                               rtol=1e-4, atol=1e-3)
     compiled.reset()
     for _ in range(3):
         np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)
@@ -196,20 +198,13 @@ def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_na
 def test_chunked_evaluation_gives_the_costs_of_one_piece(config, robot_named):
     """Samples scored chunk by chunk (last chunk padded) cost the same as all at once."""
     robot = robot_named("aliengo")
-    whole = make_predictive_controller(config("controller=naive", "controller.num_samples=50",
-                                              "controller.rollout_chunk=64", "dtype=float64").controller,
-                                       robot, dtype="float64", seed=2)
-    chunked = make_predictive_controller(config("controller=naive", "controller.num_samples=50",
-                                                "controller.rollout_chunk=16", "dtype=float64").controller,
-                                         robot, dtype="float64", seed=2)
-    assert chunked._chunk == 13  # 4 equal chunks; the last has 11 samples plus 2 of padding
-    p = problem(robot, config("controller=naive"))
-    inputs = (*tensors(whole, p), None, None)
-    key = whole.noise.next_key()
-    samples, costs, _ = whole.evaluate(key, *inputs)
-    chunk_samples, chunk_costs, _ = chunked.evaluate(key, *inputs)
-    torch.testing.assert_close(chunk_samples, samples, rtol=0, atol=0)
-    torch.testing.assert_close(chunk_costs, costs, rtol=1e-12, atol=1e-9)
+    whole, chunked = (make(config("controller=naive", "controller.num_samples=50", f"controller.rollout_chunk={chunk}",
+                                  "dtype=float64"), robot, dtype="float64", seed=2) for chunk in (64, 16))
+    assert chunked.chunk_size == 13  # 4 equal chunks; the last has 11 samples plus 2 of padding
+    batch = whole.batch(problem(robot, config("controller=naive")))
+    samples, _ = whole.sample(whole.noise.next_key())
+    torch.testing.assert_close(chunked.score_samples(samples, None, batch), whole.score_samples(samples, None, batch),
+                               rtol=1e-12, atol=1e-9)
 
 
 def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_sampling(config, robot_named):
@@ -217,16 +212,16 @@ def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_
     cfg = config("controller=naive", "controller.num_samples=500", "dtype=float64",
                  "controller.gauss_newton_steps=[1.0]")
     robot = robot_named("aliengo")
-    mpc = make_predictive_controller(cfg.controller, robot, dtype="float64", seed=1)
+    mpc = make(cfg, robot, dtype="float64", seed=1)
     p = problem(robot, cfg)
     p.state.velocity[:] = [0.0, 0.6, 0.0]  # drifting sideways and rolling, as under the lateral push
     p.state.angular_velocity[:] = [-0.7, 0.0, 0.0]
-    x0, feet, contact, reference = tensors(mpc, p)
+    batch = mpc.batch(p)
     mean = mpc.optimizer.mean.clone()
-    direction = mpc.gauss_newton_directions(mean[None], x0, feet, contact, reference)[0]
+    direction = mpc.gauss_newton.directions(mean[None], batch, batch.contact)[0]
 
     def cost(params):
-        return mpc.rollout(params[None], x0, feet, contact, reference)[0].item()
+        return costs(mpc, params[None], batch).item()
 
     start, stepped = cost(mean), cost(mean + direction)
     # The step minimises the linearised cost: half or twice the step is worse on the real one.
@@ -234,25 +229,30 @@ def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_
     assert stepped < cost(mean + 0.5 * direction) and stepped < cost(mean + 2.0 * direction)
     for _ in range(10):
         samples = mpc.optimizer.sample(NoiseStream(mpc.noise.next_key()))
-        costs, _ = mpc.rollout(samples, x0, feet, contact, reference)
-        mpc.optimizer.update(samples, costs)
+        mpc.optimizer.update(samples, costs(mpc, samples, batch))
     assert stepped < cost(mpc.optimizer.mean)
 
 
-def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_mean(config, robot_named):
+def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_mean(config, robot_named,
+                                                                                     monkeypatch):
     cfg = config("controller=naive", "controller.num_samples=300", "controller.gait_adaptation=true",
                  "controller.gauss_newton_steps=[0.5,1.0]")
     robot = robot_named("aliengo")
-    mpc = make_predictive_controller(cfg.controller, robot)
-    p = problem(robot, cfg)
-    x0, feet, contact, reference = tensors(mpc, p)
-    phases = mpc._tensor(GaitSchedule(cfg.gait).phases)
-    candidates = mpc._candidates(x0, feet, contact, reference, phases, cfg.gait.duty_factor)
+    mpc = make(cfg, robot)
+    batch = mpc.batch(problem(robot, cfg))
+    means = [optimizer.mean.clone() for optimizer in mpc.optimizers]
+    candidates = mpc.candidates(batch)
     assert candidates.shape == (3, 2, mpc.optimizer.dim)
-    samples, costs, frequencies = mpc.evaluate(mpc.noise.next_key(), x0, feet, contact, reference, phases,
-                                               cfg.gait.duty_factor, candidates)
-    per_stratum = samples.view(3, 100, -1)
+    scored = {}
+
+    def score_samples(samples, frequencies, batch):  # what one iteration scores
+        scored.update(samples=samples.clone(), frequencies=frequencies.clone())
+        return torch.zeros(samples.shape[0])
+
+    monkeypatch.setattr(mpc, "score_samples", score_samples)
+    mpc.iterate(batch)
+    per_stratum = scored["samples"].view(3, 100, -1)
     torch.testing.assert_close(per_stratum[:, 1:3], candidates)
-    for stratum, optimizer in enumerate(mpc.optimizers):
-        torch.testing.assert_close(per_stratum[stratum, 0], optimizer.mean)
-        assert torch.all(frequencies.view(3, 100)[stratum] == mpc.frequency_set[stratum])
+    for stratum in range(3):
+        torch.testing.assert_close(per_stratum[stratum, 0], means[stratum])
+        assert torch.all(scored["frequencies"].view(3, 100)[stratum] == mpc.frequency_set[stratum])

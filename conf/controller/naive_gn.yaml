@@ -1,7 +1,6 @@
-# Naive sampling plus Gauss-Newton candidates (beyond the paper): each tick, the residuals of the
-# current mean are linearised by finite differences over D + 1 rollouts, and the mean moved 0.5, 1 and
-# 1.5 times along the Gauss-Newton direction joins the samples; the best sample still wins.
-# Measured under scenario=lateral_push: naive alone falls, naive_gn does not (docs/results.md).
+# Naive sampling plus Gauss-Newton candidates (beyond the paper): each iteration, the residuals of each
+# mean are linearised by finite differences over D + 1 rollouts, and the mean moved 0.5, 1 and 1.5 times
+# along the Gauss-Newton direction joins the samples; the best sample still wins (docs/results.md).
 defaults:
   - naive
   - _self_

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import torch
 
-from quadsbs.robots.description import GRAVITY
+from quadsbs.constants import GRAVITY
 
 
 @dataclass(frozen=True)

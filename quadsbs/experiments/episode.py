@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from quadsbs.config import Config
-from quadsbs.controller import LocomotionController, VelocityCommand
+from quadsbs.control.locomotion import LocomotionController
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.sim.disturbances import Disturbance
@@ -69,7 +69,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         controller = LocomotionController.from_config(cfg, robot)
     else:
         controller.reset(cfg.seed)
-    command = VelocityCommand(cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate)
+    command = cfg.command
     log = EpisodeLog()
     steps = int(round(cfg.duration / cfg.sim_dt))
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
@@ -102,7 +102,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             log.contact.append(info.contact)
             log.forces.append(info.forces)
             log.mpc_time.append(info.mpc.solve_time)
-            log.step_frequency.append(controller.gait.step_frequency)
+            log.step_frequency.append(info.step_frequency)
             log.disturbance.append(world.wrench)
             if progress is not None and len(log.time) % 100 == 0:
                 progress(t)
@@ -114,7 +114,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             break
     if recorder is not None:
         recorder.close()
-    return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason,
-                         mpc_fallbacks=controller.mpc.fallbacks, torque_fallbacks=controller.torque_fallbacks,
-                         wall_time=wall.perf_counter() - start, overruns=controller.overruns,
-                         warm_up_time=warm_up_time)
+    info = controller.last
+    return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, mpc_fallbacks=info.mpc_fallbacks,
+                         torque_fallbacks=info.torque_fallbacks, wall_time=wall.perf_counter() - start,
+                         overruns=info.overruns, warm_up_time=warm_up_time)

@@ -7,10 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsbs.config import ScenarioConfig
 from quadsbs.experiments.episode import episode_file
 from quadsbs.experiments.plots import plt, save_figure
-from quadsbs.sim.disturbances import push_interval
+from quadsbs.sim.disturbances import ScenarioConfig, push_interval
 
 
 def _series(out_dir: Path, controller: str, seeds: list[int]) -> list[dict[str, np.ndarray]]:

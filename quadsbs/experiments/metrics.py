@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from quadsbs.config import Config, CostWeights
+from quadsbs.config import Config
 from quadsbs.experiments.episode import EpisodeResult
+from quadsbs.mpc.config import CostWeights
 from quadsbs.sim.disturbances import push_interval
 
 # The "mean cost" weights: the paper's default state weights Q (anchor-facts.md), the same for every
@@ -113,7 +114,7 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         if len(a["forces"]) else 0.0,
         "latency": cfg.controller.latency,
     }
-    if cfg.controller.gait_adaptation and len(a["time"]):
+    if cfg.controller.adapts_gait and len(a["time"]):
         metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"],
                                                            cfg.controller.nominal_step_frequency,
                                                            push_interval(cfg.scenario))

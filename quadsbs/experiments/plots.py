@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from quadsbs.config import LEG_NAMES  # noqa: E402
+from quadsbs.constants import LEG_NAMES  # noqa: E402
 from quadsbs.experiments.episode import EpisodeLog  # noqa: E402
 
 

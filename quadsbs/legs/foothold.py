@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadsbs.constants import GRAVITY
 from quadsbs.geometry import yaw_matrix
-from quadsbs.robots.description import GRAVITY
 
 
 def foothold_reference(base_position: np.ndarray, yaw: float, nominal_feet_body: np.ndarray,

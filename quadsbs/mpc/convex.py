@@ -10,25 +10,38 @@ condensed onto them.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 import scipy.sparse as sp
 from qpsolvers import Problem, solve_problem
 
-from quadsbs.config import ControllerConfig
+from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_euler, skew, yaw_matrix
-from quadsbs.mpc.base import MPCProblem, MPCSolution, PredictiveController, reference_states
-from quadsbs.robots.description import GRAVITY
+from quadsbs.mpc.config import CostWeights, PredictiveConfig
+from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, reference_states
 
 NX = 13
 
 
+@dataclass
+class ConvexMPCConfig(PredictiveConfig):
+    """The convex MPC (``controller=convex_mpc``). Its defaults depart from the paper's where the closed
+    loop needed it (docs/architecture.md): legs lumped at the hips, and x, y position and smaller
+    horizontal force weights."""
+
+    name: str = "convex_mpc"
+    inertia: str = "lumped"
+    weights: CostWeights = field(default_factory=lambda: CostWeights(position=[500.0, 500.0, 1500.0],
+                                                                     force=[0.003, 0.003, 0.001]))
+
+
 class ConvexMPC(PredictiveController):
-    def __init__(self, cfg: ControllerConfig, mass: float, body_inertia: np.ndarray):
-        super().__init__(mass)
-        self.cfg = cfg
+    def __init__(self, cfg: ConvexMPCConfig, mass: float, body_inertia: np.ndarray):
+        super().__init__(cfg, mass)
         self.body_inertia = np.asarray(body_inertia, dtype=float)
         w = cfg.weights
-        self.state_weights = np.concatenate([w.position, w.velocity, w.orientation, w.angular_rate, [0.0]])
+        self.state_weights = np.concatenate([w.state(), [0.0]])
         self.force_weights = np.asarray(w.force, dtype=float)
         self._previous_plan: np.ndarray | None = None
 
@@ -56,7 +69,7 @@ class ConvexMPC(PredictiveController):
         x0 = np.concatenate([s.position, s.velocity, s.euler, rotation_from_euler(s.euler) @ s.angular_velocity,
                              [GRAVITY]])
         a, b = self.linear_dynamics(problem)
-        contact = np.asarray(problem.contact_sequence[:n], dtype=bool)
+        contact = problem.schedule.contact_sequence(n, cfg.dt)
         # Condensed prediction X = Sx x0 + Su U over all 12 N forces; then keep the stance columns.
         powers = [np.eye(NX)]
         for _ in range(n):

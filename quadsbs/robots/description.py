@@ -16,9 +16,9 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from quadsbs.config import LEG_NAMES, RobotConfig
+from quadsbs.constants import GRAVITY
+from quadsbs.robots.config import RobotConfig
 
-GRAVITY = 9.81
 # MuJoCo reads these mesh formats; collision meshes in others (hyq's .dae) are dropped.
 _MUJOCO_MESH_SUFFIXES = (".stl", ".obj", ".msh")
 
@@ -199,6 +199,3 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         nominal_height=cfg.nominal_height,
         step_height=cfg.step_height if cfg.step_height is not None else 0.2 * cfg.nominal_height,
     )
-
-
-__all__ = ["GRAVITY", "LEG_NAMES", "RobotModel", "load_robot", "pinocchio_configuration", "source_directory"]

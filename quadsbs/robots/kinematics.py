@@ -62,7 +62,7 @@ class LegKinematics:
         pin.framesForwardKinematics(self.model, self.data, q)
         return np.array([self.data.oMf[f].translation for f in self._foot_frames])
 
-    def evaluate(self, q: np.ndarray, v: np.ndarray) -> LegDynamics:
+    def dynamics(self, q: np.ndarray, v: np.ndarray) -> LegDynamics:
         model, data = self.model, self.data
         # M, h (nle), the joint Jacobians and, since nle runs RNEA at zero joint acceleration, the bias
         # accelerations Jdot v: one pass. Called at 500 Hz, so the per-leg reads below stay minimal.

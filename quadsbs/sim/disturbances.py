@@ -6,11 +6,43 @@ the controller's noise, so two controllers run with the same seed meet the same 
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass, field
 
-from quadsbs.config import ScenarioConfig
+import numpy as np
+from omegaconf import MISSING
+
+from quadsbs.validation import require
 
 _STREAM = 0xD157  # keeps the disturbance stream apart from other uses of the episode seed
+
+
+@dataclass
+class ScenarioConfig:
+    """The world the robot is in and what is done to it (the ``scenario`` config group)."""
+
+    name: str = MISSING
+    friction: float = 1.0  # ground sliding friction coefficient
+    wrench: list[float] = field(default_factory=lambda: [0.0] * 6)  # constant world-frame force, torque on the base
+    wrench_start: float = 0.0  # [s]
+    wrench_duration: float = 0.0  # [s]; 0: no wrench
+    # Random wrenches (the paper's Fig. 3 and Table I): from random_wrench_start, every
+    # random_wrench_period a new wrench, each component uniform in +-random_wrench_bound [N, N m],
+    # acting for random_wrench_hold. Drawn from the episode seed: every controller meets the same ones.
+    random_wrench_bound: float = 0.0  # 0: none
+    random_wrench_start: float = 0.0  # [s]
+    random_wrench_period: float = 2.0  # [s]
+    random_wrench_hold: float = 2.0  # [s]
+
+    def __post_init__(self) -> None:
+        require(self.friction > 0, "scenario.friction", "must be positive", self.friction)
+        require(len(self.wrench) == 6, "scenario.wrench", "must have 6 values", list(self.wrench))
+        require(self.wrench_duration >= 0, "scenario.wrench_duration", "must be non-negative", self.wrench_duration)
+        require(self.random_wrench_bound >= 0, "scenario.random_wrench_bound", "must be non-negative",
+                self.random_wrench_bound)
+        require(self.random_wrench_period > 0, "scenario.random_wrench_period", "must be positive",
+                self.random_wrench_period)
+        require(0 < self.random_wrench_hold <= self.random_wrench_period, "scenario.random_wrench_hold",
+                "must be in (0, random_wrench_period]", self.random_wrench_hold)
 
 
 def push_interval(scenario: ScenarioConfig) -> tuple[float, float] | None:

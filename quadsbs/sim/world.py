@@ -2,25 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 
 from quadsbs.geometry import euler_zyx
 from quadsbs.robots.description import RobotModel
-
-
-@dataclass
-class RobotState:
-    """Measured robot state, as a state estimator (or this simulator) provides it. Leg order FL, FR, RL, RR."""
-
-    base_position: np.ndarray  # (3,) world [m]
-    base_quaternion: np.ndarray  # (4,) w, x, y, z: body to world
-    base_linear_velocity: np.ndarray  # (3,) world [m/s]
-    base_angular_velocity: np.ndarray  # (3,) body [rad/s]
-    joint_positions: np.ndarray  # (12,) [rad]
-    joint_velocities: np.ndarray  # (12,) [rad/s]
+from quadsbs.state import RobotState
 
 
 class World:

@@ -1,6 +1,6 @@
-"""The interface every predictive controller implements (convex MPC here, the sampling MPCs too).
+"""The interface every predictive controller implements (the convex MPC and the sampling MPCs).
 
-Inputs are the single-rigid-body state, the foot positions, the contact sequence and a velocity
+Inputs are the single-rigid-body state, the foot positions, the contact schedule and a velocity
 reference; the output is one ground reaction force per leg for the current step. ``solve`` wraps the
 implementation's ``_solve``: it times it and replaces a failed or non-finite answer by a safe force,
 so nothing non-finite ever leaves a controller.
@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadsbs.robots.description import GRAVITY
+from quadsbs.constants import GRAVITY
+from quadsbs.mpc.config import PredictiveConfig
+from quadsbs.schedule import ContactSchedule
 
 
 @dataclass
@@ -61,10 +63,8 @@ def reference_states(reference: Reference, horizon: int, dt: float) -> np.ndarra
 class MPCProblem:
     state: RigidBodyState
     foot_positions: np.ndarray  # (4, 3) world, held constant over the horizon
-    contact_sequence: np.ndarray  # (N, 4) bool, row k is the contact at t + k dt
+    schedule: ContactSchedule  # which legs push when; controllers with gait adaptation vary its frequency
     reference: Reference
-    gait_phases: np.ndarray | None = None  # (4,) leg phases now, for controllers that choose the step frequency
-    duty_factor: float | None = None
 
 
 @dataclass
@@ -87,11 +87,18 @@ def safe_forces(contact: np.ndarray, weight: float) -> np.ndarray:
 
 
 class PredictiveController(ABC):
-    """A receding-horizon controller; subclasses implement ``_solve``."""
+    """A receding-horizon controller configured by ``cfg``; subclasses implement ``_solve`` and ``reset``."""
 
-    def __init__(self, mass: float):
+    def __init__(self, cfg: PredictiveConfig, mass: float):
+        self.cfg = cfg
         self.mass = mass
         self.fallbacks = 0
+
+    @classmethod
+    def create(cls, cfg: PredictiveConfig, mass: float, body_inertia: np.ndarray, device: str = "cpu",
+               dtype: str = "float32", seed: int = 0) -> PredictiveController:
+        """Build one from the registry's uniform arguments; NumPy controllers have no device, dtype or seed."""
+        return cls(cfg, mass, body_inertia)
 
     @abstractmethod
     def _solve(self, problem: MPCProblem) -> MPCSolution:
@@ -99,10 +106,17 @@ class PredictiveController(ABC):
 
     @abstractmethod
     def reset(self) -> None:
-        """Forget warm-start information."""
+        """Forget warm-start information (after a failed solve, and at the start of an episode)."""
 
     def reseed(self, seed: int) -> None:  # noqa: B027 - deterministic controllers have no seed
         """Seed the controller's random numbers (sampling controllers)."""
+
+    def start_episode(self, seed: int | None = None) -> None:
+        """Forget warm starts, zero the fallback count and, given a ``seed``, reseed."""
+        if seed is not None:
+            self.reseed(seed)
+        self.reset()
+        self.fallbacks = 0
 
     def solve(self, problem: MPCProblem) -> MPCSolution:
         start = time.perf_counter()
@@ -124,5 +138,5 @@ class PredictiveController(ABC):
             return solution
         self.fallbacks += 1
         self.reset()
-        return MPCSolution(forces=safe_forces(problem.contact_sequence[0], self.mass * GRAVITY),
+        return MPCSolution(forces=safe_forces(problem.schedule.contact(), self.mass * GRAVITY),
                            solve_time=elapsed, status=f"fallback: {failure}", fallback=True)

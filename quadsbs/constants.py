@@ -1,0 +1,4 @@
+"""Physical constants and naming conventions shared by every layer (no imports: safe anywhere)."""
+
+GRAVITY = 9.81  # [m/s^2]
+LEG_NAMES = ("FL", "FR", "RL", "RR")  # leg order of every (4, ...) array and of the 12 joints

@@ -1,0 +1,123 @@
+"""The locomotion controller as one object: measured state and a velocity command in, 12 torques out.
+
+Per call: advance the gait schedule, evaluate the legs, update the reference, solve the predictive
+controller when its period has elapsed (holding its forces in between, see ``scheduling.py``), and
+turn forces and swing references into joint torques (``quadsbs.legs.controller``). It knows nothing
+about the simulator, so the same object drives MuJoCo here, another simulator or a robot.
+
+Example::
+
+    from quadsbs import LocomotionController, RobotState, VelocityCommand, load_config, load_robot
+
+    cfg = load_config(["robot=aliengo", "controller=convex_mpc"])
+    robot = load_robot(cfg.robot)
+    controller = LocomotionController.from_config(cfg, robot)
+    torques = controller.compute_torques(state, VelocityCommand(vx=0.5), time=t)  # state: a RobotState
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from time import perf_counter
+
+import numpy as np
+
+from quadsbs.config import Config
+from quadsbs.control.reference import VelocityReference, rigid_body_state
+from quadsbs.control.scheduling import SolveScheduler
+from quadsbs.gait import GaitConfig, GaitSchedule
+from quadsbs.geometry import euler_zyx
+from quadsbs.legs.controller import LegController
+from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
+from quadsbs.mpc.registry import make_predictive_controller
+from quadsbs.robots.description import RobotModel
+from quadsbs.state import RobotState, VelocityCommand
+
+
+@dataclass
+class ControlTick:
+    """What the controller did at its last call, and its counts since the episode began (logs, metrics)."""
+
+    contact: np.ndarray = field(default_factory=lambda: np.ones(4, dtype=bool))
+    forces: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # acting on the stance legs (world)
+    mpc: MPCSolution | None = None  # set on the calls where the MPC was solved
+    torque_fallback: bool = False
+    step_frequency: float = 0.0  # [Hz] of the gait after this call
+    mpc_fallbacks: int = 0
+    torque_fallbacks: int = 0
+    overruns: int = 0  # solves whose latency exceeded the MPC period
+
+
+class LocomotionController:
+    def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, torque_period: float = 0.002):
+        """``mpc.cfg`` sets the horizon, the MPC rate and the latency; ``torque_period`` is how often
+        :meth:`compute_torques` is called [s]."""
+        self.robot, self.gait_config, self.mpc = robot, gait, mpc
+        self.reference = VelocityReference(robot.nominal_height + robot.com_offset[2])
+        self.scheduler = SolveScheduler(1.0 / mpc.cfg.frequency, mpc.cfg.latency_seconds, torque_period)
+        self.legs = LegController(robot)
+        self.reset()
+
+    @classmethod
+    def from_config(cls, cfg: Config, robot: RobotModel) -> LocomotionController:
+        c = cfg.controller
+        mpc = make_predictive_controller(c, robot.mass, robot.inertia(c.inertia), device=cfg.device, dtype=cfg.dtype,
+                                         seed=cfg.seed)
+        gait = cfg.gait
+        if c.adapts_gait:  # start at the nominal rate the sampler regularises towards
+            gait = dataclasses.replace(gait, step_frequency=c.nominal_step_frequency)
+        return cls(robot, gait, mpc, torque_period=cfg.sim_dt)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode: gait, filters, warm starts and counters; ``seed`` reseeds a sampling MPC."""
+        self.gait = GaitSchedule(self.gait_config)
+        self._last_time: float | None = None
+        # Until the first solve lands (with a latency model), stand on the weight shared over four legs.
+        self.scheduler.reset(safe_forces(np.ones(4, dtype=bool), self.robot.weight))
+        self.reference.reset()
+        self.legs.reset()
+        self.mpc.start_episode(seed)
+        self.last = ControlTick(step_frequency=self.gait.step_frequency)
+
+    def warm_up(self, state: RobotState, command: VelocityCommand) -> float:
+        """Run one tick and forget it; returns its wall time [s].
+
+        With ``controller.compile=true`` the first solve compiles (seconds); a robot does that before
+        it is switched on, so an episode calls this before its clock and its latency model start.
+        """
+        start = perf_counter()
+        self.compute_torques(state, command, 0.0)
+        self.reset()
+        return perf_counter() - start
+
+    def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:
+        """Joint torques (12, leg order FL, FR, RL, RR) for the measured ``state`` at ``time`` [s]."""
+        elapsed = 0.0 if self._last_time is None else max(time - self._last_time, 0.0)
+        self._last_time = time
+        gait = self.gait
+        gait.advance(elapsed)
+        contact = gait.contact()
+        legs = self.legs.observe(state, contact)
+        euler = euler_zyx(state.base_quaternion)
+        body = rigid_body_state(state, euler, self.robot.com_offset)
+        reference = self.reference.update(command, body, state.base_linear_velocity, elapsed)
+        targets = self.legs.footholds(state.base_position, euler[2], gait.stance_duration, reference.velocity,
+                                      self.reference.average_velocity)
+        solution = None
+        if self.scheduler.due(time):
+            # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
+            feet = np.where(contact[:, None], legs.foot_positions, targets)
+            solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference))
+            self.scheduler.submit(time, solution)
+            if solution.step_frequency is not None:
+                gait.request_step_frequency(solution.step_frequency)
+        gait.apply_requested_step_frequency()
+        forces = self.scheduler.forces
+        torques, torque_fallback = self.legs.torques(legs, contact, forces, targets, gait.swing_progress(),
+                                                     gait.swing_duration, state.joint_velocities)
+        self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0), mpc=solution,
+                                torque_fallback=torque_fallback, step_frequency=gait.step_frequency,
+                                mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
+                                overruns=self.scheduler.overruns)
+        return torques

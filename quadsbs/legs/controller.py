@@ -1,0 +1,73 @@
+"""Leg control at the torque rate: lift-off points, footholds, swing tracking and stance forces -> torques.
+
+Stance legs turn the MPC's forces into ``tau = -J^T f``; swing legs track a cubic swing trajectory
+to their foothold with a Cartesian PD and an inertial feed-forward from Pinocchio. If that produces
+anything non-finite (a singular leg, a bad estimate), every leg holds the weight with J^T f alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadsbs.legs.foothold import foothold_reference
+from quadsbs.legs.swing import swing_reference
+from quadsbs.legs.torques import stance_torques, swing_torques
+from quadsbs.mpc.problem import safe_forces
+from quadsbs.robots.description import RobotModel
+from quadsbs.robots.kinematics import LegDynamics, LegKinematics
+from quadsbs.state import RobotState
+
+
+class LegController:
+    def __init__(self, robot: RobotModel):
+        self.robot = robot
+        self.kinematics = LegKinematics(robot)
+        self.limits = robot.torque_limits * robot.config.torque_limit_scale
+        self.reset()
+
+    def reset(self) -> None:
+        self.fallbacks = 0  # calls whose torques were non-finite and replaced
+        self.lift_off = np.zeros((4, 3))  # where each leg last left the ground (world)
+        self._previous_contact = np.ones(4, dtype=bool)
+
+    def observe(self, state: RobotState, contact: np.ndarray) -> LegDynamics:
+        """Evaluate the legs with Pinocchio and record the lift-off point of each leg that starts a swing."""
+        q, v = self.kinematics.configuration(state.base_position, state.base_quaternion, state.base_linear_velocity,
+                                             state.base_angular_velocity, state.joint_positions,
+                                             state.joint_velocities)
+        legs = self.kinematics.dynamics(q, v)
+        lifted = self._previous_contact & ~contact
+        self.lift_off[lifted] = legs.foot_positions[lifted]
+        self._previous_contact = contact
+        return legs
+
+    def footholds(self, base_position: np.ndarray, yaw: float, stance_duration: float,
+                  velocity_reference: np.ndarray, average_velocity: np.ndarray) -> np.ndarray:
+        """(4, 3) touch-down targets (the paper's eq. 4); z: where the leg lifted off."""
+        xy = foothold_reference(base_position, yaw, self.robot.nominal_foot_positions[:, :2], stance_duration,
+                                velocity_reference[:2], average_velocity[:2], base_position[2])
+        return np.column_stack([xy, self.lift_off[:, 2]])
+
+    def torques(self, legs: LegDynamics, contact: np.ndarray, forces: np.ndarray, targets: np.ndarray,
+                swing_progress: np.ndarray, swing_duration: float,
+                joint_velocities: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Joint torques (12,), clipped to the limits, and whether the fallback replaced them."""
+        robot, cfg = self.robot, self.robot.config
+        torques = stance_torques(legs.jacobians, forces)  # (4, 3); swing legs replaced below
+        swing = ~contact
+        if swing.any():
+            position, velocity, acceleration = swing_reference(
+                self.lift_off[swing], targets[swing], robot.step_height, swing_progress[swing], swing_duration)
+            torques[swing] = swing_torques(
+                legs.jacobians[swing], legs.mass_matrices[swing], legs.nonlinear_torques[swing],
+                legs.foot_positions[swing], legs.foot_velocities[swing], legs.foot_bias_accelerations[swing],
+                position, velocity, acceleration, cfg.swing_kp, cfg.swing_kd)
+        # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity).
+        qd = joint_velocities
+        torques = torques.reshape(-1) + robot.joint_damping * qd + robot.joint_friction * np.tanh(qd / 0.05)
+        fell_back = not np.all(np.isfinite(torques))
+        if fell_back:
+            self.fallbacks += 1
+            torques = stance_torques(legs.jacobians, safe_forces(contact, robot.weight)).reshape(-1)
+            torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
+        return np.minimum(np.maximum(torques, -self.limits), self.limits), fell_back  # np.clip: slower at 500 Hz

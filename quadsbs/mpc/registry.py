@@ -1,0 +1,45 @@
+"""Every predictive controller by name: its class and its config class (the schema of
+``conf/controller/<name>.yaml``). Add a controller here and it is a Hydra option and an
+evaluation entry."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadsbs.mpc.config import PredictiveConfig
+from quadsbs.mpc.convex import ConvexMPC, ConvexMPCConfig
+from quadsbs.mpc.problem import PredictiveController
+from quadsbs.mpc.sampling.optimizers import CEMConfig, MPPIConfig, NaiveConfig
+from quadsbs.mpc.sampling.planner import SamplingMPC
+from quadsbs.validation import ConfigError
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    controller: type[PredictiveController]
+    config: type[PredictiveConfig]
+
+
+CONTROLLERS: dict[str, ControllerEntry] = {
+    "convex_mpc": ControllerEntry(ConvexMPC, ConvexMPCConfig),
+    "naive": ControllerEntry(SamplingMPC, NaiveConfig),
+    "mppi": ControllerEntry(SamplingMPC, MPPIConfig),
+    "cem": ControllerEntry(SamplingMPC, CEMConfig),
+}
+
+
+def controller_entry(name: str) -> ControllerEntry:
+    if name not in CONTROLLERS:
+        raise ConfigError(f"controller.name must be one of {tuple(CONTROLLERS)} (got {name!r})")
+    return CONTROLLERS[name]
+
+
+def make_predictive_controller(cfg: PredictiveConfig, mass: float, body_inertia: np.ndarray, device: str = "cpu",
+                               dtype: str = "float32", seed: int = 0) -> PredictiveController:
+    """The predictive controller ``cfg`` configures (its class is the registry's for ``cfg.name``)."""
+    entry = controller_entry(cfg.name)
+    if not isinstance(cfg, entry.config):
+        raise ConfigError(f"controller.name {cfg.name!r} needs a {entry.config.__name__}, got a {type(cfg).__name__}")
+    return entry.controller.create(cfg, mass, body_inertia, device=device, dtype=dtype, seed=seed)

@@ -1,0 +1,65 @@
+"""The fast kernel of the sampling MPCs: parameters in, costs out, for one batch of samples.
+
+``RolloutKernel.score`` is a pure function of the parameters and one small ``RolloutBatch``: feasible
+forces from the spline, the batched single-rigid-body rollout, the residual cost. It has no state, so
+torch.compile turns it into one fused function (the planner compiles it once per shape).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+from quadsbs.dynamics.srbd import RigidBody
+from quadsbs.dynamics.srbd import rollout as rigid_body_rollout
+from quadsbs.mpc.sampling.cost import TrackingCost
+from quadsbs.mpc.sampling.spline import ForceSpline
+
+
+class RolloutBatch(NamedTuple):
+    """What one tick's rollouts start from, as tensors on the planner's device."""
+
+    x0: torch.Tensor  # (12,) rigid-body state now
+    feet: torch.Tensor  # (4, 3) world foot positions, held over the horizon
+    contact: torch.Tensor  # (N, 4) bool, the contact sequence at the schedule's current step frequency
+    reference: torch.Tensor  # (N, 12) desired states after each step
+    phases: torch.Tensor | None  # (4,) leg phases now; with gait adaptation only
+    duty_factor: float
+
+
+def contact_sequences(phases: torch.Tensor, step_frequencies: torch.Tensor, duty_factor: float, horizon: int,
+                      dt: float) -> torch.Tensor:
+    """(K, horizon, 4) contact flags for K step frequencies (K,), all starting from the same leg phases (4,).
+
+    Each sample's stance time D_f / f_s and swing time (1 - D_f) / f_s follow from its own frequency.
+    """
+    steps = torch.arange(horizon, device=phases.device, dtype=phases.dtype) * dt
+    advanced = phases + steps[None, :, None] * step_frequencies[:, None, None]
+    return torch.remainder(advanced, 1.0) < duty_factor
+
+
+class RolloutKernel:
+    def __init__(self, body: RigidBody, spline: ForceSpline, cost: TrackingCost, horizon: int, dt: float):
+        self.body, self.spline, self.cost, self.horizon, self.dt = body, spline, cost, horizon, dt
+
+    def contact(self, batch: RolloutBatch, frequencies: torch.Tensor) -> torch.Tensor:
+        """(K, N, 4) contact sequences of K step frequencies from the batch's leg phases."""
+        return contact_sequences(batch.phases, frequencies, batch.duty_factor, self.horizon, self.dt)
+
+    def residuals(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> list[torch.Tensor]:
+        """Weighted residuals of (K, D) parameters under ``contact`` (N, 4) or (K, N, 4); no loop over samples."""
+        forces = self.spline.forces(params, contact)
+        states = rigid_body_rollout(self.body, batch.x0, forces, batch.feet, self.dt)  # (N, 12, K)
+        return self.cost.residuals(states, batch.reference, forces, params)
+
+    def costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> torch.Tensor:
+        """(K,) costs of (K, D) parameters under ``contact`` (N, 4) or (K, N, 4)."""
+        return self.cost.total(self.residuals(params, batch, contact))
+
+    def score(self, params: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch) -> torch.Tensor:
+        """(K,) costs; with ``frequencies`` (K,) each sample has its own contact sequence and frequency cost."""
+        if frequencies is None:
+            return self.costs(params, batch, batch.contact)
+        costs = self.costs(params, batch, self.contact(batch, frequencies))
+        return costs + self.cost.frequency_cost(frequencies)

@@ -1,0 +1,187 @@
+"""Sampling optimizers: draw samples around a mean, update it from their costs, shift it between ticks.
+
+Every optimizer works on flat parameter tensors (K, D) and owns its state (the mean, and for CEM the
+standard deviation), which is the warm start; ``shift`` moves it one control period on. Each has its
+config class here, the schema of its ``conf/controller/<name>.yaml``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from quadsbs.mpc.sampling.config import SamplingConfig
+from quadsbs.mpc.sampling.noise import NoiseStream
+from quadsbs.validation import require
+
+
+@dataclass
+class NaiveConfig(SamplingConfig):
+    """The paper's naive sampling MPC (``controller=naive``)."""
+
+    name: str = "naive"
+    naive_small_std: float = 0.2  # [N] first third of the samples
+    naive_large_std: float = 3.0  # [N] second third
+    naive_uniform_range: float = 10.0  # [N] last third, uniform in +-range
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for key in ("naive_small_std", "naive_large_std", "naive_uniform_range"):
+            require(getattr(self, key) > 0, f"controller.{key}", "must be positive", getattr(self, key))
+
+
+@dataclass
+class MPPIConfig(SamplingConfig):
+    """The paper's MPPI (``controller=mppi``)."""
+
+    name: str = "mppi"
+    noise_std: float = 3.0  # [N] sampling standard deviation
+    temperature: float = 1.0  # lambda
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require(self.noise_std > 0, "controller.noise_std", "must be positive", self.noise_std)
+        require(self.temperature > 0, "controller.temperature", "must be positive", self.temperature)
+
+
+@dataclass
+class CEMConfig(SamplingConfig):
+    """Cross-entropy method (``controller=cem``)."""
+
+    name: str = "cem"
+    noise_std: float = 3.0  # [N] the standard deviation each tick starts from
+    num_elites: int = 10
+    std_min: float = 0.2  # [N] standard deviation bounds
+    std_max: float = 5.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require(self.noise_std > 0, "controller.noise_std", "must be positive", self.noise_std)
+        require(2 <= self.num_elites <= self.samples_per_stratum, "controller.num_elites",
+                "must be at least 2 and at most the samples per step frequency", self.num_elites)
+        require(0 < self.std_min <= self.std_max, "controller.std_min",
+                "must be positive and at most controller.std_max", (self.std_min, self.std_max))
+
+
+class SamplingOptimizer(ABC):
+    """``num_samples`` samples of ``scale.shape[0]`` parameters; ``scale`` is each parameter's noise scale."""
+
+    def __init__(self, cfg: SamplingConfig, num_samples: int, scale: torch.Tensor):
+        self.cfg, self.num_samples, self.scale = cfg, num_samples, scale
+        self.dim = scale.shape[0]
+        self._mean = torch.zeros_like(scale)
+
+    @property
+    def mean(self) -> torch.Tensor:
+        """(D,) the current solution."""
+        return self._mean
+
+    def reset(self) -> None:
+        self._mean.zero_()
+
+    def shift(self, transform: Callable[[torch.Tensor], torch.Tensor]) -> None:
+        """Warm start the next tick: the mean becomes ``transform(mean)`` (the same plan, one period on)."""
+        self._mean = transform(self._mean)
+
+    def start_tick(self) -> None:  # noqa: B027 - optional hook, most optimizers need nothing here
+        """Called before a tick's iterations; the mean carries over as the warm start."""
+
+    @abstractmethod
+    def sample(self, noise: NoiseStream) -> torch.Tensor:
+        """(K, D) parameter samples; sample 0 is always the current mean."""
+
+    @abstractmethod
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        """(K,) non-negative weights summing to one: how much each sample counts in the new mean."""
+
+    def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
+        """Set the new mean from the samples' costs and return it (the weights are kept for ``average``)."""
+        self._last_weights = self.weights(costs)
+        self._mean = self.average(samples)
+        return self._mean
+
+    def average(self, values: torch.Tensor) -> torch.Tensor:
+        """Per-sample ``values`` (K, ...) weighted as in the last update (the chosen step frequency, say)."""
+        return torch.tensordot(self._last_weights, values, dims=1)
+
+    def _gaussian(self, noise: NoiseStream, std: torch.Tensor | float) -> torch.Tensor:
+        steps = noise.normal((self.num_samples, self.dim), self.scale.dtype) * (std * self.scale)
+        steps[0] = 0.0
+        return steps
+
+
+class NaiveOptimizer(SamplingOptimizer):
+    """The paper's Algorithm 3: the best sample becomes the mean; the covariance never changes.
+
+    Samples come in three equal groups around the mean, as in iit-DLSLab/Quadruped-PyMPC: small and
+    large Gaussian steps and a uniform spread. Sample 0 is the mean itself, so on a static problem the
+    best cost can never get worse.
+    """
+
+    cfg: NaiveConfig
+
+    def sample(self, noise: NoiseStream) -> torch.Tensor:
+        k, cfg, dtype = self.num_samples, self.cfg, self.scale.dtype
+        small, large = k // 3, 2 * k // 3
+        gaussian = noise.normal((large, self.dim), dtype)
+        uniform = noise.uniform((k - large, self.dim), dtype)
+        steps = torch.cat([gaussian[:small] * cfg.naive_small_std, gaussian[small:] * cfg.naive_large_std,
+                           (2.0 * uniform - 1.0) * cfg.naive_uniform_range]) * self.scale
+        steps[0] = 0.0
+        return self._mean + steps
+
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        self._best = torch.argmin(costs)
+        return torch.nn.functional.one_hot(self._best, costs.shape[0]).to(costs.dtype)
+
+    def average(self, values: torch.Tensor) -> torch.Tensor:
+        return values[self._best]  # the one-hot product gives the same, at many times the cost
+
+
+class MPPIOptimizer(SamplingOptimizer):
+    """The paper's Algorithm 4: exponential weights with temperature lambda and beta = the best cost."""
+
+    cfg: MPPIConfig
+
+    def sample(self, noise: NoiseStream) -> torch.Tensor:
+        return self._mean + self._gaussian(noise, self.cfg.noise_std)
+
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        return torch.softmax(-(costs - costs.min()) / self.cfg.temperature, dim=0)
+
+
+class CEMOptimizer(SamplingOptimizer):
+    """Cross-entropy method: mean and standard deviation of the elite samples, the deviation kept in bounds.
+
+    The deviation adapts over a tick's iterations and restarts at ``noise_std`` every tick: carried
+    across ticks, it collapsed onto ``std_min`` within a few ticks and the robot fell.
+    """
+
+    cfg: CEMConfig
+
+    def __init__(self, cfg: CEMConfig, num_samples: int, scale: torch.Tensor):
+        super().__init__(cfg, num_samples, scale)
+        self.std = torch.full_like(scale, cfg.noise_std)
+
+    def start_tick(self) -> None:
+        self.std.fill_(self.cfg.noise_std)
+
+    def sample(self, noise: NoiseStream) -> torch.Tensor:
+        return self._mean + self._gaussian(noise, self.std)
+
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        self._elites = torch.topk(costs, self.cfg.num_elites, largest=False).indices
+        return torch.zeros_like(costs).index_fill_(0, self._elites, 1.0 / self.cfg.num_elites)
+
+    def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
+        mean = super().update(samples, costs)
+        elites = samples[self._elites]
+        self.std = (elites.std(dim=0) / self.scale).clamp(self.cfg.std_min, self.cfg.std_max)
+        return mean
+
+
+OPTIMIZERS: dict[type[SamplingConfig], type[SamplingOptimizer]] = {
+    NaiveConfig: NaiveOptimizer, MPPIConfig: MPPIOptimizer, CEMConfig: CEMOptimizer}

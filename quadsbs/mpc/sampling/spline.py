@@ -1,0 +1,116 @@
+"""Force parametrisation of the sampling MPCs: spline knots -> feasible forces for a contact schedule.
+
+Parameters of one sample: P knot values per force component and leg, (4, 3, P) flattened. Forces over
+the horizon are the natural cubic spline through the knots, plus m g / n_stance on the vertical of each
+stance leg; swing legs push nothing; then each force is made feasible (friction cone and normal force
+bounds). Tensors keep the samples as their last dimension.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.interpolate import CubicSpline
+
+from quadsbs.constants import GRAVITY
+from quadsbs.mpc.sampling.config import SamplingConfig
+
+
+def knot_times(num_knots: int, horizon: int, dt: float) -> np.ndarray:
+    """Knot times spread evenly over the horizon's steps, first and last step included."""
+    return np.linspace(0.0, (horizon - 1) * dt, num_knots)
+
+
+def spline_matrix(num_knots: int, times: np.ndarray, knot_span: tuple[float, float]) -> np.ndarray:
+    """(len(times), num_knots) W such that W @ knots is the natural cubic spline through the knots at ``times``.
+
+    The spline is linear in its knot values, so evaluating it for K samples is one matrix product.
+    Times outside the knot span hold the end value (no extrapolation of the cubic).
+    """
+    knots = np.linspace(*knot_span, num_knots)
+    if num_knots == 1:
+        return np.ones((len(times), 1))
+    if num_knots == 2:
+        s = np.clip((times - knots[0]) / (knots[1] - knots[0]), 0.0, 1.0)
+        return np.stack([1 - s, s], axis=1)
+    spline = CubicSpline(knots, np.eye(num_knots), bc_type="natural")
+    return spline(np.clip(times, knots[0], knots[-1]))
+
+
+def project_to_friction_cone(forces: torch.Tensor, mu: float, f_min: float, f_max: float,
+                             dim: int = -1) -> torch.Tensor:
+    """Exact Euclidean projection of forces (x, y, z along ``dim``) onto {f_min <= f_z <= f_max, |f_xy| <= mu f_z}.
+
+    The projection keeps the horizontal direction, so it is computed on (radius, f_z) pairs. It lies on
+    the cone's side or on one of the two disks that cut the cone: the cone-side candidate is the answer
+    when its f_z is within bounds, otherwise the nearer of the two disk projections is.
+    """
+    x, y, z = forces.unbind(dim)
+    radius = torch.sqrt(x * x + y * y)
+    # Onto the cone's side: radius a and height a / mu with a = mu (mu r + z) / (mu^2 + 1), or the apex.
+    a = (mu * (mu * radius + z) / (mu * mu + 1.0)).clamp_min(0.0)
+    inside = radius <= mu * z
+    side_radius = torch.where(inside, radius, a)
+    side_z = torch.where(inside, z, a / mu)
+    side_ok = (side_z >= f_min) & (side_z <= f_max)
+    bottom_radius = radius.clamp(max=mu * f_min)
+    top_radius = radius.clamp(max=mu * f_max)
+    bottom_nearer = ((radius - bottom_radius) ** 2 + (z - f_min) ** 2
+                     <= (radius - top_radius) ** 2 + (z - f_max) ** 2)
+    disk_radius = torch.where(bottom_nearer, bottom_radius, top_radius)
+    disk_z = torch.where(bottom_nearer, f_min, f_max)
+    new_radius = torch.where(side_ok, side_radius, disk_radius)
+    new_z = torch.where(side_ok, side_z, disk_z)
+    scale = new_radius / radius.clamp_min(1e-12)
+    return torch.stack([x * scale, y * scale, new_z], dim=dim)
+
+
+def clip_to_friction_box(forces: torch.Tensor, mu: float, f_min: float, f_max: float, dim: int = -1) -> torch.Tensor:
+    """The reference implementation's feasibility: f_z clipped, then f_x and f_y each to +-mu f_z."""
+    x, y, z = forces.unbind(dim)
+    z = z.clamp(f_min, f_max)
+    return torch.stack([torch.clamp(x, -mu * z, mu * z), torch.clamp(y, -mu * z, mu * z), z], dim=dim)
+
+
+class ForceSpline:
+    """Knots (K, D = 4 * 3 * P) -> feasible world-frame forces (N, 4, 3, K) over the horizon."""
+
+    def __init__(self, cfg: SamplingConfig, mass: float, device: torch.device, dtype: torch.dtype):
+        n, p = cfg.horizon, cfg.num_knots
+        self.horizon, self.num_knots, self.dim = n, p, 4 * 3 * p
+        self.device, self.dtype = device, dtype
+        span = (0.0, (n - 1) * cfg.dt)
+        self.matrix = self._tensor(spline_matrix(p, np.arange(n) * cfg.dt, span))  # (N, P)
+        # The same spline read one control period later: the warm start of the next tick.
+        self.shift_matrix = self._tensor(spline_matrix(p, knot_times(p, n, cfg.dt) + 1.0 / cfg.frequency, span))
+        self.weight = mass * GRAVITY
+        self.mu, self.f_min, self.f_max = cfg.friction_coefficient, cfg.force_min, cfg.force_max_ratio * mass * GRAVITY
+        self._feasible = project_to_friction_cone if cfg.friction_model == "cone" else clip_to_friction_box
+
+    def _tensor(self, array) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(array, dtype=float), device=self.device, dtype=self.dtype)
+
+    def knot_scale(self, horizontal_scale: float) -> torch.Tensor:
+        """(D,) noise scale of each parameter: ``horizontal_scale`` on f_x and f_y knots, 1 on f_z knots."""
+        scale = torch.tensor([horizontal_scale, horizontal_scale, 1.0], device=self.device, dtype=self.dtype)
+        return scale[None, :, None].expand(4, 3, self.num_knots).reshape(-1)
+
+    def forces(self, params: torch.Tensor, contact: torch.Tensor) -> torch.Tensor:
+        """(N, 4, 3, K) feasible forces of (K, D) parameters; ``contact`` is (N, 4) or (K, N, 4)."""
+        p = self.num_knots
+        knots = params.T.reshape(4 * 3, p, -1).transpose(0, 1).reshape(p, -1)  # (P, 4 * 3 * K)
+        # One matmul (N, P) @ (P, 4 * 3 * K): as P broadcast products for inductor to fuse, the reads of
+        # the knots are strided and the tick is slower (docs/architecture.md).
+        forces = (self.matrix @ knots).reshape(self.horizon, 4, 3, -1)
+        stance = contact.to(self.dtype)
+        stance = stance.permute(1, 2, 0) if stance.dim() == 3 else stance.unsqueeze(-1)  # (N, 4, K or 1)
+        share = self.weight / stance.sum(dim=1, keepdim=True).clamp_min(1.0)  # m g / n_stance
+        x, y, z = forces.unbind(2)
+        forces = torch.stack([x, y, z + share * stance], dim=2)
+        forces = self._feasible(forces, self.mu, self.f_min, self.f_max, dim=2)
+        return forces * stance.unsqueeze(2)
+
+    def shift(self, params: torch.Tensor) -> torch.Tensor:
+        """(D,) knots of the same forces one control period later (held at the end)."""
+        knots = params.reshape(4, 3, self.num_knots)
+        return (knots @ self.shift_matrix.T).reshape(-1)
