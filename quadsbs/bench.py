@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsbs.experiments.metrics import write_json_atomic
+from quadsbs.experiments.files import write_json
 
 
 def _problem(robot, cfg, rng: np.random.Generator):
@@ -152,8 +152,11 @@ def main(argv: list[str] | None = None) -> None:
               f"{row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} {row['first_tick_s']:>10.1f}",
               flush=True)
         # Rewritten after every case: an interrupted benchmark keeps what it measured.
-        write_json_atomic(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "results": rows})
-    print(f"wrote {args.out}")
+        write_json(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "results": rows})
+    failures = len(cases) - len(rows)
+    if not rows:
+        raise SystemExit(f"all {failures} cases failed: nothing written")
+    print(f"wrote {args.out}" + (f" ({failures} of {len(cases)} cases failed)" if failures else ""))
 
 
 if __name__ == "__main__":

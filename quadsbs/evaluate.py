@@ -6,8 +6,8 @@ disturbances. Each finished episode is written at once (``episodes/<controller>/
 ``.npz``), and ``episodes.csv``, ``summary.json`` and ``summary.md`` are rewritten after it: an
 interrupted evaluation keeps what it finished, and the same command (same ``hydra.run.dir``) resumes
 it, running only the missing episodes. Figures at the end: controller-time and tracking-error box plots
-(the paper's Fig. 3), success rates with their 95 % Wilson intervals and, for a scheduled push, the CoM
-path and step frequency (Fig. 4).
+(the paper's Fig. 3), success rates with their 95 % Wilson intervals and, for a scheduled push, the base's
+lateral path and step frequency (Fig. 4).
 """
 
 from __future__ import annotations
@@ -20,35 +20,77 @@ import logging
 import os
 import sys
 import time
+from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import hydra
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import MissingConfigException
 from omegaconf import DictConfig, OmegaConf
 
 from quadsbs.config import Config, ConfigError, EvaluationConfig, load_config, register_configs, to_config
 from quadsbs.controller import LocomotionController
 from quadsbs.experiments.episode import episode_file, run_episode
-from quadsbs.experiments.metrics import episode_metrics, wilson_interval, write_json_atomic
-from quadsbs.robots.description import load_robot
+from quadsbs.experiments.files import write_json, write_npz, write_text
+from quadsbs.experiments.metrics import episode_metrics, wilson_interval
+from quadsbs.robots.description import RobotModel, load_robot
 
 log = logging.getLogger("quadsbs")
 register_configs()
 
-CSV_COLUMNS = ("controller", "seed", "success", "fall_time", "fall_reason", "duration", "mean_cost",
-               "mean_abs_vx_error", "mean_abs_vy_error", "mpc_median_ms", "mpc_p90_ms", "fallbacks",
-               "friction_cone_violations", "mpc_overruns", "wall_time", "share_at_nominal_step_frequency",
-               "max_step_frequency_during_push")
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeRow:
+    """One episode's line of ``episodes.csv``: the fields are its columns, in order."""
+
+    controller: str
+    seed: int
+    success: bool
+    fall_time: float | None
+    fall_reason: str | None
+    duration: float
+    mean_cost: float | None
+    mean_abs_vx_error: float
+    mean_abs_vy_error: float
+    mpc_median_ms: float | None
+    mpc_p90_ms: float | None
+    fallbacks: int
+    friction_cone_violations: float
+    mpc_overruns: int
+    wall_time: float
+    # Gait adaptation only (empty otherwise).
+    share_at_nominal_step_frequency: float | None = None
+    max_step_frequency_during_push: float | None = None
+
+    @classmethod
+    def from_metrics(cls, controller: str, seed: int, metrics: dict) -> EpisodeRow:
+        """The row of an episode's metrics (``episode_metrics``, or its JSON read back)."""
+        m, timing, step_frequency = metrics, metrics["mpc_time_ms"], metrics.get("step_frequency", {})
+        return cls(
+            controller=controller, seed=seed, success=m["success"], fall_time=m["fall_time"],
+            fall_reason=m["fall_reason"], duration=m["duration"], mean_cost=m["mean_cost"],
+            mean_abs_vx_error=_nan_if_none(m["mean_abs_vx_error"]),
+            mean_abs_vy_error=_nan_if_none(m["mean_abs_vy_error"]),
+            mpc_median_ms=timing["median"], mpc_p90_ms=timing["p90"], fallbacks=m["fallbacks"],
+            friction_cone_violations=m["friction_cone_violations"], mpc_overruns=m["mpc_overruns"],
+            wall_time=m["wall_time"], share_at_nominal_step_frequency=step_frequency.get("share_at_nominal"),
+            max_step_frequency_during_push=step_frequency.get("max_during_push"))
+
+
+def _nan_if_none(value: float | None) -> float:
+    # Without an MPC tick the errors are NaN, which the episode's JSON holds as null.
+    return float("nan") if value is None else value
 
 
 def controller_configs(evaluation: EvaluationConfig, overrides: list[str]) -> dict[str, Config]:
     """One full config per entry of ``evaluation.controllers``; ``controller.*`` overrides apply to each."""
-    if any(o.lstrip("+~").startswith("controller=") for o in overrides):
+    parsed = OverridesParser.create().parse_overrides(overrides)
+    if any(o.key_or_group == "controller" for o in parsed):
         raise ConfigError("controller: an evaluation takes its controllers from controllers=[a,b,...]")
-    controller_overrides = [o for o in overrides if o.lstrip("+~").startswith("controller.")]
+    controller_overrides = [o.input_line for o in parsed if o.key_or_group.startswith("controller.")]
     shared = {f.name: getattr(evaluation, f.name) for f in dataclasses.fields(Config)}
     configs = {}
     for name in evaluation.controllers:
@@ -77,7 +119,7 @@ def check_folder(out_dir: Path, configs: dict[str, Config]) -> None:
                 f"{out_dir} holds episodes of '{name}' under another configuration ({path}); "
                 "choose another hydra.run.dir or delete the folder")
         if not path.exists():
-            path.write_text(text)
+            write_text(path, text)
 
 
 def pending_episodes(out_dir: Path, controllers: list[str], seeds: list[int]) -> list[tuple[str, int]]:
@@ -85,122 +127,138 @@ def pending_episodes(out_dir: Path, controllers: list[str], seeds: list[int]) ->
     return [(c, s) for s in seeds for c in controllers if not episode_file(out_dir, c, s).exists()]
 
 
-_worker_controllers: dict = {}  # per process: torch.compile compiles once per controller config
+class EpisodeRunner:
+    """Runs an evaluation's episodes and writes their files; builds each controller once, at its first
+    episode (torch.compile then compiles once per controller)."""
+
+    def __init__(self, configs: dict[str, Config], out_dir: Path):
+        self.configs, self.out_dir = configs, Path(out_dir)
+        self.built: dict[str, tuple[RobotModel, LocomotionController]] = {}
+
+    def run(self, name: str, seed: int) -> EpisodeRow:
+        """Run controller ``name``'s episode ``seed``; writes its ``.npz``, then its ``.json``."""
+        cfg = dataclasses.replace(self.configs[name], seed=seed)
+        if name not in self.built:
+            robot = load_robot(cfg.robot)
+            self.built[name] = robot, LocomotionController.from_config(cfg, robot)
+        robot, controller = self.built[name]
+        result = run_episode(cfg, robot, controller=controller)
+        metrics = episode_metrics(result, cfg, robot.nominal_height)
+        path = episode_file(self.out_dir, name, seed)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        a = result.log.arrays()
+        write_npz(path.with_suffix(".npz"), **{k: a[k] for k in ("time", "base_position", "base_velocity_yaw",
+                                                                 "command", "mpc_time", "step_frequency",
+                                                                 "disturbance")})
+        write_json(path, metrics)  # last: its presence marks the episode as finished
+        return EpisodeRow.from_metrics(name, seed, metrics)
 
 
-def _init_worker(threads: int) -> None:
+# A pool's task gets only its arguments: a worker process keeps the runner its initializer built here,
+# so that its controllers are built once, not once per episode.
+_worker_runner: EpisodeRunner | None = None
+
+
+def _set_threads(threads: int) -> None:
     import torch
 
     torch.set_num_threads(threads)
 
 
-def run_one(cfg: Config, controller_name: str, seed: int, out_dir: str) -> dict:
-    """Run one episode and write its files; returns its CSV row. Controllers are reused per process."""
-    cfg = dataclasses.replace(cfg, seed=seed)
-    key = repr((cfg.robot, cfg.gait, cfg.controller, cfg.device, cfg.dtype, cfg.sim_dt))  # what builds one
-    if key not in _worker_controllers:
-        robot = load_robot(cfg.robot)
-        _worker_controllers[key] = (robot, LocomotionController.from_config(cfg, robot))
-    robot, controller = _worker_controllers[key]
-    result = run_episode(cfg, robot, controller=controller)
-    metrics = episode_metrics(result, cfg, robot.nominal_height)
-    path = episode_file(Path(out_dir), controller_name, seed)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    a = result.log.arrays()
-    series = {k: a[k] for k in ("time", "base_position", "base_velocity_yaw", "command", "mpc_time",
-                                "step_frequency", "disturbance")}
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **series)
-    os.replace(tmp, path.with_suffix(".npz"))
-    write_json_atomic(path, metrics)  # last: its presence marks the episode as finished
-    return csv_row(controller_name, seed, metrics)
+def _start_worker(threads: int, configs: dict[str, Config], out_dir: Path) -> None:
+    global _worker_runner
+    _set_threads(threads)
+    _worker_runner = EpisodeRunner(configs, out_dir)
 
 
-def csv_row(controller: str, seed: int, m: dict) -> dict:
-    return {"controller": controller, "seed": seed, "success": m["success"], "fall_time": m["fall_time"],
-            "fall_reason": m["fall_reason"], "duration": m["duration"], "mean_cost": m["mean_cost"],
-            "mean_abs_vx_error": m["mean_abs_vx_error"], "mean_abs_vy_error": m["mean_abs_vy_error"],
-            "mpc_median_ms": m["mpc_time_ms"]["median"], "mpc_p90_ms": m["mpc_time_ms"]["p90"],
-            "fallbacks": m["fallbacks"], "friction_cone_violations": m["friction_cone_violations"],
-            "mpc_overruns": m["mpc_overruns"], "wall_time": m["wall_time"],
-            # Gait adaptation only (empty otherwise).
-            "share_at_nominal_step_frequency": m.get("step_frequency", {}).get("share_at_nominal"),
-            "max_step_frequency_during_push": m.get("step_frequency", {}).get("max_during_push")}
+def _run_in_worker(name: str, seed: int) -> EpisodeRow:
+    assert _worker_runner is not None, "set by _start_worker"
+    return _worker_runner.run(name, seed)
 
 
-def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> dict[tuple[str, int], dict]:
-    """CSV rows of the finished episodes, by (controller, seed)."""
-    return {(c, s): csv_row(c, s, json.loads(episode_file(out_dir, c, s).read_text()))
+def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> dict[tuple[str, int], EpisodeRow]:
+    """Rows of the finished episodes, by (controller, seed)."""
+    return {(c, s): EpisodeRow.from_metrics(c, s, json.loads(episode_file(out_dir, c, s).read_text()))
             for s in seeds for c in controllers if episode_file(out_dir, c, s).exists()}
 
 
-def summarize(rows: list[dict], controllers: list[str]) -> dict[str, dict]:
+def summarize(rows: list[EpisodeRow], controllers: list[str]) -> dict[str, dict]:
     """Per controller: episodes, successes, success rate with its 95 % Wilson interval, mean cost, errors."""
     summary = {}
     for name in controllers:
-        mine = [r for r in rows if r["controller"] == name]
+        mine = [r for r in rows if r.controller == name]
         if not mine:
             continue
-        successes = sum(bool(r["success"]) for r in mine)
+        successes = sum(bool(r.success) for r in mine)
         low, high = wilson_interval(successes, len(mine))
-        costs = np.array([r["mean_cost"] for r in mine if r["mean_cost"] is not None], dtype=float)
+        costs = np.array([r.mean_cost for r in mine if r.mean_cost is not None], dtype=float)
         summary[name] = {
             "episodes": len(mine), "successes": successes, "success_rate": successes / len(mine),
             "success_rate_ci95": [low, high],
             # How long episodes lasted: tells controllers apart when few succeed.
-            "mean_survived_s": float(np.mean([r["fall_time"] if r["fall_time"] is not None else r["duration"]
+            "mean_survived_s": float(np.mean([r.fall_time if r.fall_time is not None else r.duration
                                               for r in mine])),
             "mean_cost": float(costs.mean()) if len(costs) else None,
             "mean_cost_std": float(costs.std(ddof=1)) if len(costs) > 1 else None,
-            "mean_abs_vx_error": float(np.mean([r["mean_abs_vx_error"] for r in mine])),
-            "mean_abs_vy_error": float(np.mean([r["mean_abs_vy_error"] for r in mine])),
-            "share_at_nominal_step_frequency": _mean_or_none(r["share_at_nominal_step_frequency"] for r in mine),
-            "mpc_median_ms": float(np.median([r["mpc_median_ms"] for r in mine if r["mpc_median_ms"] is not None])),
-            "fallbacks": int(sum(r["fallbacks"] for r in mine)),
-            "friction_cone_violations": float(np.mean([r["friction_cone_violations"] for r in mine])),
-            "wall_time_s": float(sum(r["wall_time"] for r in mine)),
+            "mean_abs_vx_error": float(np.mean([r.mean_abs_vx_error for r in mine])),
+            "mean_abs_vy_error": float(np.mean([r.mean_abs_vy_error for r in mine])),
+            "share_at_nominal_step_frequency": _mean_or_none(r.share_at_nominal_step_frequency for r in mine),
+            "mpc_median_ms": float(np.median([r.mpc_median_ms for r in mine if r.mpc_median_ms is not None])),
+            "fallbacks": int(sum(r.fallbacks for r in mine)),
+            "friction_cone_violations": float(np.mean([r.friction_cone_violations for r in mine])),
+            "wall_time_s": float(sum(r.wall_time for r in mine)),
         }
     return summary
 
 
-def _mean_or_none(values) -> float | None:
-    values = [v for v in values if v is not None]
-    return float(np.mean(np.asarray(values, dtype=float))) if values else None
+def _mean_or_none(values: Iterable[float | None]) -> float | None:
+    present = [v for v in values if v is not None]
+    return float(np.mean(np.asarray(present, dtype=float))) if present else None
+
+
+def _or_dash(value: float | None, spec: str, scale: float = 1.0) -> str:
+    return "-" if value is None else format(scale * value, spec)
+
+
+# The columns of summary.md after the first (the controller): header, cell from the controller's summary.
+MARKDOWN_COLUMNS: tuple[tuple[str, Callable[[dict], str]], ...] = (
+    ("episodes", lambda s: str(s["episodes"])),
+    ("success %", lambda s: f"{100 * s['success_rate']:.0f}"),
+    ("95 % CI", lambda s: "-".join(f"{100 * bound:.0f}" for bound in s["success_rate_ci95"])),
+    ("mean time up s", lambda s: f"{s['mean_survived_s']:.2f}"),
+    ("mean cost", lambda s: _or_dash(s["mean_cost"], ".3f")),
+    ("mean abs vx error m/s", lambda s: f"{s['mean_abs_vx_error']:.3f}"),
+    ("mean abs vy error m/s", lambda s: f"{s['mean_abs_vy_error']:.3f}"),
+    ("MPC median ms", lambda s: f"{s['mpc_median_ms']:.2f}"),
+    ("fallbacks", lambda s: str(s["fallbacks"])),
+    ("time at nominal step frequency %", lambda s: _or_dash(s["share_at_nominal_step_frequency"], ".1f", 100)),
+)
 
 
 def summary_markdown(summary: dict[str, dict]) -> str:
-    lines = ["| controller | episodes | success % | 95 % CI | mean time up s | mean cost | mean abs vx error m/s |"
-             " mean abs vy error m/s | MPC median ms | fallbacks | time at nominal step frequency % |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for name, s in summary.items():
-        low, high = s["success_rate_ci95"]
-        cost = "-" if s["mean_cost"] is None else f"{s['mean_cost']:.3f}"
-        nominal = s["share_at_nominal_step_frequency"]
-        nominal = "-" if nominal is None else f"{100 * nominal:.1f}"
-        lines.append(f"| {name} | {s['episodes']} | {100 * s['success_rate']:.0f} | {100 * low:.0f}-{100 * high:.0f} | "
-                     f"{s['mean_survived_s']:.2f} | {cost} | {s['mean_abs_vx_error']:.3f} | "
-                     f"{s['mean_abs_vy_error']:.3f} | {s['mpc_median_ms']:.2f} | "
-                     f"{s['fallbacks']} | {nominal} |")
+    def line(cells: list[str]) -> str:
+        return "| " + " | ".join(cells) + " |"
+
+    lines = [line(["controller", *(header for header, _ in MARKDOWN_COLUMNS)]),
+             "|" + "---|" * (1 + len(MARKDOWN_COLUMNS))]
+    lines += [line([name, *(cell(s) for _, cell in MARKDOWN_COLUMNS)]) for name, s in summary.items()]
     return "\n".join(lines) + "\n"
 
 
-def write_tables(out_dir: Path, rows: list[dict], controllers: list[str], extra: dict) -> dict[str, dict]:
+def write_tables(out_dir: Path, rows: list[EpisodeRow], controllers: list[str], extra: dict) -> dict[str, dict]:
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=CSV_COLUMNS)
+    writer = csv.DictWriter(buffer, fieldnames=[f.name for f in dataclasses.fields(EpisodeRow)])
     writer.writeheader()
-    writer.writerows(rows)
-    tmp = out_dir / ".episodes.csv.tmp"
-    tmp.write_text(buffer.getvalue())
-    os.replace(tmp, out_dir / "episodes.csv")
+    writer.writerows(dataclasses.asdict(r) for r in rows)
+    write_text(out_dir / "episodes.csv", buffer.getvalue())
     summary = summarize(rows, controllers)
-    write_json_atomic(out_dir / "summary.json", {**extra, "controllers": summary})
-    tmp = out_dir / ".summary.md.tmp"
-    tmp.write_text(summary_markdown(summary))
-    os.replace(tmp, out_dir / "summary.md")
+    write_json(out_dir / "summary.json", {**extra, "controllers": summary})
+    write_text(out_dir / "summary.md", summary_markdown(summary))
     return summary
 
 
-def evaluate(evaluation: EvaluationConfig, overrides: list[str], out_dir: Path) -> dict[str, dict]:
+def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: Path) -> dict[str, dict]:
+    """Run the episodes ``out_dir`` lacks, rewriting its tables after each; returns the summary."""
     configs = controller_configs(evaluation, overrides)
     check_folder(out_dir, configs)
     seeds = [evaluation.seed + i for i in range(evaluation.episodes)]
@@ -221,17 +279,17 @@ def evaluate(evaluation: EvaluationConfig, overrides: list[str], out_dir: Path) 
     workers = min(evaluation.workers, max(len(todo), 1))
     threads = max(1, (os.cpu_count() or 1) // workers)
     if workers == 1:
-        _init_worker(threads)
-        results = (((c, s), run_one(configs[c], c, s, str(out_dir))) for c, s in todo)
-        _consume(results, rows, write, done, total, start)
+        _set_threads(threads)
+        runner = EpisodeRunner(configs, out_dir)
+        _consume((runner.run(c, s) for c, s in todo), rows, write, done, total, start)
     else:
         import multiprocessing
 
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(threads,)) as pool:
-            futures = {pool.submit(run_one, configs[c], c, s, str(out_dir)): (c, s) for c, s in todo}
-            results = ((futures[f], f.result()) for f in as_completed(futures))
-            _consume(results, rows, write, done, total, start)
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
+                                 initargs=(threads, configs, out_dir)) as pool:
+            futures = [pool.submit(_run_in_worker, c, s) for c, s in todo]
+            _consume((f.result() for f in as_completed(futures)), rows, write, done, total, start)
     summary = write()
     if evaluation.plots:
         from quadsbs.experiments.figures import evaluation_figures
@@ -240,14 +298,16 @@ def evaluate(evaluation: EvaluationConfig, overrides: list[str], out_dir: Path) 
     return summary
 
 
-def _consume(results, rows: dict, write, done: int, total: int, start: float) -> None:
+def _consume(results: Iterable[EpisodeRow], rows: dict[tuple[str, int], EpisodeRow], write: Callable[[], object],
+             done: int, total: int, start: float) -> None:
     """Log each finished episode and rewrite the tables with it."""
-    for (controller, seed), row in results:
+    for row in results:
         done += 1
-        rows[(controller, seed)] = row
-        status = "ok" if row["success"] else f"FELL at {row['fall_time']:.2f} s"
-        log.info("[%d/%d] %s seed %d: %s, mean cost %.3f, |vx err| %.3f (%.0f s elapsed)", done, total, controller,
-                 seed, status, row["mean_cost"] or float("nan"), row["mean_abs_vx_error"], time.perf_counter() - start)
+        rows[(row.controller, row.seed)] = row
+        status = "ok" if row.success else f"FELL at {row.fall_time:.2f} s"
+        log.info("[%d/%d] %s seed %d: %s, mean cost %.3f, |vx err| %.3f (%.0f s elapsed)", done, total,
+                 row.controller, row.seed, status, row.mean_cost or float("nan"), row.mean_abs_vx_error,
+                 time.perf_counter() - start)
         write()
 
 
@@ -257,7 +317,7 @@ def main(dict_cfg: DictConfig) -> None:
         evaluation = to_config(dict_cfg)
         assert isinstance(evaluation, EvaluationConfig)
         out_dir = Path(HydraConfig.get().runtime.output_dir)
-        summary = evaluate(evaluation, list(HydraConfig.get().overrides.task), out_dir)
+        summary = run_evaluation(evaluation, list(HydraConfig.get().overrides.task), out_dir)
     except ConfigError as error:
         log.error("invalid configuration: %s", error)
         sys.exit(2)

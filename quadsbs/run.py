@@ -15,13 +15,13 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless by default (render=true); MuJoCo reads it on import
 
 import hydra
-import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from quadsbs.config import ConfigError, register_configs, to_config
 from quadsbs.experiments.episode import run_episode
-from quadsbs.experiments.metrics import episode_metrics, write_json_atomic
+from quadsbs.experiments.files import write_json, write_npz
+from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.experiments.plots import plot_episode
 from quadsbs.robots.description import load_robot
 from quadsbs.sim.disturbances import push_interval
@@ -57,8 +57,8 @@ def main(dict_cfg: DictConfig) -> None:
     result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration),
                          video=out_dir / "episode.mp4" if cfg.render else None)
     metrics = episode_metrics(result, cfg, robot.nominal_height)
-    np.savez_compressed(out_dir / "timeseries.npz", **result.log.arrays())
-    write_json_atomic(out_dir / "metrics.json", metrics)
+    write_npz(out_dir / "timeseries.npz", **result.log.arrays())
+    write_json(out_dir / "metrics.json", metrics)
     if cfg.plots:
         adaptive = " + gait adaptation" if cfg.controller.gait_adaptation else ""
         title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}{adaptive}"

@@ -1,4 +1,7 @@
 import json
+import subprocess
+
+import pytest
 
 from quadsbs.bench import main
 
@@ -15,3 +18,12 @@ def test_bench_writes_a_row_per_case(tmp_path, capsys):
         assert row["fallbacks"] == 0
     assert "cpu" in data["machine"]
     assert "median ms" in capsys.readouterr().out
+
+
+def test_bench_fails_when_every_case_fails(tmp_path, monkeypatch):
+    failed = subprocess.CompletedProcess([], returncode=1, stdout="", stderr="boom")
+    monkeypatch.setattr(subprocess, "run", lambda *args, **kwargs: failed)
+    out = tmp_path / "bench.json"
+    with pytest.raises(SystemExit, match="all 2 cases failed"):
+        main(["--samples", "64", "--controllers", "naive", "--devices", "cpu", "--paths", "eager", "--out", str(out)])
+    assert not out.exists()

@@ -4,8 +4,17 @@ import numpy as np
 import pytest
 
 from quadsbs.config import ConfigError, EvaluationConfig, ScenarioConfig
-from quadsbs.evaluate import evaluate, pending_episodes
+from quadsbs.evaluate import (
+    EpisodeRow,
+    EpisodeRunner,
+    controller_configs,
+    pending_episodes,
+    run_evaluation,
+    summarize,
+    summary_markdown,
+)
 from quadsbs.experiments.episode import run_episode
+from quadsbs.experiments.files import atomic_write, write_json
 from quadsbs.experiments.metrics import episode_metrics, tracking_cost, wilson_interval
 from quadsbs.sim.disturbances import Disturbance
 
@@ -68,58 +77,68 @@ def _evaluation(tmp_path, config, episodes):
 
 
 def test_an_interrupted_evaluation_resumes_without_repeating_or_losing_episodes(tmp_path, config, monkeypatch):
-    import quadsbs.evaluate as module
-
     calls = []
-    real = module.run_one
+    real = EpisodeRunner.run
 
-    def interrupted(cfg, name, seed, out_dir):
+    def interrupted(runner, name, seed):
         if len(calls) == 2:
             raise KeyboardInterrupt  # as if the user pressed Ctrl-C during the third episode
         calls.append(seed)
-        return real(cfg, name, seed, out_dir)
+        return real(runner, name, seed)
 
-    monkeypatch.setattr(module, "run_one", interrupted)
+    monkeypatch.setattr(EpisodeRunner, "run", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        evaluate(_evaluation(tmp_path, config, 4), [], tmp_path)
+        run_evaluation(_evaluation(tmp_path, config, 4), [], tmp_path)
     assert calls == [0, 1]
     assert pending_episodes(tmp_path, ["convex_mpc"], [0, 1, 2, 3]) == [("convex_mpc", 2), ("convex_mpc", 3)]
     first = json.loads((tmp_path / "episodes" / "convex_mpc" / "seed_0000.json").read_text())
 
     calls.clear()
-    monkeypatch.setattr(module, "run_one", lambda *a: calls.append(a[2]) or real(*a))
-    summary = evaluate(_evaluation(tmp_path, config, 4), [], tmp_path)
+    monkeypatch.setattr(EpisodeRunner, "run", lambda runner, name, seed: calls.append(seed) or real(runner, name, seed))
+    summary = run_evaluation(_evaluation(tmp_path, config, 4), [], tmp_path)
     assert calls == [2, 3]  # only the missing ones
     assert summary["convex_mpc"]["episodes"] == 4
     assert json.loads((tmp_path / "episodes" / "convex_mpc" / "seed_0000.json").read_text()) == first
-    assert len((tmp_path / "episodes.csv").read_text().strip().splitlines()) == 1 + 4
+    lines = (tmp_path / "episodes.csv").read_text().strip().splitlines()
+    assert len(lines) == 1 + 4
+    assert lines[0] == ("controller,seed,success,fall_time,fall_reason,duration,mean_cost,mean_abs_vx_error,"
+                        "mean_abs_vy_error,mpc_median_ms,mpc_p90_ms,fallbacks,friction_cone_violations,mpc_overruns,"
+                        "wall_time,share_at_nominal_step_frequency,max_step_frequency_during_push")
 
 
 def test_an_evaluation_folder_refuses_another_configuration(tmp_path, config):
-    evaluate(_evaluation(tmp_path, config, 1), [], tmp_path)
+    run_evaluation(_evaluation(tmp_path, config, 1), [], tmp_path)
     changed = _evaluation(tmp_path, config, 1)
     changed.duration = 0.3
     with pytest.raises(ConfigError, match="another configuration"):
-        evaluate(changed, [], tmp_path)
+        run_evaluation(changed, [], tmp_path)
 
 
 def test_bad_evaluation_settings_are_refused(tmp_path, config):
     with pytest.raises(ConfigError, match="episodes"):
         _evaluation(tmp_path, config, 0)
     with pytest.raises(ConfigError, match="controllers"):
-        evaluate(_evaluation(tmp_path, config, 1), ["controller=naive"], tmp_path)
+        run_evaluation(_evaluation(tmp_path, config, 1), ["controller=naive"], tmp_path)
     with pytest.raises(ConfigError, match="random_wrench_hold"):
         config("scenario=random_wrench_5", "scenario.random_wrench_hold=3.0")
 
 
-def test_summary_averages_the_step_frequency_share_only_over_adaptive_episodes():
-    from quadsbs.evaluate import summarize, summary_markdown
+def test_controller_overrides_apply_to_every_controller_of_an_evaluation(tmp_path, config):
+    evaluation = _evaluation(tmp_path, config, 1)
+    evaluation.controllers = ["convex_mpc", "naive"]
+    configs = controller_configs(evaluation, ["controller.horizon=7", "duration=0.4"])
+    assert [c.controller.horizon for c in configs.values()] == [7, 7]
+    with pytest.raises(ConfigError, match="controllers"):
+        controller_configs(evaluation, ["+controller=naive"])
 
+
+def test_summary_averages_the_step_frequency_share_only_over_adaptive_episodes():
     def row(controller, success, vy, share):
-        return {"controller": controller, "success": success, "fall_time": None if success else 3.0,
-                "duration": 10.0, "mean_cost": 1.0, "mean_abs_vx_error": 0.1, "mean_abs_vy_error": vy,
-                "mpc_median_ms": 5.0, "fallbacks": 0, "friction_cone_violations": 0.0, "wall_time": 1.0,
-                "share_at_nominal_step_frequency": share}
+        return EpisodeRow(controller=controller, seed=0, success=success, fall_time=None if success else 3.0,
+                          fall_reason=None if success else "base height", duration=10.0, mean_cost=1.0,
+                          mean_abs_vx_error=0.1, mean_abs_vy_error=vy, mpc_median_ms=5.0, mpc_p90_ms=6.0,
+                          fallbacks=0, friction_cone_violations=0.0, mpc_overruns=0, wall_time=1.0,
+                          share_at_nominal_step_frequency=share)
 
     rows = [row("fixed", True, 0.1, None), row("fixed", False, 0.3, None),
             row("adaptive", True, 0.2, 0.9), row("adaptive", True, 0.4, 0.7)]
@@ -131,3 +150,25 @@ def test_summary_averages_the_step_frequency_share_only_over_adaptive_episodes()
     table = summary_markdown(summary)
     assert "| fixed | 2 | 50 |" in table and table.splitlines()[2].endswith("| - |")
     assert table.splitlines()[3].endswith("| 80.0 |")
+
+
+def test_json_outputs_hold_null_for_non_finite_numbers_and_are_world_readable(tmp_path):
+    path = tmp_path / "metrics.json"
+    write_json(path, {"a": float("nan"), "b": [1.0, float("inf"), {"c": -float("inf")}], "d": (np.float64("nan"),)})
+    assert json.loads(path.read_text()) == {"a": None, "b": [1.0, None, {"c": None}], "d": [None]}
+    assert path.stat().st_mode & 0o777 == 0o644
+    assert list(tmp_path.iterdir()) == [path]
+
+
+def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
+    path = tmp_path / "table.csv"
+    path.write_text("old")
+
+    def fail(tmp):
+        tmp.write_text("half")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(path, fail)
+    assert path.read_text() == "old"
+    assert list(tmp_path.iterdir()) == [path]

@@ -1,11 +1,7 @@
-"""Episode metrics, defined once (see docs/metrics.md) and written atomically."""
+"""Episode metrics, defined once (see docs/metrics.md)."""
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -14,8 +10,8 @@ from quadsbs.config import Config, CostWeights
 from quadsbs.experiments.episode import EpisodeResult
 from quadsbs.sim.disturbances import push_interval
 
-# The "mean cost" weights: the paper's default state weights Q (anchor-facts.md), the same for every
-# controller whatever weights it optimises with. Order of the error vector below.
+# The "mean cost" weights: the paper's default state weights Q (Turrisi et al.; iit-DLSLab/Quadruped-PyMPC),
+# the same for every controller whatever weights it optimises with. Order of the error vector below.
 _COST = CostWeights()
 TRACKING_WEIGHTS = np.array([_COST.position[2], *_COST.velocity, *_COST.orientation[:2], *_COST.angular_rate])
 
@@ -132,16 +128,3 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
     low = 0.0 if successes == 0 else max(0.0, centre - half)
     high = 1.0 if successes == trials else min(1.0, centre + half)
     return float(low), float(high)
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    """Write to a temporary file beside ``path``, then rename: a reader never sees half a file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -14,17 +12,14 @@ import numpy as np  # noqa: E402
 
 from quadsbs.config import LEG_NAMES  # noqa: E402
 from quadsbs.experiments.episode import EpisodeLog  # noqa: E402
+from quadsbs.experiments.files import atomic_write  # noqa: E402
 
 
 def save_figure(fig: plt.Figure, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110), suffix=".png")  # .png: savefig goes by it
     finally:
         plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)
 
 
 def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: float,

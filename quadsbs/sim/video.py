@@ -13,6 +13,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from quadsbs.experiments.files import commit, temporary_file
+
 
 class VideoRecorder:
     def __init__(self, model: mujoco.MjModel, body: int, path: Path, fps: int = 30, width: int = 640,
@@ -20,7 +22,6 @@ class VideoRecorder:
         import imageio_ffmpeg
 
         self.path, self.period = Path(path), 1.0 / fps
-        self.tmp = self.path.with_name(f".{self.path.stem}.tmp.mp4")
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, height)
         self.renderer = mujoco.Renderer(model, height, width)
@@ -28,11 +29,11 @@ class VideoRecorder:
         self.camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         self.camera.trackbodyid = body
         self.camera.distance, self.camera.elevation, self.camera.azimuth = 2.0, -20.0, 135.0
+        self.tmp = temporary_file(self.path, ".mp4")  # ffmpeg writes it frame by frame
         self.writer = imageio_ffmpeg.write_frames(str(self.tmp), (width, height), fps=fps, macro_block_size=8,
                                                   output_params=["-loglevel", "error"])
         self.writer.send(None)  # start ffmpeg
         self.next_time = 0.0
-        self.frames = 0
 
     def capture(self, data: mujoco.MjData) -> None:
         """Render a frame if one is due at ``data.time``."""
@@ -41,11 +42,8 @@ class VideoRecorder:
         self.next_time += self.period
         self.renderer.update_scene(data, self.camera)
         self.writer.send(np.ascontiguousarray(self.renderer.render()))
-        self.frames += 1
 
     def close(self) -> Path:
         """Finish the file (it appears under its name only when complete)."""
-        self.writer.close()
         self.renderer.close()
-        self.tmp.replace(self.path)
-        return self.path
+        return commit(self.tmp, self.path, self.writer.close)
