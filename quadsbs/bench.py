@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsbs.experiments.files import write_json
+from quadsbs.files import write_json
 
 
 def _problem(robot, cfg, rng: np.random.Generator):

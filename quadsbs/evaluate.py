@@ -34,8 +34,8 @@ from omegaconf import DictConfig, OmegaConf
 from quadsbs.config import Config, EvaluationConfig, load_config, register_configs, to_config
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.experiments.episode import episode_file, run_episode
-from quadsbs.experiments.files import write_json, write_npz, write_text
 from quadsbs.experiments.metrics import episode_metrics, wilson_interval
+from quadsbs.files import write_json, write_npz, write_text
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.validation import ConfigError
 

@@ -9,7 +9,7 @@ import numpy as np
 
 def euler_zyx(quaternion_wxyz: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (ZYX convention) of a w, x, y, z quaternion."""
-    w, x, y, z = (float(c) for c in quaternion_wxyz)  # math on floats: ~10x faster than NumPy on scalars
+    w, x, y, z = (float(c) for c in quaternion_wxyz)  # math on floats: NumPy is slow on scalars
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(min(max(2 * (w * y - z * x), -1.0), 1.0))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))

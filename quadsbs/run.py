@@ -20,9 +20,9 @@ from omegaconf import DictConfig
 
 from quadsbs.config import register_configs, to_config
 from quadsbs.experiments.episode import run_episode
-from quadsbs.experiments.files import write_json, write_npz
 from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.experiments.plots import plot_episode
+from quadsbs.files import write_json, write_npz
 from quadsbs.robots.description import load_robot
 from quadsbs.sim.disturbances import push_interval
 from quadsbs.validation import ConfigError

@@ -21,17 +21,6 @@ def test_impossible_values_are_refused_with_the_field_named(config, override, fi
         config(override)
 
 
-@pytest.mark.parametrize(("override", "field"), [
-    ("controller.gauss_newton_steps=[1.0,-0.5]", "controller.gauss_newton_steps"),
-    ("controller.gauss_newton_damping=0", "controller.gauss_newton_damping"),
-    ("controller.num_samples=0", "controller.num_samples"),
-    ("controller.rollout_chunk=-1", "controller.rollout_chunk"),
-])
-def test_impossible_sampling_values_are_refused_with_the_field_named(config, override, field):
-    with pytest.raises(ConfigError, match=field):
-        config("controller=naive_gn", override)
-
-
 def test_a_key_of_another_controller_is_unknown(config):
     with pytest.raises(ConfigCompositionException, match="controller.temperature") as error:
         config("controller=naive", "controller.temperature=2.0")  # an MPPI setting

@@ -90,20 +90,38 @@ def test_standing_forces_hold_the_body_still():
     assert math.isfinite(after.sum().item())
 
 
-def test_horizon_rollout_equals_repeated_steps():
-    """The samples-last horizon loop (one call for all samples and steps) equals stepping each sample alone."""
+@pytest.mark.parametrize("with_wrench", [False, True])
+def test_horizon_rollout_equals_repeated_steps(with_wrench):
+    """The samples-last horizon loop (one call for all samples and steps) equals stepping each sample alone,
+    with and without an external wrench."""
     from quadsbs.dynamics.srbd import rollout
 
+    wrench = torch.tensor([3.0, -20.0, 5.0, 4.0, -2.0, 1.0], dtype=torch.float64) if with_wrench else None
     b, k, n, dt = body(), 5, 12, 0.02
     g = torch.Generator().manual_seed(7)
     x0 = random_states(1, seed=3)[0]
     contact = (torch.rand(n, 4, generator=g) > 0.4).double()
     forces = torch.randn(n, 4, 3, k, generator=g, dtype=torch.float64) * 20 + torch.tensor([0, 0, 60.0])[:, None]
     forces = forces * contact[:, :, None, None]
-    states = rollout(b, x0, forces, FEET, dt)
+    states = rollout(b, x0, forces, FEET, dt, wrench)
     assert states.shape == (n, 12, k)
     for i in range(k):
         x = x0
         for j in range(n):
-            x = step(b, x, forces[j, :, :, i], contact[j], FEET, dt)
+            x = step(b, x, forces[j, :, :, i], contact[j], FEET, dt, wrench)
             torch.testing.assert_close(states[j, :, i], x, rtol=1e-12, atol=1e-12)
+
+
+def test_an_external_wrench_changes_the_momenta_by_its_impulse():
+    """No foot forces: the linear momentum changes by (f + m g) dt, the body angular momentum by tau dt."""
+    b, dt = body(), 0.01
+    state = torch.zeros(12, dtype=torch.float64)
+    state[2] = 0.4
+    wrench = torch.tensor([6.0, -12.0, 30.0, 1.5, -0.5, 0.8], dtype=torch.float64)
+    after = step(b, state, torch.zeros(4, 3, dtype=torch.float64), torch.ones(4, dtype=torch.float64), FEET, dt, wrench)
+    expected_velocity = dt * (wrench[:3] / b.mass - torch.tensor([0.0, 0.0, 9.81], dtype=torch.float64))
+    torch.testing.assert_close(after[3:6], expected_velocity, rtol=1e-12, atol=1e-12)
+    # At rest and level, I w' = tau: the body angular momentum changes by the torque impulse.
+    torch.testing.assert_close(torch.as_tensor(INERTIA) @ after[9:12], dt * wrench[3:], rtol=1e-12, atol=1e-12)
+    without = step(b, state, torch.zeros(4, 3, dtype=torch.float64), torch.ones(4, dtype=torch.float64), FEET, dt)
+    torch.testing.assert_close(without[9:12], torch.zeros(3, dtype=torch.float64))

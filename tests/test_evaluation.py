@@ -14,8 +14,8 @@ from quadsbs.evaluate import (
     summary_markdown,
 )
 from quadsbs.experiments.episode import run_episode
-from quadsbs.experiments.files import atomic_write, write_json
 from quadsbs.experiments.metrics import episode_metrics, tracking_cost, wilson_interval
+from quadsbs.files import atomic_write, write_json
 from quadsbs.sim.disturbances import Disturbance, ScenarioConfig
 from quadsbs.validation import ConfigError
 

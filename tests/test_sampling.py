@@ -77,6 +77,20 @@ def costs(mpc, params, batch):
     return mpc.kernel.costs(params, batch, batch.contact)
 
 
+def scored_in_one_iteration(mpc, batch, monkeypatch):
+    """The samples (and step frequencies) that one ``iterate`` scores; the scores are all zero."""
+    scored = {}
+
+    def score_samples(samples, frequencies, batch):
+        scored.update(samples=samples.clone(), frequencies=None if frequencies is None else frequencies.clone())
+        return torch.zeros(samples.shape[0], dtype=samples.dtype)
+
+    monkeypatch.setattr(mpc, "score_samples", score_samples)
+    mpc.iterate(batch)
+    monkeypatch.undo()
+    return scored["samples"], scored["frequencies"]
+
+
 @pytest.mark.parametrize("name", ["naive", "mppi", "cem"])
 def test_sampling_controllers_improve_on_a_static_problem(config, robot_named, name):
     cfg = config(f"controller={name}", "controller.num_samples=500", "controller.iterations=1")
@@ -154,6 +168,9 @@ def test_nan_state_falls_back(config, robot_named):
     ("controller.temperature=-1", "controller.temperature"),
     ("controller.name=genetic", "controller.name"),
     ("controller.friction_model=pyramid", "controller.friction_model"),
+    ("controller.gauss_newton_steps=[1.0,-0.5]", "controller.gauss_newton_steps"),
+    ("controller.gauss_newton_damping=0", "controller.gauss_newton_damping"),
+    ("controller.rollout_chunk=-1", "controller.rollout_chunk"),
 ])
 def test_bad_sampling_settings_are_refused(config, override, field):
     with pytest.raises(ConfigError, match=field):
@@ -176,18 +193,17 @@ def test_cuda_matches_cpu_under_the_same_seed(config, robot_named):
     assert np.all(np.isfinite(gpu.solve(p).forces))
 
 
-def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_named):
+def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_named, monkeypatch):
     """torch.compile of sampling + rollout + cost: same samples, costs and solution as eager for the same seed."""
     overrides = ("controller=naive", "controller.num_samples=256")
     robot = robot_named("aliengo")
     compiled = make(config(*overrides, "controller.compile=true"), robot, seed=7)
     eager = make(config(*overrides), robot, seed=7)
     p = problem(robot, config(*overrides))
-    key = compiled.noise.next_key()
     batch = compiled.batch(p)
-    samples, _ = compiled._sample(key)
-    eager_samples, _ = eager.sample(key)
-    torch.testing.assert_close(samples, eager_samples)
+    samples, _ = scored_in_one_iteration(compiled, batch, monkeypatch)
+    torch.testing.assert_close(samples, scored_in_one_iteration(eager, batch, monkeypatch)[0])
+    eager.reset()
     torch.testing.assert_close(compiled.score_samples(samples, None, batch), eager.score_samples(samples, None, batch),
                                rtol=1e-4, atol=1e-3)
     compiled.reset()
@@ -243,16 +259,9 @@ def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_
     means = [optimizer.mean.clone() for optimizer in mpc.optimizers]
     candidates = mpc.candidates(batch)
     assert candidates.shape == (3, 2, mpc.optimizer.dim)
-    scored = {}
-
-    def score_samples(samples, frequencies, batch):  # what one iteration scores
-        scored.update(samples=samples.clone(), frequencies=frequencies.clone())
-        return torch.zeros(samples.shape[0])
-
-    monkeypatch.setattr(mpc, "score_samples", score_samples)
-    mpc.iterate(batch)
-    per_stratum = scored["samples"].view(3, 100, -1)
+    samples, frequencies = scored_in_one_iteration(mpc, batch, monkeypatch)
+    per_stratum = samples.view(3, 100, -1)
     torch.testing.assert_close(per_stratum[:, 1:3], candidates)
     for stratum in range(3):
         torch.testing.assert_close(per_stratum[stratum, 0], means[stratum])
-        assert torch.all(scored["frequencies"].view(3, 100)[stratum] == mpc.frequency_set[stratum])
+        assert torch.all(frequencies.view(3, 100)[stratum] == mpc.frequency_set[stratum])

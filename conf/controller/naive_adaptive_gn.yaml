@@ -1,6 +1,5 @@
 # Naive sampling with gait frequency adaptation and Gauss-Newton candidates in every step-frequency
-# stratum. rho is lower than the paper's 100, which kept the gait at 1.3 Hz through a 50 N push
-# (docs/results.md).
+# stratum; rho lower than the paper's 100, for the reason in docs/results.md (lateral push).
 defaults:
   - naive_adaptive
   - _self_

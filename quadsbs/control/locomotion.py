@@ -29,6 +29,7 @@ from quadsbs.control.scheduling import SolveScheduler
 from quadsbs.gait import GaitConfig, GaitSchedule
 from quadsbs.geometry import euler_zyx
 from quadsbs.legs.controller import LegController
+from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
 from quadsbs.robots.description import RobotModel
@@ -47,16 +48,19 @@ class ControlTick:
     mpc_fallbacks: int = 0
     torque_fallbacks: int = 0
     overruns: int = 0  # solves whose latency exceeded the MPC period
+    wrench_estimate: np.ndarray | None = None  # (6,) the disturbance observer's, when it is on (world)
 
 
 class LocomotionController:
     def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, torque_period: float = 0.002):
-        """``mpc.cfg`` sets the horizon, the MPC rate and the latency; ``torque_period`` is how often
-        :meth:`compute_torques` is called [s]."""
+        """``mpc.cfg`` sets the horizon, the MPC rate, the latency and the disturbance observer;
+        ``torque_period`` is how often :meth:`compute_torques` is called [s]."""
         self.robot, self.gait_config, self.mpc = robot, gait, mpc
         self.reference = VelocityReference(robot.nominal_height + robot.com_offset[2])
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.frequency, mpc.cfg.latency_seconds, torque_period)
         self.legs = LegController(robot)
+        self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.inertia))
+                         if mpc.cfg.disturbance_observer else None)
         self.reset()
 
     @classmethod
@@ -77,6 +81,8 @@ class LocomotionController:
         self.scheduler.reset(safe_forces(np.ones(4, dtype=bool), self.robot.weight))
         self.reference.reset()
         self.legs.reset()
+        if self.observer is not None:
+            self.observer.reset()
         self.mpc.start_episode(seed)
         self.last = ControlTick(step_frequency=self.gait.step_frequency)
 
@@ -102,13 +108,14 @@ class LocomotionController:
         euler = euler_zyx(state.base_quaternion)
         body = rigid_body_state(state, euler, self.robot.com_offset)
         reference = self.reference.update(command, body, state.base_linear_velocity, elapsed)
+        wrench = None if self.observer is None else self.observer.update(body, elapsed).copy()
         targets = self.legs.footholds(state.base_position, euler[2], gait.stance_duration, reference.velocity,
                                       self.reference.average_velocity)
         solution = None
         if self.scheduler.due(time):
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
             feet = np.where(contact[:, None], legs.foot_positions, targets)
-            solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference))
+            solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference, wrench))
             self.scheduler.submit(time, solution)
             if solution.step_frequency is not None:
                 gait.request_step_frequency(solution.step_frequency)
@@ -116,8 +123,10 @@ class LocomotionController:
         forces = self.scheduler.forces
         torques, torque_fallback = self.legs.torques(legs, contact, forces, targets, gait.swing_progress(),
                                                      gait.swing_duration, state.joint_velocities)
+        if self.observer is not None:
+            self.observer.apply(self.legs.applied_forces(legs, contact, torques), legs.foot_positions, body.position)
         self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0), mpc=solution,
                                 torque_fallback=torque_fallback, step_frequency=gait.step_frequency,
                                 mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
-                                overruns=self.scheduler.overruns)
+                                overruns=self.scheduler.overruns, wrench_estimate=wrench)
         return torques

@@ -73,19 +73,25 @@ def world_to_body(euler: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
                        dim=-1)
 
 
-def _euler_step(body: RigidBody, state, force, moment, dt: float):
+def _euler_step(body: RigidBody, state, force, moment, dt: float, external=None):
     """Eq. (1), one explicit-Euler step on components: ``state`` 12 tensors (p, v, Theta, w), ``force`` and
-    ``moment`` (about the world origin) 3 each, all broadcastable; returns the 12 next components."""
+    ``moment`` (about the world origin) 3 each, all broadcastable; ``external`` (force at the CoM, torque
+    about it), 3 world components each, or None; returns the 12 next components."""
     px, py, pz, vx, vy, vz, roll, pitch, yaw, wx, wy, wz = state
     fx, fy, fz = force
     mx, my, mz = moment
+    # Torque of the foot forces about the CoM (world).
+    cx, cy, cz = mx - (py * fz - pz * fy), my - (pz * fx - px * fz), mz - (px * fy - py * fx)
+    if external is not None:
+        (efx, efy, efz), (etx, ety, etz) = external
+        fx, fy, fz = fx + efx, fy + efy, fz + efz
+        cx, cy, cz = cx + etx, cy + ety, cz + etz
     (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = body.inertia
     (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = body.inertia_inverse
     m = body.mass
     cos = (torch.cos(roll), torch.cos(pitch), torch.cos(yaw))
     sin = (torch.sin(roll), torch.sin(pitch), torch.sin(yaw))
-    # Torque about the CoM, in the body frame.
-    tx, ty, tz = _to_body(cos, sin, mx - (py * fz - pz * fy), my - (pz * fx - px * fz), mz - (px * fy - py * fx))
+    tx, ty, tz = _to_body(cos, sin, cx, cy, cz)  # in the body frame
     hx, hy, hz = i00 * wx + i01 * wy + i02 * wz, i10 * wx + i11 * wy + i12 * wz, i20 * wx + i21 * wy + i22 * wz
     ux, uy, uz = tx - (wy * hz - wz * hy), ty - (wz * hx - wx * hz), tz - (wx * hy - wy * hx)  # tau - w x I w
     (cr, cp, _), (sr, sp, _) = cos, sin
@@ -97,27 +103,36 @@ def _euler_step(body: RigidBody, state, force, moment, dt: float):
             wz + dt * (j20 * ux + j21 * uy + j22 * uz))
 
 
+def _external(wrench: torch.Tensor | None):
+    return None if wrench is None else (wrench[:3].unbind(0), wrench[3:].unbind(0))
+
+
 def step(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, contact: torch.Tensor,
-         feet: torch.Tensor, dt: float) -> torch.Tensor:
+         feet: torch.Tensor, dt: float, wrench: torch.Tensor | None = None) -> torch.Tensor:
     """One explicit-Euler step (the reference implementation's integrator) of (..., 12) states under
-    (..., 4, 3) forces, (..., 4) contact flags and (4, 3) foot positions."""
+    (..., 4, 3) forces, (..., 4) contact flags, (4, 3) foot positions and an optional external ``wrench``
+    (6,): world force at the CoM and torque about it."""
     force, moment = contact_wrench(forces, contact, feet)
-    return torch.stack(_euler_step(body, state.unbind(-1), force.unbind(-1), moment.unbind(-1), dt), dim=-1)
+    return torch.stack(_euler_step(body, state.unbind(-1), force.unbind(-1), moment.unbind(-1), dt,
+                                   _external(wrench)), dim=-1)
 
 
-def rollout(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: torch.Tensor, dt: float) -> torch.Tensor:
+def rollout(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: torch.Tensor, dt: float,
+            wrench: torch.Tensor | None = None) -> torch.Tensor:
     """States (N, 12, K) after each of N steps of ``step``'s integrator.
 
     Samples are the last dimension throughout, so every operation runs over contiguous K-vectors:
     ``state`` (12,) or (12, K), ``forces`` (N, 4, 3, K) world-frame foot forces already zero in swing,
-    ``feet`` (4, 3), fixed over the horizon; torch.compile turns the steps into one loop over samples
-    with the horizon unrolled inside.
+    ``feet`` (4, 3), fixed over the horizon; ``wrench`` (6,) an external wrench held over the horizon
+    (world force at the CoM, torque about it) or None; torch.compile turns the steps into one loop over
+    samples with the horizon unrolled inside.
     """
     total = forces.sum(dim=1)  # (N, 3, K)
     moment = torch.linalg.cross(feet[None, :, :, None], forces, dim=2).sum(dim=1)  # about the world origin
     components = state.reshape(12, -1).expand(12, forces.shape[-1]).unbind(0)
+    external = _external(wrench)
     states = []
     for n in range(forces.shape[0]):
-        components = _euler_step(body, components, total[n].unbind(0), moment[n].unbind(0), dt)
+        components = _euler_step(body, components, total[n].unbind(0), moment[n].unbind(0), dt, external)
         states.append(torch.stack(components))
     return torch.stack(states)

@@ -32,6 +32,7 @@ class EpisodeLog:
     mpc_time: list[float] = field(default_factory=list)
     step_frequency: list[float] = field(default_factory=list)
     disturbance: list[np.ndarray] = field(default_factory=list)  # (6,) external wrench on the base, world
+    wrench_estimate: list[np.ndarray] = field(default_factory=list)  # (6,) the observer's (NaN without one)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.asarray(v) for k, v in self.__dict__.items()}
@@ -47,6 +48,9 @@ class EpisodeResult:
     wall_time: float
     overruns: int = 0  # solves slower than the MPC period (with a latency model on)
     warm_up_time: float = 0.0  # [s] the untimed first tick (torch.compile compiles there)
+
+
+_NO_ESTIMATE = np.full(6, np.nan)
 
 
 def episode_file(out_dir: Path, controller: str, seed: int, suffix: str = ".json") -> Path:
@@ -104,6 +108,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             log.mpc_time.append(info.mpc.solve_time)
             log.step_frequency.append(info.step_frequency)
             log.disturbance.append(world.wrench)
+            log.wrench_estimate.append(_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)
             if progress is not None and len(log.time) % 100 == 0:
                 progress(t)
         world.step(torques)

@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from quadsbs.constants import LEG_NAMES  # noqa: E402
 from quadsbs.experiments.episode import EpisodeLog  # noqa: E402
-from quadsbs.experiments.files import atomic_write  # noqa: E402
+from quadsbs.files import atomic_write  # noqa: E402
 
 
 def save_figure(fig: plt.Figure, path: Path) -> None:
@@ -89,5 +89,22 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right")
         paths.append(out_dir / "step_frequency.png")
+        save_figure(fig, paths[-1])
+
+    if np.isfinite(a["wrench_estimate"]).any():
+        fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+        labels = ("fx [N]", "fy [N]", "fz [N]", "tx [N m]", "ty [N m]", "tz [N m]")
+        for i, label in enumerate(labels):
+            ax = axes[i % 3, i // 3]
+            ax.plot(t, a["disturbance"][:, i], color="k", lw=1.5, label="applied")
+            ax.plot(t, a["wrench_estimate"][:, i], color="C3", lw=1, label="observer estimate")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(loc="upper left")
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
+        fig.suptitle(f"{title}: external wrench on the base (world) and its estimate")
+        fig.tight_layout()
+        paths.append(out_dir / "disturbance_estimate.png")
         save_figure(fig, paths[-1])
     return paths

@@ -64,10 +64,23 @@ class LegController:
                 position, velocity, acceleration, cfg.swing_kp, cfg.swing_kd)
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity).
         qd = joint_velocities
-        torques = torques.reshape(-1) + robot.joint_damping * qd + robot.joint_friction * np.tanh(qd / 0.05)
+        self._compensation = robot.joint_damping * qd + robot.joint_friction * np.tanh(qd / 0.05)
+        torques = torques.reshape(-1) + self._compensation
         fell_back = not np.all(np.isfinite(torques))
         if fell_back:
             self.fallbacks += 1
             torques = stance_torques(legs.jacobians, safe_forces(contact, robot.weight)).reshape(-1)
             torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
+            self._compensation = np.zeros(12)
         return np.minimum(np.maximum(torques, -self.limits), self.limits), fell_back  # np.clip: slower at 500 Hz
+
+    def applied_forces(self, legs: LegDynamics, contact: np.ndarray, torques: np.ndarray) -> np.ndarray:
+        """(4, 3) the foot forces the stance legs' final (clipped) ``torques`` make, f = -J^-T (tau - tau_comp),
+        from the last :meth:`torques` call; zero on swing legs and on a singular leg."""
+        stance = (torques - self._compensation).reshape(4, 3)
+        jt = legs.jacobians.transpose(0, 2, 1)
+        ok = contact & (np.abs(np.linalg.det(jt)) > 1e-9)
+        forces = np.zeros((4, 3))
+        if ok.any():
+            forces[ok] = -np.linalg.solve(jt[ok], stance[ok][..., None])[..., 0]
+        return forces

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 from omegaconf import MISSING
 
+from quadsbs.mpc.observer import ObserverConfig
 from quadsbs.validation import require
 
 INERTIA_MODELS = ("composite", "lumped")
@@ -60,6 +61,9 @@ class PredictiveConfig:
     # When a solve's forces reach the legs, in simulated time: "none" (at once, the simulation waits for
     # the controller), "measured" (after the solve's wall time), or a fixed number of milliseconds.
     latency: str = "none"
+    # Beyond the paper: a momentum-based estimate of the external wrench, held constant over the horizon.
+    disturbance_observer: bool = False
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
 
     def __post_init__(self) -> None:
         require(self.horizon >= 1, "controller.horizon", "must be a positive integer", self.horizon)

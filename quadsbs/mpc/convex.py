@@ -57,6 +57,9 @@ class ConvexMPC(PredictiveController):
         a[0:3, 3:6] = np.eye(3)
         a[5, 12] = -1.0
         a[6:9, 9:12] = rz.T
+        if problem.external_wrench is not None:  # a constant acceleration, carried by the gravity state
+            a[3:6, 12] += problem.external_wrench[:3] / (self.mass * GRAVITY)
+            a[9:12, 12] += inertia_world_inv @ problem.external_wrench[3:] / GRAVITY
         b = np.zeros((NX, 12))
         for leg in range(4):
             b[3:6, 3 * leg:3 * leg + 3] = np.eye(3) / self.mass

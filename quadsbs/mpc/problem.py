@@ -65,6 +65,7 @@ class MPCProblem:
     foot_positions: np.ndarray  # (4, 3) world, held constant over the horizon
     schedule: ContactSchedule  # which legs push when; controllers with gait adaptation vary its frequency
     reference: Reference
+    external_wrench: np.ndarray | None = None  # (6,) world force at the CoM and torque about it, held over the horizon
 
 
 @dataclass

@@ -13,7 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from quadsbs.experiments.files import commit, temporary_file
+from quadsbs.files import commit, temporary_file
 
 
 class VideoRecorder:

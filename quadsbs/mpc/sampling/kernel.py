@@ -26,6 +26,7 @@ class RolloutBatch(NamedTuple):
     reference: torch.Tensor  # (N, 12) desired states after each step
     phases: torch.Tensor | None  # (4,) leg phases now; with gait adaptation only
     duty_factor: float
+    wrench: torch.Tensor | None = None  # (6,) estimated external wrench (world force, torque about the CoM)
 
 
 def contact_sequences(phases: torch.Tensor, step_frequencies: torch.Tensor, duty_factor: float, horizon: int,
@@ -50,7 +51,7 @@ class RolloutKernel:
     def residuals(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> list[torch.Tensor]:
         """Weighted residuals of (K, D) parameters under ``contact`` (N, 4) or (K, N, 4); no loop over samples."""
         forces = self.spline.forces(params, contact)
-        states = rigid_body_rollout(self.body, batch.x0, forces, batch.feet, self.dt)  # (N, 12, K)
+        states = rigid_body_rollout(self.body, batch.x0, forces, batch.feet, self.dt, batch.wrench)  # (N, 12, K)
         return self.cost.residuals(states, batch.reference, forces, params)
 
     def costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> torch.Tensor:

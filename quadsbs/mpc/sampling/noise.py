@@ -1,11 +1,10 @@
 """Counter-based noise for the samplers: every number is a pure function of (seed, draw, stream, index).
 
-Why not ``torch.Generator``: its CPU generator (Mersenne Twister) is serial and took 2.6 ms for the
-360,000 numbers of one naive K = 10,000 draw, about the time of the whole compiled rollout, and
-inductor's own CPU random numbers were slower still (19 ms). An integer hash is a handful of
-elementwise tensor ops, so ``torch.compile`` fuses it into the sampling kernel: the same draw, Box-Muller
-included, took 1.0 ms (measured side by side in one process), and it gives the same numbers on every
-device, so CPU and CUDA solves can be compared sample for sample.
+Why not ``torch.Generator``: its CPU generator (Mersenne Twister) is serial and cost about as much as
+the whole compiled rollout, and inductor's own CPU random numbers were slower still (docs/architecture.md).
+An integer hash is a handful of elementwise tensor ops, so ``torch.compile`` fuses it into the sampling
+kernel, and it gives the same numbers on every device, so CPU and CUDA solves can be compared sample
+for sample.
 
 The hash is the 32-bit integer mix with multiplier 0x45d9f3b, computed in int64 with 32-bit masks
 (every product stays below 2^63). Normals come from pairs of uniforms by Box-Muller.

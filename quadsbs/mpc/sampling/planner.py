@@ -100,7 +100,8 @@ class SamplingMPC(PredictiveController):
             contact=torch.as_tensor(schedule.contact_sequence(cfg.horizon, cfg.dt), device=self.device),
             reference=self._tensor(reference_states(problem.reference, cfg.horizon, cfg.dt)),
             phases=self._tensor(schedule.phases) if cfg.gait_adaptation else None,
-            duty_factor=schedule.duty_factor)
+            duty_factor=schedule.duty_factor,
+            wrench=None if problem.external_wrench is None else self._tensor(problem.external_wrench))
 
     def sample_frequencies(self, noise: NoiseStream) -> torch.Tensor:
         """(K,) step frequencies: per stratum of a discrete set, or a continuous range (the mean, sample 0,

@@ -1,0 +1,77 @@
+"""Momentum-based estimate of the external wrench on the trunk (beyond the paper).
+
+The single rigid body's momentum h = (m v, I_w omega) changes by the wrench of the foot forces the
+legs applied, gravity, and whatever else pushes: ``estimate`` is that remainder, first-order filtered
+with time constant ``time_constant``:
+
+    w_hat' = (dh/dt - w_feet - m g - w_hat) / time_constant
+
+It is the external wrench plus whatever the model gets wrong (the swing legs' own motion, say), which
+is exactly what the predictive controllers must then plan against: they hold it constant over their
+horizon. World frame: force at the CoM [N], torque about it [N m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from quadsbs.constants import GRAVITY
+from quadsbs.geometry import rotation_from_euler
+from quadsbs.validation import require
+
+if TYPE_CHECKING:  # the problem module imports the configs, which import this one
+    from quadsbs.mpc.problem import RigidBodyState
+
+
+@dataclass
+class ObserverConfig:
+    """Settings of the wrench observer (``controller.observer``; switched on by ``controller.disturbance_observer``)."""
+
+    time_constant: float = 0.1  # [s]
+    max_force: float = 150.0  # [N] per component: a bad estimate cannot throw the plan
+    max_torque: float = 50.0  # [N m] per component
+
+    def __post_init__(self) -> None:
+        require(self.time_constant > 0, "controller.observer.time_constant", "must be positive", self.time_constant)
+        require(self.max_force >= 0, "controller.observer.max_force", "must be non-negative", self.max_force)
+        require(self.max_torque >= 0, "controller.observer.max_torque", "must be non-negative", self.max_torque)
+
+
+class WrenchObserver:
+    def __init__(self, cfg: ObserverConfig, mass: float, body_inertia: np.ndarray):
+        self.cfg, self.mass, self.body_inertia = cfg, mass, np.asarray(body_inertia, dtype=float)
+        self._limit = np.array([cfg.max_force] * 3 + [cfg.max_torque] * 3)
+        self.reset()
+
+    def reset(self) -> None:
+        self.estimate = np.zeros(6)
+        self._momentum: np.ndarray | None = None
+        self._applied = np.zeros(6)  # wrench of the foot forces and gravity over the current step
+
+    def momentum(self, body: RigidBodyState) -> np.ndarray:
+        """(6,) linear momentum m v and angular momentum R I R^T omega_world of the rigid body (world)."""
+        rotation = rotation_from_euler(body.euler)
+        inertia_world = rotation @ self.body_inertia @ rotation.T
+        return np.concatenate([self.mass * body.velocity, inertia_world @ (rotation @ body.angular_velocity)])
+
+    def update(self, body: RigidBodyState, elapsed: float) -> np.ndarray:
+        """Take the state ``elapsed`` seconds after the previous call; returns the estimate (6,)."""
+        momentum = self.momentum(body)
+        if not np.all(np.isfinite(momentum)):  # a bad sample is skipped, not integrated
+            return self.estimate
+        if self._momentum is not None and elapsed > 0:
+            residual = (momentum - self._momentum) / elapsed - self._applied - self.estimate
+            self.estimate = np.clip(self.estimate + min(elapsed / self.cfg.time_constant, 1.0) * residual,
+                                    -self._limit, self._limit)
+        self._momentum = momentum
+        return self.estimate
+
+    def apply(self, forces: np.ndarray, feet: np.ndarray, com: np.ndarray) -> None:
+        """The foot forces (4, 3) at ``feet`` (4, 3) that act until the next call, the CoM at ``com``."""
+        force = forces.sum(axis=0) + np.array([0.0, 0.0, -self.mass * GRAVITY])
+        applied = np.concatenate([force, np.cross(feet - com, forces).sum(axis=0)])
+        if np.all(np.isfinite(applied)):
+            self._applied = applied

@@ -1,0 +1,80 @@
+"""The layers hold: no module imports from a layer above its own, and the torch side loads without the
+simulator and the rigid-body library."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "quadsbs"
+
+# Lowest first; a module may import its own layer and the ones below. Longest prefix wins.
+LAYERS = {
+    "quadsbs.constants": 0, "quadsbs.validation": 0, "quadsbs.geometry": 0, "quadsbs.state": 0,
+    "quadsbs.schedule": 0, "quadsbs.files": 0,
+    "quadsbs.dynamics": 1, "quadsbs.gait": 1, "quadsbs.robots": 1,
+    "quadsbs.legs": 2, "quadsbs.mpc": 2, "quadsbs.sim": 2,
+    "quadsbs.config": 3,
+    "quadsbs.control": 4,
+    "quadsbs.experiments": 5, "quadsbs.run": 5, "quadsbs.evaluate": 5, "quadsbs.bench": 5,
+    "quadsbs": 6,
+}
+
+
+def layer(module: str) -> int:
+    prefix = max((p for p in LAYERS if module == p or module.startswith(p + ".")), key=len)
+    return LAYERS[prefix]
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def runtime_imports(tree: ast.AST):
+    """quadsbs modules imported anywhere in the file except under ``if TYPE_CHECKING:``."""
+    skip = {id(node) for guard in ast.walk(tree) if isinstance(guard, ast.If)
+            and getattr(guard.test, "id", None) == "TYPE_CHECKING" for node in ast.walk(guard)}
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("quadsbs"):
+            yield node.lineno, node.module
+        elif isinstance(node, ast.Import):
+            yield from ((node.lineno, a.name) for a in node.names if a.name.startswith("quadsbs"))
+
+
+MODULES = sorted(PACKAGE.rglob("*.py"))
+
+
+@pytest.mark.parametrize("path", MODULES, ids=[module_name(p) for p in MODULES])
+def test_no_module_imports_a_layer_above_its_own(path):
+    name = module_name(path)
+    upward = [f"line {line}: {imported} (layer {layer(imported)})"
+              for line, imported in runtime_imports(ast.parse(path.read_text()))
+              if layer(imported) > layer(name)]
+    assert not upward, f"{name} (layer {layer(name)}) imports from above: {upward}"
+
+
+def test_every_module_has_a_layer():
+    assert all(any(module_name(p) == q or module_name(p).startswith(q + ".") for q in LAYERS) for p in MODULES)
+
+
+@pytest.mark.parametrize("module", ["quadsbs.dynamics.srbd", "quadsbs.mpc.sampling", "quadsbs.mpc.registry"])
+def test_the_torch_rollout_and_the_mpcs_load_without_mujoco_or_pinocchio(module):
+    code = (f"import sys, {module}; heavy = [m for m in ('mujoco', 'pinocchio') if m in sys.modules]; "
+            "print(','.join(heavy))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "", f"{module} loads {run.stdout.strip()}"
+
+
+def test_the_public_api():
+    import quadsbs
+
+    for name in quadsbs.__all__:
+        assert getattr(quadsbs, name).__name__ == name
+    with pytest.raises(AttributeError):
+        quadsbs.no_such_name  # noqa: B018
