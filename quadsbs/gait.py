@@ -51,13 +51,15 @@ class GaitSchedule:
         """Ask for a new rate; :meth:`apply_requested_step_frequency` switches to it in full stance."""
         self._requested_frequency = step_frequency
 
-    def apply_requested_step_frequency(self) -> None:
-        """Switch to the requested rate only while all four feet are in stance.
+    def apply_requested_step_frequency(self, in_swing: bool = False) -> None:
+        """Switch to the requested rate; unless ``in_swing``, only while all four feet are in stance.
 
-        Phases never jump (only their rate changes), and no swing is in progress whose duration the new
-        rate would cut short; swing trajectories and footholds read the new T_sw, T_st from then on.
+        Phases never jump (only their rate changes). In full stance no swing is in progress whose duration
+        the new rate would change; ``in_swing`` re-times the swings in progress instead (each keeps its
+        progress, the rest of it runs at the new rate), as the predictive controller planned. Swing
+        trajectories and footholds read the new T_sw, T_st from then on.
         """
-        if self._requested_frequency is not None and self.contact().all():
+        if self._requested_frequency is not None and (in_swing or self.contact().all()):
             self.set_step_frequency(self._requested_frequency)
             self._requested_frequency = None
 

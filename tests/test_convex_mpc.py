@@ -74,3 +74,21 @@ def test_infeasible_qp_falls_back(config, robot_named):
     mpc = ConvexMPC(cfg.controller, robot.mass, robot.lumped_inertia)
     solution = mpc.solve(standing_problem(robot))
     assert solution.fallback and np.all(np.isfinite(solution.forces))
+
+
+def test_the_inscribed_pyramid_keeps_every_force_inside_the_friction_cone(config, robot_named):
+    """The pyramid's corners leave the cone |f_xy| <= mu f_z; the inscribed one (mu / sqrt 2) does not."""
+    robot = robot_named("aliengo")
+    gait = GaitSchedule(config().gait)
+    gait.advance(0.2)
+    outside = {}
+    for model in ("pyramid", "inscribed_pyramid"):
+        cfg = config(f"controller.friction_model={model}")
+        mpc = ConvexMPC(cfg.controller, robot.mass, robot.lumped_inertia)
+        problem = standing_problem(robot, velocity=(0.5, 0.6, 0.0), schedule=gait.schedule())
+        problem.external_wrench = np.array([60.0, 60.0, 0.0, 0.0, 0.0, 0.0])  # pushes the forces to the edges
+        plan = mpc.solve(problem).force_plan
+        stance = plan[np.linalg.norm(plan, axis=-1) > 1e-3]  # [N]: swing legs and solver zeros out
+        radius = np.linalg.norm(stance[:, :2], axis=1)
+        outside[model] = np.mean(radius > cfg.controller.friction_coefficient * stance[:, 2] * (1 + 1e-3) + 1e-6)
+    assert outside["pyramid"] > 0 and outside["inscribed_pyramid"] == 0

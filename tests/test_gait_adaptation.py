@@ -130,3 +130,27 @@ def test_step_frequency_summary_times_the_return_to_nominal():
     assert summary["share_at_nominal"] == pytest.approx(1 - 3.9 / 10, abs=0.01)
     stuck = step_frequency_summary(time, np.where(time >= 2.1, 2.4, 1.3), 1.3, push=(2.0, 5.0))
     assert stuck["back_to_nominal_after_push_s"] is None
+
+
+def test_an_immediate_switch_retimes_the_swing_in_progress_without_a_phase_jump(config, robot_named):
+    cfg = config("controller=naive_adaptive", "controller.frequency_switch=immediate")
+    robot = robot_named("aliengo")
+    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass, first=16))
+    controller.switch_in_swing = cfg.controller.frequency_switch == "immediate"
+    state = World(robot).state()
+    for step in range(80):
+        previous_phases, previous_frequency = controller.gait.phases.copy(), controller.gait.step_frequency
+        controller.compute_torques(state, VelocityCommand(), 0.002 * step)
+        np.testing.assert_allclose(np.mod(controller.gait.phases - previous_phases, 1.0),
+                                   (0.002 if step else 0.0) * previous_frequency, atol=1e-12)
+        if step == 75:  # the 16th solve, mid-swing
+            assert controller.gait.step_frequency == 2.4 and not controller.gait.contact().all()
+        elif step < 75:
+            assert controller.gait.step_frequency == cfg.gait.step_frequency
+
+
+def test_bad_switch_and_budget_settings_are_refused(config):
+    with pytest.raises(ConfigError, match="controller.frequency_switch"):
+        config("controller=naive", "controller.frequency_switch=sometimes")
+    with pytest.raises(ConfigError, match="controller.time_budget_ms"):
+        config("controller=naive", "controller.time_budget_ms=-1")

@@ -265,3 +265,13 @@ def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_
     for stratum in range(3):
         torch.testing.assert_close(per_stratum[stratum, 0], means[stratum])
         assert torch.all(frequencies.view(3, 100)[stratum] == mpc.frequency_set[stratum])
+
+
+def test_a_time_budget_buys_more_iterations_and_none_runs_the_set_number(config, robot_named):
+    robot = robot_named("aliengo")
+    fixed = make(config("controller=naive", "controller.num_samples=64", "controller.iterations=2"), robot)
+    p = problem(robot, config("controller=naive"))
+    assert fixed.solve(p).iterations == 2
+    anytime = make(config("controller=naive", "controller.num_samples=64", "controller.time_budget_ms=200"), robot)
+    solution = anytime.solve(p)
+    assert solution.iterations > 2 and solution.solve_time < 0.4

@@ -30,6 +30,7 @@ class EpisodeLog:
     contact: list[np.ndarray] = field(default_factory=list)
     forces: list[np.ndarray] = field(default_factory=list)
     mpc_time: list[float] = field(default_factory=list)
+    mpc_iterations: list[int] = field(default_factory=list)
     step_frequency: list[float] = field(default_factory=list)
     disturbance: list[np.ndarray] = field(default_factory=list)  # (6,) external wrench on the base, world
     wrench_estimate: list[np.ndarray] = field(default_factory=list)  # (6,) the observer's (NaN without one)
@@ -106,6 +107,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             log.contact.append(info.contact)
             log.forces.append(info.forces)
             log.mpc_time.append(info.mpc.solve_time)
+            log.mpc_iterations.append(info.mpc.iterations)
             log.step_frequency.append(info.step_frequency)
             log.disturbance.append(world.wrench)
             log.wrench_estimate.append(_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)

@@ -101,6 +101,7 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "base_drift": float(np.linalg.norm(positions[-1, :2] - positions[0, :2])) if len(positions) else None,
         "mpc_time_ms": _distribution_ms(a["mpc_time"]),
         "mpc_solves": int(len(a["mpc_time"])),
+        "mpc_iterations_mean": float(a["mpc_iterations"].mean()) if len(a["mpc_iterations"]) else None,
         "mpc_overruns": result.overruns,
         "fallbacks": result.mpc_fallbacks + result.torque_fallbacks,
         "mpc_fallbacks": result.mpc_fallbacks,

@@ -45,7 +45,8 @@ class LegController:
                   velocity_reference: np.ndarray, average_velocity: np.ndarray) -> np.ndarray:
         """(4, 3) touch-down targets (the paper's eq. 4); z: where the leg lifted off."""
         xy = foothold_reference(base_position, yaw, self.robot.nominal_foot_positions[:, :2], stance_duration,
-                                velocity_reference[:2], average_velocity[:2], base_position[2])
+                                velocity_reference[:2], average_velocity[:2], base_position[2],
+                                self.robot.config.capture_offset_max)
         return np.column_stack([xy, self.lift_off[:, 2]])
 
     def torques(self, legs: LegDynamics, contact: np.ndarray, forces: np.ndarray, targets: np.ndarray,

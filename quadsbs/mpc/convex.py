@@ -20,8 +20,10 @@ from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_euler, skew, yaw_matrix
 from quadsbs.mpc.config import CostWeights, PredictiveConfig
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, reference_states
+from quadsbs.validation import require
 
 NX = 13
+PYRAMIDS = {"pyramid": 1.0, "inscribed_pyramid": 1.0 / np.sqrt(2.0)}  # scale of mu
 
 
 @dataclass
@@ -34,6 +36,14 @@ class ConvexMPCConfig(PredictiveConfig):
     inertia: str = "lumped"
     weights: CostWeights = field(default_factory=lambda: CostWeights(position=[500.0, 500.0, 1500.0],
                                                                      force=[0.003, 0.003, 0.001]))
+    # "pyramid": |f_x|, |f_y| <= mu f_z, whose corners leave the friction cone; "inscribed_pyramid": the
+    # same with mu / sqrt(2), inside the cone the sampling MPCs respect.
+    friction_model: str = "pyramid"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require(self.friction_model in PYRAMIDS, "controller.friction_model", f"must be one of {tuple(PYRAMIDS)}",
+                self.friction_model)
 
 
 class ConvexMPC(PredictiveController):
@@ -95,7 +105,7 @@ class ConvexMPC(PredictiveController):
         gradient = 2.0 * su.T @ (q_diag * error0)
 
         n_forces = int(active.sum()) // 3
-        mu = cfg.friction_coefficient
+        mu = cfg.friction_coefficient * PYRAMIDS[cfg.friction_model]
         pyramid = np.array([[1.0, 0.0, -mu], [-1.0, 0.0, -mu], [0.0, 1.0, -mu], [0.0, -1.0, -mu]])
         g = sp.block_diag([pyramid] * n_forces, format="csc")
         f_max = cfg.force_max_ratio * self.mass * GRAVITY

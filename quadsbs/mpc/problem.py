@@ -76,6 +76,7 @@ class MPCSolution:
     fallback: bool = False
     force_plan: np.ndarray | None = None  # (N, 4, 3) the forces over the horizon, when the controller has them
     step_frequency: float | None = None  # [Hz] the step frequency the controller chose (gait adaptation)
+    iterations: int = 1  # optimizer iterations the solve ran (sampling controllers)
 
 
 def safe_forces(contact: np.ndarray, weight: float) -> np.ndarray:

@@ -25,6 +25,7 @@ class RobotConfig:
     step_height: float | None = None  # swing apex above lift-off [m]; None: 0.2 * nominal_height
     swing_kp: float = 500.0  # Cartesian swing PD stiffness [N/m]
     swing_kd: float = 10.0  # Cartesian swing PD damping [N s/m]
+    capture_offset_max: float = 0.05  # [m] bound of the foothold's capture term sqrt(z / g) (v - v_ref)
     torque_limit_scale: float = 0.9  # the controller commands at most this share of each motor's range
 
     def __post_init__(self) -> None:
@@ -39,5 +40,7 @@ class RobotConfig:
             require(self.step_height > 0, "robot.step_height", "must be positive", self.step_height)
         require(self.swing_kp >= 0, "robot.swing_kp", "must be non-negative", self.swing_kp)
         require(self.swing_kd >= 0, "robot.swing_kd", "must be non-negative", self.swing_kd)
+        require(self.capture_offset_max >= 0, "robot.capture_offset_max", "must be non-negative",
+                self.capture_offset_max)
         require(0 < self.torque_limit_scale <= 1, "robot.torque_limit_scale", "must be in (0, 1]",
                 self.torque_limit_scale)

@@ -10,6 +10,7 @@ from quadsbs.validation import require
 
 FRICTION_MODELS = ("cone", "box")
 FREQUENCY_SAMPLING = ("discrete", "continuous")
+FREQUENCY_SWITCH = ("full_stance", "immediate")
 
 
 @dataclass
@@ -23,7 +24,10 @@ class SamplingConfig(PredictiveConfig):
     inertia: str = "composite"
     weights: CostWeights = field(default_factory=lambda: CostWeights(force=[0.0, 0.0, 0.0]))
     num_samples: int = 10000  # K rollouts per iteration
-    iterations: int = 1  # optimizer iterations per control tick
+    iterations: int = 1  # optimizer iterations per control tick (the least, with a time budget)
+    # Anytime iterations: after ``iterations``, go on while the next one is expected to end within this
+    # many milliseconds of the tick's start (0: off), so a faster machine buys more iterations.
+    time_budget_ms: float = 0.0
     num_knots: int = 3  # P spline knots per force component and leg
     friction_model: str = "cone"  # "cone": exact projection onto the friction cone; "box": clip f_x, f_y
     horizontal_scale: float = 0.333  # noise on f_x, f_y knots relative to f_z knots
@@ -36,6 +40,9 @@ class SamplingConfig(PredictiveConfig):
     nominal_step_frequency: float = 1.3  # [Hz] the efficient rate the regulariser pulls towards
     frequency_weight: float = 100.0  # rho of rho (f - f_nominal)^2
     frequency_sampling: str = "discrete"  # "discrete": uniform over the set; "continuous": uniform in its range
+    # When the gait takes the chosen frequency: "full_stance" (the next time all four feet are down) or
+    # "immediate" (at once, swings in progress re-timed), which is what the rollouts assumed.
+    frequency_switch: str = "full_stance"
     # Beyond the paper: step sizes along a Gauss-Newton direction of the cost's residuals (linearised by
     # finite differences over D + 1 rollouts), added as candidates among each stratum's samples; [] = off.
     gauss_newton_steps: list[float] = field(default_factory=list)
@@ -47,6 +54,8 @@ class SamplingConfig(PredictiveConfig):
         require(self.rollout_chunk >= 0, "controller.rollout_chunk", "must be non-negative (0: automatic)",
                 self.rollout_chunk)
         require(self.iterations >= 1, "controller.iterations", "must be a positive integer", self.iterations)
+        require(0 <= self.time_budget_ms < float("inf"), "controller.time_budget_ms",
+                "must be a non-negative number of milliseconds (0: off)", self.time_budget_ms)
         require(self.num_knots >= 1, "controller.num_knots", "must be a positive integer", self.num_knots)
         require(self.friction_model in FRICTION_MODELS, "controller.friction_model",
                 f"must be one of {FRICTION_MODELS}", self.friction_model)
@@ -66,6 +75,8 @@ class SamplingConfig(PredictiveConfig):
                 self.frequency_weight)
         require(self.frequency_sampling in FREQUENCY_SAMPLING, "controller.frequency_sampling",
                 f"must be one of {FREQUENCY_SAMPLING}", self.frequency_sampling)
+        require(self.frequency_switch in FREQUENCY_SWITCH, "controller.frequency_switch",
+                f"must be one of {FREQUENCY_SWITCH}", self.frequency_switch)
         require(self.num_samples >= self.strata * (len(self.gauss_newton_steps) + 1), "controller.num_samples",
                 "must be at least the number of step frequencies x (1 + len(controller.gauss_newton_steps))",
                 self.num_samples)

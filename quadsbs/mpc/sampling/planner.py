@@ -15,6 +15,7 @@ the optimizer updates and the warm start stay eager (a few small ops). The eager
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -31,6 +32,7 @@ from quadsbs.mpc.sampling.optimizers import OPTIMIZERS, SamplingOptimizer
 from quadsbs.mpc.sampling.spline import ForceSpline
 
 _CHUNK_ELEMENTS = 131072  # samples x horizon steps per kernel call, when controller.rollout_chunk is 0
+_MAX_ITERATIONS = 100  # with a time budget
 
 
 def _compiler(enabled: bool) -> Callable[[Callable], Callable]:
@@ -178,15 +180,29 @@ class SamplingMPC(PredictiveController):
             return self.optimizers[0].mean
         return torch.stack([optimizer.mean for optimizer in self.optimizers])[self._current]
 
+    def _iterations_fit(self, done: int, start: float) -> bool:
+        """Whether one more iteration is expected to end within the time budget (the mean so far)."""
+        if done < self.cfg.iterations:
+            return True
+        if self.cfg.time_budget_ms <= 0 or done >= _MAX_ITERATIONS:
+            return False
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        elapsed = time.perf_counter() - start
+        return elapsed * (done + 1) / done <= 1e-3 * self.cfg.time_budget_ms
+
     def _solve(self, problem: MPCProblem) -> MPCSolution:
+        start = time.perf_counter()
         batch = self.batch(problem)
         for optimizer in self.optimizers:
             optimizer.start_tick()
-        for _ in range(self.cfg.iterations):
+        done = 0
+        while self._iterations_fit(done, start):
             self.iterate(batch)
+            done += 1
         plan = self._solution_forces(self._current_mean(), batch).cpu().numpy().astype(float)
         step_frequency = float(self.step_frequency) if self.cfg.gait_adaptation else None
         for optimizer in self.optimizers:
             optimizer.shift(self.spline.shift)
         return MPCSolution(forces=plan[0].copy(), solve_time=0.0, status="ok", force_plan=plan,
-                           step_frequency=step_frequency)
+                           step_frequency=step_frequency, iterations=done)

@@ -1,0 +1,10 @@
+# The recommended sampling controller (beyond the paper): naive_adaptive_gn with the disturbance
+# observer, so that every rollout, and so the choice of step frequency, sees the estimated external
+# wrench, and with the chosen frequency taken at once (swings in progress re-timed), as the rollouts
+# assumed. Each piece is switchable: controller.disturbance_observer, controller.frequency_switch.
+defaults:
+  - naive_adaptive_gn
+  - _self_
+
+disturbance_observer: true
+frequency_switch: immediate
