@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import torch
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from quadsbs.gait import GaitConfig
@@ -21,7 +22,7 @@ from quadsbs.mpc.registry import CONTROLLERS, controller_entry
 from quadsbs.robots.config import RobotConfig
 from quadsbs.sim.disturbances import ScenarioConfig
 from quadsbs.state import VelocityCommand
-from quadsbs.validation import require
+from quadsbs.validation import finite, require
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
@@ -47,11 +48,16 @@ class Config:
         entry = controller_entry(self.controller.name)
         require(type(self.controller) is entry.config, "controller.name",
                 f"names {entry.config.__name__}, not this {type(self.controller).__name__}", self.controller.name)
-        require(self.duration > 0, "duration", "must be positive", self.duration)
-        require(self.sim_dt > 0, "sim_dt", "must be positive", self.sim_dt)
+        require(finite(self.sim_dt) and self.sim_dt > 0, "sim_dt", "must be positive and finite", self.sim_dt)
+        period = 1.0 / self.controller.frequency
+        require(finite(self.duration) and self.duration >= period, "duration",
+                f"must be finite and at least one MPC period ({period:g} s)", self.duration)
+        require(0 <= self.seed < 2**32, "seed", "must be in [0, 2**32) (larger seeds wrap)", self.seed)
         require(self.dtype in ("float32", "float64"), "dtype", "must be float32 or float64", self.dtype)
         require(self.device == "cpu" or self.device.startswith("cuda"), "device", "must be cpu or cuda[:N]",
                 self.device)
+        if self.device.startswith("cuda"):
+            require(torch.cuda.is_available(), "device", "is cuda, but torch finds no CUDA device", self.device)
         ratio = 1.0 / (self.controller.frequency * self.sim_dt)
         require(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "controller.frequency",
                 f"must divide the simulation rate 1/sim_dt = {1 / self.sim_dt:g} Hz", self.controller.frequency)
@@ -68,6 +74,8 @@ class EvaluationConfig(Config):
     def __post_init__(self) -> None:
         super().__post_init__()
         require(self.episodes > 0, "episodes", "must be positive", self.episodes)
+        require(self.seed + self.episodes <= 2**32, "episodes", "must keep the seeds seed + i below 2**32",
+                self.episodes)
         require(len(self.controllers) > 0, "controllers", "must name at least one controller", self.controllers)
         require(len(set(self.controllers)) == len(self.controllers), "controllers", "must not repeat",
                 self.controllers)

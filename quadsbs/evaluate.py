@@ -132,9 +132,12 @@ def check_folder(out_dir: Path, configs: dict[str, Config]) -> None:
             write_text(path, text)
 
 
-def pending_episodes(out_dir: Path, controllers: list[str], seeds: list[int]) -> list[tuple[str, int]]:
-    """(controller, seed) pairs without a finished episode file, seed by seed (controllers interleaved)."""
-    return [(c, s) for s in seeds for c in controllers if not episode_file(out_dir, c, s).exists()]
+def pending_episodes(out_dir: Path, controllers: list[str], seeds: list[int],
+                     rows: dict[tuple[str, int], EpisodeRow] | None = None) -> list[tuple[str, int]]:
+    """(controller, seed) pairs without a finished episode file, seed by seed (controllers interleaved);
+    ``rows``: what :func:`load_rows` read from the folder, if it was read already."""
+    finished = load_rows(out_dir, controllers, seeds) if rows is None else rows
+    return [(c, s) for s in seeds for c in controllers if (c, s) not in finished]
 
 
 class EpisodeRunner:
@@ -187,9 +190,20 @@ def _run_in_worker(name: str, seed: int) -> EpisodeRow:
 
 
 def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> dict[tuple[str, int], EpisodeRow]:
-    """Rows of the finished episodes, by (controller, seed)."""
-    return {(c, s): EpisodeRow.from_metrics(c, s, json.loads(episode_file(out_dir, c, s).read_text()))
-            for s in seeds for c in controllers if episode_file(out_dir, c, s).exists()}
+    """Rows of the finished episodes, by (controller, seed). An episode file that cannot be read as one
+    (truncated, say) is named in a warning and left out: its episode runs again and replaces it."""
+    rows = {}
+    for s in seeds:
+        for c in controllers:
+            path = episode_file(out_dir, c, s)
+            if not path.exists():
+                continue
+            try:
+                rows[(c, s)] = EpisodeRow.from_metrics(c, s, json.loads(path.read_text()))
+            except (ValueError, KeyError, TypeError) as error:  # JSONDecodeError and UnicodeDecodeError included
+                log.warning("%s is not a finished episode (%s: %s); it will run again", path,
+                            type(error).__name__, error)
+    return rows
 
 
 def summarize(rows: list[EpisodeRow], controllers: list[str]) -> dict[str, dict]:
@@ -272,14 +286,14 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
     configs = controller_configs(evaluation, overrides)
     check_folder(out_dir, configs)
     seeds = [evaluation.seed + i for i in range(evaluation.episodes)]
-    todo = pending_episodes(out_dir, evaluation.controllers, seeds)
+    rows = load_rows(out_dir, evaluation.controllers, seeds)
+    todo = pending_episodes(out_dir, evaluation.controllers, seeds, rows)
     total = len(seeds) * len(configs)
     done = total - len(todo)
     if done:
         log.info("resuming: %d of %d episodes already in %s", done, total, out_dir)
     extra = {"scenario": evaluation.scenario.name, "random_wrench_bound": evaluation.scenario.random_wrench_bound,
              "seeds": [seeds[0], seeds[-1]], "duration": evaluation.duration}
-    rows = load_rows(out_dir, evaluation.controllers, seeds)
 
     def write() -> dict[str, dict]:
         ordered = [rows[(c, s)] for s in seeds for c in evaluation.controllers if (c, s) in rows]

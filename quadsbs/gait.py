@@ -11,13 +11,15 @@ from dataclasses import dataclass
 import numpy as np
 from omegaconf import MISSING
 
+from quadsbs.constants import MAX_STEP_FREQUENCY
 from quadsbs.schedule import ContactSchedule, contact_sequence
-from quadsbs.validation import require
+from quadsbs.validation import finite, require
 
 
 @dataclass
 class GaitConfig:
-    """A periodic gait (the ``gait`` config group). ``step_frequency = 0`` freezes the phases (``stand``)."""
+    """A periodic gait (the ``gait`` config group). ``step_frequency = 0`` freezes the phases (``stand``), which
+    only makes sense with every leg in stance at its phase offset."""
 
     name: str = MISSING
     step_frequency: float = MISSING  # [Hz]
@@ -25,10 +27,14 @@ class GaitConfig:
     phase_offsets: list[float] = MISSING  # FL, FR, RL, RR, in cycles
 
     def __post_init__(self) -> None:
-        require(self.step_frequency >= 0, "gait.step_frequency", "must be non-negative", self.step_frequency)
+        require(0 <= self.step_frequency <= MAX_STEP_FREQUENCY, "gait.step_frequency",
+                f"must be in [0, {MAX_STEP_FREQUENCY:g}] Hz", self.step_frequency)
         require(0 < self.duty_factor < 1, "gait.duty_factor", "must be in (0, 1)", self.duty_factor)
-        require(len(self.phase_offsets) == 4, "gait.phase_offsets", "must have 4 values (FL, FR, RL, RR)",
-                list(self.phase_offsets))
+        offsets = list(self.phase_offsets)
+        require(len(offsets) == 4 and finite(offsets), "gait.phase_offsets",
+                "must have 4 finite values (FL, FR, RL, RR)", offsets)
+        require(self.step_frequency > 0 or all(o % 1.0 < self.duty_factor for o in offsets), "gait.step_frequency",
+                "must be positive when a leg starts in swing (at 0 Hz it would never land)", self.step_frequency)
 
 
 class GaitSchedule:

@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from quadsbs.validation import require
+
+# The shape of each RobotState field.
+STATE_SHAPES = {"base_position": (3,), "base_quaternion": (4,), "base_linear_velocity": (3,),
+                "base_angular_velocity": (3,), "joint_positions": (12,), "joint_velocities": (12,)}
 
 
 @dataclass
@@ -22,6 +30,22 @@ class RobotState:
     joint_positions: np.ndarray  # (12,) [rad]
     joint_velocities: np.ndarray  # (12,) [rad/s]
 
+    def checked(self) -> RobotState | None:
+        """This state as the controller uses it, or None for a bad sample: a non-finite value, or a quaternion
+        whose norm is not within 10 % of 1 (a zero one, say); one off unit norm by more than 1e-9 is
+        normalised. A field of the wrong shape raises ValueError naming it (it would broadcast silently)."""
+        for name, shape in STATE_SHAPES.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(f"RobotState.{name} must have shape {shape}, got {np.shape(getattr(self, name))}")
+        if not np.isfinite(np.concatenate([getattr(self, name) for name in STATE_SHAPES])).all():
+            return None
+        norm = math.sqrt(sum(float(c) * float(c) for c in self.base_quaternion))  # math on floats: NumPy is slow
+        if not 0.9 <= norm <= 1.1:
+            return None
+        if abs(norm - 1.0) > 1e-9:
+            return dataclasses.replace(self, base_quaternion=np.asarray(self.base_quaternion, dtype=float) / norm)
+        return self
+
 
 @dataclass
 class VelocityCommand:
@@ -30,3 +54,7 @@ class VelocityCommand:
     vx: float = 0.0  # [m/s]
     vy: float = 0.0  # [m/s]
     yaw_rate: float = 0.0  # [rad/s]
+
+    def __post_init__(self) -> None:
+        for key in ("vx", "vy", "yaw_rate"):
+            require(math.isfinite(getattr(self, key)), f"command.{key}", "must be finite", getattr(self, key))

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import subprocess
 import sys
@@ -34,17 +35,20 @@ def test_stand_holds_its_place(config, robot_named):
     assert metrics["base_drift"] < 0.02
 
 
-def test_non_finite_state_never_reaches_the_motors(config, robot_named):
+def test_non_finite_values_never_reach_the_motors(config, robot_named):
     cfg = config()
     robot = robot_named("aliengo")
     controller = LocomotionController.from_config(cfg, robot)
     state = World(robot).state()
-    state.base_linear_velocity[:] = np.nan  # the MPC falls back to sharing the weight
-    torques = controller.compute_torques(state, VelocityCommand(0.5), 0.0)
-    assert np.all(np.isfinite(torques)) and controller.last.mpc_fallbacks == 1
-    state.joint_velocities[0] = np.nan  # now leg control itself produces NaN
-    torques = controller.compute_torques(state, VelocityCommand(0.5), 0.002)
-    assert np.all(np.isfinite(torques)) and controller.last.torque_fallbacks == 1
+    controller.compute_torques(state, VelocityCommand(0.5), 0.0)
+    bad = dataclasses.replace(state, base_linear_velocity=np.full(3, np.nan))  # refused: the held forces answer
+    torques = controller.compute_torques(bad, VelocityCommand(0.5), 0.002)
+    assert np.all(np.isfinite(torques)) and controller.last.rejected_samples == 1
+    # Leg control that still produces non-finite torques (a singular leg, say) shares the weight instead.
+    legs, stance = controller.legs, np.ones(4, dtype=bool)
+    torques, fell_back = legs.torques(legs.observe(state, stance), stance, np.full((4, 3), np.nan), np.zeros((4, 3)),
+                                      np.zeros(4), 1.0, state.joint_velocities)
+    assert fell_back and np.all(np.isfinite(torques)) and legs.fallbacks == 1
 
 
 def test_run_app_writes_metrics_and_plots(tmp_path):

@@ -2,8 +2,10 @@ import subprocess
 import sys
 
 import pytest
+import torch
 from hydra.errors import ConfigCompositionException
 
+from quadsbs.control.locomotion import LocomotionController
 from quadsbs.validation import ConfigError
 
 
@@ -19,6 +21,57 @@ from quadsbs.validation import ConfigError
 def test_impossible_values_are_refused_with_the_field_named(config, override, field):
     with pytest.raises(ConfigError, match=field):
         config(override)
+
+
+# Per config class: non-finite values, values out of range, and pairs that cannot go together. Each case is
+# space-separated overrides; the last one's key is the field that must be named.
+REFUSED = {
+    "Config": ["duration=inf", "duration=0.001", "sim_dt=nan", "seed=-1", "seed=4294967296"],  # 2**32 wraps to 0
+    "VelocityCommand": ["command.vx=nan", "command.vy=inf", "command.yaw_rate=-inf"],
+    "GaitConfig": ["gait.step_frequency=inf", "gait.step_frequency=1e6", "gait.phase_offsets=[0.5,nan,0.0,0.5]",
+                   "gait=pace gait.step_frequency=0"],  # pace starts two legs in swing: they would never land
+    "RobotConfig": ["robot.nominal_height=inf", "robot.swing_kp=nan", "robot.step_height=inf"],
+    "ScenarioConfig": ["scenario.friction=inf", "scenario.friction=nan", "scenario.wrench=[nan,0,0,0,0,0]",
+                       "scenario.wrench_start=nan", "scenario.random_wrench_bound=inf",
+                       "scenario=random_wrench_5 scenario.random_wrench_hold=3.0"],
+    "PredictiveConfig": ["controller.dt=inf", "controller.frequency=inf", "controller.latency=inf",
+                         "controller.latency=nan", "controller.force_min=nan", "controller.weights.position=[inf,0,0]",
+                         "controller.observer.time_constant=inf"],
+    "SamplingConfig": ["controller=naive controller.horizon=1",
+                       "controller=naive controller.horizon=4 controller.num_knots=5",
+                       "controller=naive_adaptive controller.step_frequencies=[1.3,inf]",
+                       "controller=naive_adaptive controller.step_frequencies=[1.3,20.0]",
+                       "controller=naive controller.knot_weight=inf"],
+    "optimizers": ["controller=naive controller.naive_large_std=inf", "controller=mppi controller.temperature=inf",
+                   "controller=mppi controller.noise_std=nan", "controller=cem controller.std_max=inf",
+                   "controller=cem controller.std_min=6.0"],  # above std_max
+}
+
+
+@pytest.mark.parametrize("case", [case for cases in REFUSED.values() for case in cases])
+def test_configs_that_cannot_run_are_refused_with_the_field_named(config, case):
+    overrides = case.split()
+    field = overrides[-1].split("=")[0]
+    with pytest.raises(ConfigError, match=f"^{field.replace('.', r'[.]')} "):
+        config(*overrides)
+
+
+def test_meaningful_edge_values_are_accepted(config):
+    assert config("gait=stand").gait.step_frequency == 0  # every leg stays in stance
+    assert config("gait.step_frequency=0").gait.name == "trot"  # trot's phase offsets are all in stance: it stands
+    assert config("seed=4294967295", "duration=0.01").seed == 2**32 - 1
+
+
+def test_a_force_floor_above_the_force_ceiling_is_refused_when_the_mass_is_known(config, robot_named):
+    cfg = config("controller.force_min=2000")  # above force_max_ratio x m g for aliengo
+    with pytest.raises(ConfigError, match="controller.force_min"):
+        LocomotionController.from_config(cfg, robot_named("aliengo"))
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="needs a machine without CUDA")
+def test_cuda_without_cuda_is_refused(config):
+    with pytest.raises(ConfigError, match="device"):
+        config("device=cuda")
 
 
 def test_a_key_of_another_controller_is_unknown(config):

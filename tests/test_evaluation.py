@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import numpy as np
@@ -107,6 +108,21 @@ def test_an_interrupted_evaluation_resumes_without_repeating_or_losing_episodes(
                         "wall_time,share_at_nominal_step_frequency,max_step_frequency_during_push")
 
 
+def test_a_truncated_episode_file_is_named_and_its_episode_runs_again(tmp_path, config, monkeypatch, caplog):
+    run_evaluation(_evaluation(tmp_path, config, 2), [], tmp_path)
+    path = tmp_path / "episodes" / "convex_mpc" / "seed_0001.json"
+    whole = json.loads(path.read_text())
+    path.write_text(path.read_text()[:40])  # as a crash mid-write outside the atomic helper would leave it
+    calls = []
+    real = EpisodeRunner.run
+    monkeypatch.setattr(EpisodeRunner, "run", lambda runner, name, seed: calls.append(seed) or real(runner, name, seed))
+    with caplog.at_level("WARNING", logger="quadsbs"):
+        summary = run_evaluation(_evaluation(tmp_path, config, 2), [], tmp_path)
+    assert calls == [1] and summary["convex_mpc"]["episodes"] == 2
+    assert str(path) in caplog.text
+    assert json.loads(path.read_text()).keys() == whole.keys()
+
+
 def test_an_evaluation_folder_refuses_another_configuration(tmp_path, config):
     run_evaluation(_evaluation(tmp_path, config, 1), [], tmp_path)
     changed = _evaluation(tmp_path, config, 1)
@@ -118,6 +134,8 @@ def test_an_evaluation_folder_refuses_another_configuration(tmp_path, config):
 def test_bad_evaluation_settings_are_refused(tmp_path, config):
     with pytest.raises(ConfigError, match="episodes"):
         _evaluation(tmp_path, config, 0)
+    with pytest.raises(ConfigError, match="episodes"):  # the last seed would wrap at 2**32
+        dataclasses.replace(_evaluation(tmp_path, config, 1), seed=2**32 - 1, episodes=2)
     with pytest.raises(ConfigError, match="controllers"):
         run_evaluation(_evaluation(tmp_path, config, 1), ["controller=naive"], tmp_path)
     with pytest.raises(ConfigError, match="random_wrench_hold"):

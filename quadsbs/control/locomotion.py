@@ -5,6 +5,10 @@ controller when its period has elapsed (holding its forces in between, see ``sch
 turn forces and swing references into joint torques (``quadsbs.legs.controller``). It knows nothing
 about the simulator, so the same object drives MuJoCo here, another simulator or a robot.
 
+A bad sample (a non-finite value, a zero quaternion, a non-finite time or command) is not integrated
+into anything: the stance legs hold the last forces and the next good sample carries on. Time that
+goes back, or jumps ahead by more than ``RESYNC_GAP`` MPC periods, restarts the clock there.
+
 Example::
 
     from quadsbs import LocomotionController, RobotState, VelocityCommand, load_config, load_robot
@@ -18,6 +22,7 @@ Example::
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from time import perf_counter
 
@@ -34,6 +39,7 @@ from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, s
 from quadsbs.mpc.registry import make_predictive_controller
 from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.robots.description import RobotModel
+from quadsbs.robots.kinematics import LegDynamics
 from quadsbs.state import RobotState, VelocityCommand
 
 
@@ -50,6 +56,12 @@ class ControlTick:
     torque_fallbacks: int = 0
     overruns: int = 0  # solves whose latency exceeded the MPC period
     wrench_estimate: np.ndarray | None = None  # (6,) the disturbance observer's, when it is on (world)
+    rejected_samples: int = 0  # calls with a bad sample, answered with the held forces
+    time_resyncs: int = 0  # calls whose time went back or jumped ahead, where the clock restarted
+
+
+# A time step longer than this many MPC periods restarts the clock instead of advancing the gait by it.
+RESYNC_GAP = 10
 
 
 class LocomotionController:
@@ -83,6 +95,8 @@ class LocomotionController:
         self.scheduler.reset(safe_forces(np.ones(4, dtype=bool), self.robot.weight))
         self.reference.reset()
         self.legs.reset()
+        self._legs: LegDynamics | None = None  # of the last good sample
+        self.rejected_samples = self.time_resyncs = 0
         if self.observer is not None:
             self.observer.reset()
         self.mpc.start_episode(seed)
@@ -100,8 +114,20 @@ class LocomotionController:
         return perf_counter() - start
 
     def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:
-        """Joint torques (12, leg order FL, FR, RL, RR) for the measured ``state`` at ``time`` [s]."""
-        elapsed = 0.0 if self._last_time is None else max(time - self._last_time, 0.0)
+        """Joint torques (12, leg order FL, FR, RL, RR) for the measured ``state`` at ``time`` [s].
+
+        A field of ``state`` with the wrong shape raises ValueError naming it.
+        """
+        checked = state.checked()
+        if checked is None or not math.isfinite(time) or not all(
+                math.isfinite(v) for v in (command.vx, command.vy, command.yaw_rate)):
+            return self._reject()
+        state = checked
+        if self._last_time is not None and not 0.0 <= time - self._last_time <= RESYNC_GAP * self.scheduler.period:
+            self._last_time = None
+            self.scheduler.restart()
+            self.time_resyncs += 1
+        elapsed = 0.0 if self._last_time is None else time - self._last_time
         self._last_time = time
         gait = self.gait
         gait.advance(elapsed)
@@ -127,8 +153,20 @@ class LocomotionController:
                                                      gait.swing_duration, state.joint_velocities)
         if self.observer is not None:
             self.observer.apply(self.legs.applied_forces(legs, contact, torques), legs.foot_positions, body.position)
+        self._legs = legs
         self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0), mpc=solution,
                                 torque_fallback=torque_fallback, step_frequency=gait.step_frequency,
                                 mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
-                                overruns=self.scheduler.overruns, wrench_estimate=wrench)
+                                overruns=self.scheduler.overruns, wrench_estimate=wrench,
+                                rejected_samples=self.rejected_samples, time_resyncs=self.time_resyncs)
         return torques
+
+    def _reject(self) -> np.ndarray:
+        """Answer a bad sample without using it: the last good tick's stance forces through its Jacobians
+        (before any good sample, no torque at all)."""
+        self.rejected_samples += 1
+        self.last = dataclasses.replace(self.last, mpc=None, torque_fallback=False,
+                                        rejected_samples=self.rejected_samples)
+        if self._legs is None:
+            return np.zeros(12)
+        return self.legs.hold(self._legs, self.last.forces)

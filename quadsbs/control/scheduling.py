@@ -26,6 +26,11 @@ class SolveScheduler:
         self._next_time = -np.inf
         self._incoming: tuple[float, np.ndarray] | None = None  # (time they act, forces) of a solve in flight
 
+    def restart(self) -> None:
+        """The clock restarted: solve at the next call and drop a solve in flight (timed on the old clock)."""
+        self._next_time = -np.inf
+        self._incoming = None
+
     def due(self, time: float) -> bool:
         """Whether a solve should start at ``time`` (a solve in flight that has landed is applied first)."""
         self._land(time)

@@ -75,6 +75,11 @@ class LegController:
             self._compensation = np.zeros(12)
         return np.minimum(np.maximum(torques, -self.limits), self.limits), fell_back  # np.clip: slower at 500 Hz
 
+    def hold(self, legs: LegDynamics, forces: np.ndarray) -> np.ndarray:
+        """Joint torques (12,) that push ``forces`` (4, 3; zero on swing legs) through the Jacobians of ``legs``,
+        clipped to the limits: what a bad sample is answered with."""
+        return np.minimum(np.maximum(stance_torques(legs.jacobians, forces).reshape(-1), -self.limits), self.limits)
+
     def applied_forces(self, legs: LegDynamics, contact: np.ndarray, torques: np.ndarray) -> np.ndarray:
         """(4, 3) the foot forces the stance legs' final (clipped) ``torques`` make, f = -J^-T (tau - tau_comp),
         from the last :meth:`torques` call; zero on swing legs and on a singular leg."""

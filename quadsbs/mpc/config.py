@@ -6,19 +6,20 @@ names (:mod:`quadsbs.mpc.registry`), so a key another controller uses is an unkn
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from omegaconf import MISSING
 
 from quadsbs.mpc.observer import ObserverConfig
-from quadsbs.validation import require
+from quadsbs.validation import finite, require
 
 INERTIA_MODELS = ("composite", "lumped")
 
 
 def _is_non_negative_number(text: str) -> bool:
     try:
-        return float(text) >= 0
+        return math.isfinite(float(text)) and float(text) >= 0
     except ValueError:
         return False
 
@@ -38,7 +39,8 @@ class CostWeights:
         for key in ("position", "velocity", "orientation", "angular_rate", "force"):
             values = list(getattr(self, key))
             require(len(values) == 3, f"controller.weights.{key}", "must have 3 values", values)
-            require(all(v >= 0 for v in values), f"controller.weights.{key}", "must be non-negative", values)
+            require(finite(values) and all(v >= 0 for v in values), f"controller.weights.{key}",
+                    "must be non-negative and finite", values)
 
     def state(self) -> list[float]:
         """The 12 state weights in :meth:`RigidBodyState.as_vector` order."""
@@ -67,16 +69,15 @@ class PredictiveConfig:
 
     def __post_init__(self) -> None:
         require(self.horizon >= 1, "controller.horizon", "must be a positive integer", self.horizon)
-        require(self.dt > 0, "controller.dt", "must be positive", self.dt)
-        require(self.frequency > 0, "controller.frequency", "must be positive", self.frequency)
-        require(self.friction_coefficient > 0, "controller.friction_coefficient", "must be positive",
-                self.friction_coefficient)
-        require(self.force_min >= 0, "controller.force_min", "must be non-negative", self.force_min)
-        require(self.force_max_ratio > 0, "controller.force_max_ratio", "must be positive", self.force_max_ratio)
+        for key in ("dt", "frequency", "friction_coefficient", "force_max_ratio"):
+            value = getattr(self, key)
+            require(finite(value) and value > 0, f"controller.{key}", "must be positive and finite", value)
+        require(finite(self.force_min) and self.force_min >= 0, "controller.force_min",
+                "must be non-negative and finite", self.force_min)
         require(self.inertia in INERTIA_MODELS, "controller.inertia", f"must be one of {INERTIA_MODELS}",
                 self.inertia)
         require(self.latency in ("none", "measured") or _is_non_negative_number(self.latency), "controller.latency",
-                "must be none, measured or a non-negative number of milliseconds", self.latency)
+                "must be none, measured or a finite non-negative number of milliseconds", self.latency)
 
     @property
     def latency_seconds(self) -> float | None:

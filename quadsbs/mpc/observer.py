@@ -20,7 +20,7 @@ import numpy as np
 
 from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_euler
-from quadsbs.validation import require
+from quadsbs.validation import finite, require
 
 if TYPE_CHECKING:  # the problem module imports the configs, which import this one
     from quadsbs.mpc.problem import RigidBodyState
@@ -35,9 +35,12 @@ class ObserverConfig:
     max_torque: float = 50.0  # [N m] per component
 
     def __post_init__(self) -> None:
-        require(self.time_constant > 0, "controller.observer.time_constant", "must be positive", self.time_constant)
-        require(self.max_force >= 0, "controller.observer.max_force", "must be non-negative", self.max_force)
-        require(self.max_torque >= 0, "controller.observer.max_torque", "must be non-negative", self.max_torque)
+        require(finite(self.time_constant) and self.time_constant > 0, "controller.observer.time_constant",
+                "must be positive and finite", self.time_constant)
+        for key in ("max_force", "max_torque"):
+            value = getattr(self, key)
+            require(finite(value) and value >= 0, f"controller.observer.{key}", "must be non-negative and finite",
+                    value)
 
 
 class WrenchObserver:

@@ -8,12 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadsbs.constants import GRAVITY
 from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.convex import ConvexMPC, ConvexMPCConfig
 from quadsbs.mpc.problem import PredictiveController
 from quadsbs.mpc.sampling.optimizers import CEMConfig, MPPIConfig, NaiveConfig
 from quadsbs.mpc.sampling.planner import SamplingMPC
-from quadsbs.validation import ConfigError
+from quadsbs.validation import ConfigError, require
 
 
 @dataclass(frozen=True)
@@ -42,4 +43,7 @@ def make_predictive_controller(cfg: PredictiveConfig, mass: float, body_inertia:
     entry = controller_entry(cfg.name)
     if not isinstance(cfg, entry.config):
         raise ConfigError(f"controller.name {cfg.name!r} needs a {entry.config.__name__}, got a {type(cfg).__name__}")
+    force_max = cfg.force_max_ratio * mass * GRAVITY  # the bound needs the robot's mass, so it is checked here
+    require(cfg.force_min <= force_max, "controller.force_min",
+            f"must be at most controller.force_max_ratio x m g = {force_max:.1f} N", cfg.force_min)
     return entry.controller.create(cfg, mass, body_inertia, device=device, dtype=dtype, seed=seed)

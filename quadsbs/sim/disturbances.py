@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from omegaconf import MISSING
 
-from quadsbs.validation import require
+from quadsbs.validation import finite, require
 
 _STREAM = 0xD157  # keeps the disturbance stream apart from other uses of the episode seed
 
@@ -34,13 +34,17 @@ class ScenarioConfig:
     random_wrench_hold: float = 2.0  # [s]
 
     def __post_init__(self) -> None:
-        require(self.friction > 0, "scenario.friction", "must be positive", self.friction)
-        require(len(self.wrench) == 6, "scenario.wrench", "must have 6 values", list(self.wrench))
-        require(self.wrench_duration >= 0, "scenario.wrench_duration", "must be non-negative", self.wrench_duration)
-        require(self.random_wrench_bound >= 0, "scenario.random_wrench_bound", "must be non-negative",
-                self.random_wrench_bound)
-        require(self.random_wrench_period > 0, "scenario.random_wrench_period", "must be positive",
-                self.random_wrench_period)
+        require(finite(self.friction) and self.friction > 0, "scenario.friction", "must be positive and finite",
+                self.friction)
+        require(len(self.wrench) == 6 and finite(self.wrench), "scenario.wrench", "must have 6 finite values",
+                list(self.wrench))
+        for key in ("wrench_start", "random_wrench_start"):
+            require(finite(getattr(self, key)), f"scenario.{key}", "must be finite", getattr(self, key))
+        for key in ("wrench_duration", "random_wrench_bound"):
+            value = getattr(self, key)
+            require(finite(value) and value >= 0, f"scenario.{key}", "must be non-negative and finite", value)
+        require(finite(self.random_wrench_period) and self.random_wrench_period > 0, "scenario.random_wrench_period",
+                "must be positive and finite", self.random_wrench_period)
         require(0 < self.random_wrench_hold <= self.random_wrench_period, "scenario.random_wrench_hold",
                 "must be in (0, random_wrench_period]", self.random_wrench_hold)
 

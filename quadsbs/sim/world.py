@@ -9,16 +9,22 @@ from quadsbs.geometry import euler_zyx
 from quadsbs.robots.description import RobotModel
 from quadsbs.state import RobotState
 
+# MuJoCo's checks that reset the data when the state or acceleration diverges ("simulation is unstable").
+_INSTABILITY_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS: "position", mujoco.mjtWarning.mjWARN_BADQVEL: "velocity",
+                         mujoco.mjtWarning.mjWARN_BADQACC: "acceleration"}
+
 
 class World:
-    """One robot on flat ground. ``step`` applies 12 joint torques (leg order) for one ``timestep``."""
+    """One robot on flat ground. ``step`` applies 12 joint torques (leg order) for one ``timestep``.
+
+    ``friction`` is the sliding friction of every contact with the ground.
+    """
 
     def __init__(self, robot: RobotModel, timestep: float = 0.002, friction: float = 1.0):
         self.robot = robot
         spec = robot.mujoco_spec()
         spec.option.timestep = timestep
         floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05])
-        floor.friction = [friction, 0.005, 0.0001]
         # Looks only (videos): a checker floor and light; no effect on the physics.
         spec.add_texture(name="floor_checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
                          builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.35, 0.4, 0.45],
@@ -30,6 +36,9 @@ class World:
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
+        # A contact takes the larger sliding friction of two geoms of equal priority, and the higher-priority
+        # geom's otherwise (go1's feet), so the floor alone could not lower it: every geom gets the floor's.
+        m.geom_friction[:, 0] = friction
         cfg = robot.config
         joint_ids = [m.joint(name).id for name in cfg.joints]
         self._qpos_index = np.array([m.jnt_qposadr[j] for j in joint_ids])
@@ -66,6 +75,7 @@ class World:
         lowest = (d.geom_xpos[self._is_foot_geom, 2] - self.model.geom_rbound[self._is_foot_geom]).min()
         d.qpos[self._base_qpos + 2] = -lowest
         self.wrench[:] = 0.0
+        self.instability: str | None = None  # why MuJoCo reset the simulation, once it has
         mujoco.mj_forward(self.model, self.data)
 
     def state(self) -> RobotState:
@@ -86,8 +96,14 @@ class World:
         if torques.shape != (12,) or not np.all(np.isfinite(torques)):
             raise ValueError(f"torques must be 12 finite values, got {torques!r}")
         self.data.ctrl[self._actuator_index] = np.minimum(np.maximum(torques, self._ctrl_low), self._ctrl_high)
-        self.data.xfrc_applied[self.base_body] = self.wrench
-        mujoco.mj_step(self.model, self.data)
+        d = self.data
+        d.xfrc_applied[self.base_body] = self.wrench
+        time, counts = d.time, [d.warning[w].number for w in _INSTABILITY_WARNINGS]
+        mujoco.mj_step(self.model, d)
+        for (warning, what), count in zip(_INSTABILITY_WARNINGS.items(), counts, strict=True):
+            if d.warning[warning].number > count and self.instability is None:
+                self.instability = f"simulation unstable (MuJoCo reset it: bad {what}) at {time:.3f} s"
+                d.time = time + self.model.opt.timestep  # the reset zeroed the clock; the episode ends at this step
 
     def _ground_contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """Geoms touching the floor and the contact points, (n,) and (n, 3), read as arrays (no Python loop)."""
@@ -104,7 +120,10 @@ class World:
         return np.isin(self.foot_bodies, bodies)
 
     def termination(self) -> str | None:
-        """Why the episode must end now, or None: a non-foot body on the ground, too low, or tipped over."""
+        """Why the episode must end now, or None: MuJoCo reset an unstable simulation, a non-foot body on the
+        ground, too low, or tipped over."""
+        if self.instability is not None:
+            return self.instability
         d = self.data
         geoms, points = self._ground_contacts()
         others = ~self._is_foot_geom[geoms]

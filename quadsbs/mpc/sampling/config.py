@@ -5,8 +5,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from quadsbs.constants import MAX_STEP_FREQUENCY
 from quadsbs.mpc.config import CostWeights, PredictiveConfig
-from quadsbs.validation import require
+from quadsbs.validation import finite, require
 
 FRICTION_MODELS = ("cone", "box")
 FREQUENCY_SAMPLING = ("discrete", "continuous")
@@ -56,23 +57,27 @@ class SamplingConfig(PredictiveConfig):
         require(self.iterations >= 1, "controller.iterations", "must be a positive integer", self.iterations)
         require(0 <= self.time_budget_ms < float("inf"), "controller.time_budget_ms",
                 "must be a non-negative number of milliseconds (0: off)", self.time_budget_ms)
-        require(self.num_knots >= 1, "controller.num_knots", "must be a positive integer", self.num_knots)
+        # The spline's knots sit at distinct steps of the horizon, its first and last included (knot_times).
+        require(self.horizon >= 2, "controller.horizon", "must be at least 2 for the force spline", self.horizon)
+        require(1 <= self.num_knots <= self.horizon, "controller.num_knots",
+                "must be a positive integer at most controller.horizon", self.num_knots)
         require(self.friction_model in FRICTION_MODELS, "controller.friction_model",
                 f"must be one of {FRICTION_MODELS}", self.friction_model)
-        require(self.horizontal_scale > 0, "controller.horizontal_scale", "must be positive", self.horizontal_scale)
-        require(self.knot_weight >= 0, "controller.knot_weight", "must be non-negative", self.knot_weight)
-        require(all(step > 0 for step in self.gauss_newton_steps), "controller.gauss_newton_steps",
-                "must all be positive", list(self.gauss_newton_steps))
-        require(self.gauss_newton_damping > 0, "controller.gauss_newton_damping", "must be positive",
-                self.gauss_newton_damping)
+        for key in ("horizontal_scale", "gauss_newton_damping"):
+            value = getattr(self, key)
+            require(finite(value) and value > 0, f"controller.{key}", "must be positive and finite", value)
+        for key in ("knot_weight", "frequency_weight"):
+            value = getattr(self, key)
+            require(finite(value) and value >= 0, f"controller.{key}", "must be non-negative and finite", value)
+        require(finite(self.gauss_newton_steps) and all(step > 0 for step in self.gauss_newton_steps),
+                "controller.gauss_newton_steps", "must all be positive and finite", list(self.gauss_newton_steps))
         frequencies = list(self.step_frequencies)
         require(len(frequencies) > 0, "controller.step_frequencies", "must not be empty", frequencies)
-        require(all(f > 0 for f in frequencies), "controller.step_frequencies", "must all be positive", frequencies)
+        require(all(0 < f <= MAX_STEP_FREQUENCY for f in frequencies), "controller.step_frequencies",
+                f"must all be in (0, {MAX_STEP_FREQUENCY:g}] Hz", frequencies)
         require(any(abs(f - self.nominal_step_frequency) < 1e-9 for f in frequencies),
                 "controller.step_frequencies", f"must contain the nominal {self.nominal_step_frequency} Hz",
                 frequencies)
-        require(self.frequency_weight >= 0, "controller.frequency_weight", "must be non-negative",
-                self.frequency_weight)
         require(self.frequency_sampling in FREQUENCY_SAMPLING, "controller.frequency_sampling",
                 f"must be one of {FREQUENCY_SAMPLING}", self.frequency_sampling)
         require(self.frequency_switch in FREQUENCY_SWITCH, "controller.frequency_switch",

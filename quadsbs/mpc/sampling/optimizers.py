@@ -15,7 +15,7 @@ import torch
 
 from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.mpc.sampling.noise import NoiseStream
-from quadsbs.validation import require
+from quadsbs.validation import finite, require
 
 
 @dataclass
@@ -30,7 +30,8 @@ class NaiveConfig(SamplingConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         for key in ("naive_small_std", "naive_large_std", "naive_uniform_range"):
-            require(getattr(self, key) > 0, f"controller.{key}", "must be positive", getattr(self, key))
+            value = getattr(self, key)
+            require(finite(value) and value > 0, f"controller.{key}", "must be positive and finite", value)
 
 
 @dataclass
@@ -43,8 +44,9 @@ class MPPIConfig(SamplingConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        require(self.noise_std > 0, "controller.noise_std", "must be positive", self.noise_std)
-        require(self.temperature > 0, "controller.temperature", "must be positive", self.temperature)
+        for key in ("noise_std", "temperature"):
+            value = getattr(self, key)
+            require(finite(value) and value > 0, f"controller.{key}", "must be positive and finite", value)
 
 
 @dataclass
@@ -59,9 +61,11 @@ class CEMConfig(SamplingConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        require(self.noise_std > 0, "controller.noise_std", "must be positive", self.noise_std)
+        require(finite(self.noise_std) and self.noise_std > 0, "controller.noise_std", "must be positive and finite",
+                self.noise_std)
         require(2 <= self.num_elites <= self.samples_per_stratum, "controller.num_elites",
                 "must be at least 2 and at most the samples per step frequency", self.num_elites)
+        require(finite(self.std_max), "controller.std_max", "must be finite", self.std_max)
         require(0 < self.std_min <= self.std_max, "controller.std_min",
                 "must be positive and at most controller.std_max", (self.std_min, self.std_max))
 
