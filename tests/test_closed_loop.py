@@ -57,8 +57,9 @@ def test_run_app_writes_metrics_and_plots(tmp_path):
     assert run.returncode == 0, run.stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     for key in ("fell", "fall_time", "sim_time", "mean_abs_vx_error", "mean_abs_vy_error", "mean_base_height",
-                "fallbacks"):
+                "fallbacks", "mpc_iterations_mean"):
         assert key in metrics
+    assert metrics["rejected_samples"] == 0 and metrics["time_resyncs"] == 0
     assert set(metrics["mpc_time_ms"]) == {"median", "p90", "max"}
     assert metrics["fell"] is False and metrics["sim_time"] > 0.49
     for png in ("velocity.png", "height_orientation.png", "forces_contacts.png"):

@@ -48,6 +48,8 @@ class EpisodeResult:
     torque_fallbacks: int
     wall_time: float
     overruns: int = 0  # solves slower than the MPC period (with a latency model on)
+    rejected_samples: int = 0  # controller calls with a bad state sample, answered with held forces
+    time_resyncs: int = 0  # controller calls whose time went back or jumped ahead
     warm_up_time: float = 0.0  # [s] the untimed first tick (torch.compile compiles there)
 
 
@@ -124,4 +126,5 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     info = controller.last
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, mpc_fallbacks=info.mpc_fallbacks,
                          torque_fallbacks=info.torque_fallbacks, wall_time=wall.perf_counter() - start,
-                         overruns=info.overruns, warm_up_time=warm_up_time)
+                         overruns=info.overruns, warm_up_time=warm_up_time, rejected_samples=info.rejected_samples,
+                         time_resyncs=info.time_resyncs)

@@ -105,6 +105,8 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "mpc_overruns": result.overruns,
         "fallbacks": result.mpc_fallbacks + result.torque_fallbacks,
         "mpc_fallbacks": result.mpc_fallbacks,
+        "rejected_samples": result.rejected_samples,
+        "time_resyncs": result.time_resyncs,
         "torque_fallbacks": result.torque_fallbacks,
         "friction_cone_violations": friction_cone_violations(a["forces"], a["contact"],
                                                              cfg.controller.friction_coefficient)
