@@ -25,8 +25,8 @@ def test_per_sample_sequences_equal_the_single_frequency_generator():
 class FixedFrequencyMPC(PredictiveController):
     """Our own interface: weight-sharing forces; from its ``first``-th solve on it asks for 2.4 Hz."""
 
-    def __init__(self, mass, first=1):
-        super().__init__(PredictiveConfig(name="fixed_frequency"), mass)
+    def __init__(self, mass, first=1, cfg=None):
+        super().__init__(cfg or PredictiveConfig(name="fixed_frequency"), mass)
         self.first, self.calls = first, 0
 
     def _solve(self, problem):
@@ -135,8 +135,7 @@ def test_step_frequency_summary_times_the_return_to_nominal():
 def test_an_immediate_switch_retimes_the_swing_in_progress_without_a_phase_jump(config, robot_named):
     cfg = config("controller=naive_adaptive", "controller.frequency_switch=immediate")
     robot = robot_named("aliengo")
-    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass, first=16))
-    controller.switch_in_swing = cfg.controller.frequency_switch == "immediate"
+    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass, first=16, cfg=cfg.controller))
     state = World(robot).state()
     for step in range(80):
         previous_phases, previous_frequency = controller.gait.phases.copy(), controller.gait.step_frequency

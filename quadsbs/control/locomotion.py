@@ -37,7 +37,6 @@ from quadsbs.legs.controller import LegController
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
-from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.robots.description import RobotModel
 from quadsbs.robots.kinematics import LegDynamics
 from quadsbs.state import RobotState, VelocityCommand
@@ -72,7 +71,6 @@ class LocomotionController:
         self.reference = VelocityReference(robot.nominal_height + robot.com_offset[2])
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.frequency, mpc.cfg.latency_seconds, torque_period)
         self.legs = LegController(robot)
-        self.switch_in_swing = isinstance(mpc.cfg, SamplingConfig) and mpc.cfg.frequency_switch == "immediate"
         self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.inertia))
                          if mpc.cfg.disturbance_observer else None)
         self.reset()
@@ -147,7 +145,7 @@ class LocomotionController:
             self.scheduler.submit(time, solution)
             if solution.step_frequency is not None:
                 gait.request_step_frequency(solution.step_frequency)
-        gait.apply_requested_step_frequency(self.switch_in_swing)
+        gait.apply_requested_step_frequency(self.mpc.cfg.switches_frequency_in_swing)
         forces = self.scheduler.forces
         torques, torque_fallback = self.legs.torques(legs, contact, forces, targets, gait.swing_progress(),
                                                      gait.swing_duration, state.joint_velocities)

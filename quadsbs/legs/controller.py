@@ -73,12 +73,15 @@ class LegController:
             torques = stance_torques(legs.jacobians, safe_forces(contact, robot.weight)).reshape(-1)
             torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
             self._compensation = np.zeros(12)
-        return np.minimum(np.maximum(torques, -self.limits), self.limits), fell_back  # np.clip: slower at 500 Hz
+        return self._clip(torques), fell_back
 
     def hold(self, legs: LegDynamics, forces: np.ndarray) -> np.ndarray:
         """Joint torques (12,) that push ``forces`` (4, 3; zero on swing legs) through the Jacobians of ``legs``,
         clipped to the limits: what a bad sample is answered with."""
-        return np.minimum(np.maximum(stance_torques(legs.jacobians, forces).reshape(-1), -self.limits), self.limits)
+        return self._clip(stance_torques(legs.jacobians, forces).reshape(-1))
+
+    def _clip(self, torques: np.ndarray) -> np.ndarray:
+        return np.minimum(np.maximum(torques, -self.limits), self.limits)  # np.clip: slower at 500 Hz
 
     def applied_forces(self, legs: LegDynamics, contact: np.ndarray, torques: np.ndarray) -> np.ndarray:
         """(4, 3) the foot forces the stance legs' final (clipped) ``torques`` make, f = -J^-T (tau - tau_comp),

@@ -90,3 +90,8 @@ class PredictiveConfig:
     def adapts_gait(self) -> bool:
         """Whether the controller chooses the step frequency (sampling controllers with gait adaptation)."""
         return False
+
+    @property
+    def switches_frequency_in_swing(self) -> bool:
+        """Whether the gait takes a chosen step frequency at once, re-timing swings in progress."""
+        return False

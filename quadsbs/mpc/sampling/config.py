@@ -91,6 +91,10 @@ class SamplingConfig(PredictiveConfig):
         return self.gait_adaptation
 
     @property
+    def switches_frequency_in_swing(self) -> bool:
+        return self.frequency_switch == "immediate"
+
+    @property
     def strata(self) -> int:
         """Groups of samples with their own optimizer: one per frequency of a discrete set, else one."""
         return len(self.step_frequencies) if self.gait_adaptation and self.frequency_sampling == "discrete" else 1
