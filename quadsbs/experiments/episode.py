@@ -71,7 +71,8 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     import time as wall
 
     robot = robot or load_robot(cfg.robot)
-    world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction)
+    world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction,
+                  termination=cfg.scenario.termination)
     if controller is None:
         controller = LocomotionController.from_config(cfg, robot)
     else:
@@ -92,7 +93,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         t = step * cfg.sim_dt
         state = world.state()
         torques = controller.compute_torques(state, command, t)
-        world.wrench = disturbance.wrench(t)
+        world.wrench = disturbance.wrench(t, rotation_from_quaternion(state.base_quaternion))
         info = controller.last
         if info.mpc is not None:
             yaw = euler_zyx(state.base_quaternion)
