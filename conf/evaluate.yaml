@@ -24,6 +24,7 @@ controllers: [convex_mpc, naive, naive_adaptive]
 workers: 1
 
 hydra:
+  output_subdir: null  # quadsbs.evaluate writes .hydra/ itself once the folder accepted the evaluation
   run:
     # Rerunning the same command resumes here: finished episodes are kept and not run again.
     dir: outputs/evaluate/${scenario.name}

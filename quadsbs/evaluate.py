@@ -281,10 +281,16 @@ def write_tables(out_dir: Path, rows: list[EpisodeRow], controllers: list[str], 
     return summary
 
 
-def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: Path) -> dict[str, dict]:
-    """Run the episodes ``out_dir`` lacks, rewriting its tables after each; returns the summary."""
+def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: Path,
+                   accepted: Callable[[], None] | None = None) -> dict[str, dict]:
+    """Run the episodes ``out_dir`` lacks, rewriting its tables after each; returns the summary.
+
+    ``accepted`` is called once the folder is known to fit this evaluation, before any episode runs.
+    """
     configs = controller_configs(evaluation, overrides)
     check_folder(out_dir, configs)
+    if accepted is not None:
+        accepted()
     seeds = [evaluation.seed + i for i in range(evaluation.episodes)]
     rows = load_rows(out_dir, evaluation.controllers, seeds)
     todo = pending_episodes(out_dir, evaluation.controllers, seeds, rows)
@@ -335,13 +341,25 @@ def _consume(results: Iterable[EpisodeRow], rows: dict[tuple[str, int], EpisodeR
         write()
 
 
+def _save_hydra_files(out_dir: Path, dict_cfg: DictConfig) -> None:
+    """What Hydra writes at a job's start (conf/evaluate.yaml turns that off), written only once the folder
+    accepted this evaluation, so a refused one leaves the folder's record as it was."""
+    hydra_cfg = HydraConfig.get()
+    folder = out_dir / ".hydra"
+    folder.mkdir(parents=True, exist_ok=True)
+    write_text(folder / "config.yaml", OmegaConf.to_yaml(dict_cfg))
+    write_text(folder / "hydra.yaml", OmegaConf.to_yaml(OmegaConf.create({"hydra": hydra_cfg})))
+    write_text(folder / "overrides.yaml", OmegaConf.to_yaml(list(hydra_cfg.overrides.task)))
+
+
 @hydra.main(config_path="../conf", config_name="evaluate", version_base=None)
 def main(dict_cfg: DictConfig) -> None:
     try:
         evaluation = to_config(dict_cfg)
         assert isinstance(evaluation, EvaluationConfig)
         out_dir = Path(HydraConfig.get().runtime.output_dir)
-        summary = run_evaluation(evaluation, list(HydraConfig.get().overrides.task), out_dir)
+        summary = run_evaluation(evaluation, list(HydraConfig.get().overrides.task), out_dir,
+                                 accepted=lambda: _save_hydra_files(out_dir, dict_cfg))
     except ConfigError as error:
         log.error("invalid configuration: %s", error)
         sys.exit(2)

@@ -1,5 +1,6 @@
 import dataclasses
 import json
+import os
 import subprocess
 import sys
 
@@ -159,3 +160,27 @@ def test_render_writes_an_mp4_of_the_episode(tmp_path):
     frames = [np.frombuffer(frame, np.uint8) for frame in reader]
     assert meta["size"] == (640, 480) and abs(len(frames) - 0.5 * 30) <= 1  # 30 per simulated second
     assert 20 < frames[-1].mean() < 235 and frames[-1].std() > 10  # a lit scene, not a blank image
+
+
+def test_an_episode_that_fails_leaves_no_video_and_no_temporary_file(tmp_path):
+    """The MP4 appears only when complete: an error mid-episode removes the partial one. In a fresh process,
+    since MuJoCo picks its OpenGL backend on import."""
+    code = f"""
+from pathlib import Path
+from quadsbs.config import load_config
+from quadsbs.experiments.episode import run_episode
+
+def interrupt(t):
+    raise KeyboardInterrupt
+
+try:
+    run_episode(load_config(["duration=2.0"]), progress=interrupt, video=Path({str(tmp_path)!r}) / "episode.mp4")
+except KeyboardInterrupt:
+    print("interrupted")
+"""
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "MUJOCO_GL": "egl"})
+    if run.returncode != 0 and ("EGL" in run.stderr or "gladLoadGL" in run.stderr):
+        pytest.skip(f"no offscreen OpenGL here: {run.stderr.strip().splitlines()[-1]}")
+    assert run.returncode == 0 and "interrupted" in run.stdout, run.stderr[-2000:]
+    assert list(tmp_path.iterdir()) == []

@@ -1,5 +1,7 @@
 import dataclasses
 import json
+import subprocess
+import sys
 
 import mujoco
 import numpy as np
@@ -169,6 +171,20 @@ def test_an_evaluation_folder_refuses_another_configuration(tmp_path, config):
     changed.duration = 0.3
     with pytest.raises(ConfigError, match="another configuration"):
         run_evaluation(changed, [], tmp_path)
+
+
+def test_a_refused_evaluation_leaves_the_folders_hydra_record_as_it_was(tmp_path):
+    def evaluate(*overrides: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "quadsbs.evaluate", "controllers=[convex_mpc]", "episodes=1",
+                               "duration=0.1", "plots=false", f"hydra.run.dir={tmp_path}", *overrides],
+                              capture_output=True, text=True, timeout=300)
+
+    assert evaluate().returncode == 0
+    record = (tmp_path / ".hydra" / "config.yaml").read_text()
+    assert "duration: 0.1" in record and (tmp_path / ".hydra" / "overrides.yaml").exists()
+    refused = evaluate("command.vx=0.3")
+    assert refused.returncode == 2 and "another configuration" in refused.stderr + refused.stdout
+    assert (tmp_path / ".hydra" / "config.yaml").read_text() == record
 
 
 def test_bad_evaluation_settings_are_refused(tmp_path, config):

@@ -89,39 +89,44 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
 
         recorder = VideoRecorder(world.model, world.base_body, video)
     start = wall.perf_counter()
-    for step in range(steps):
-        t = step * cfg.sim_dt
-        state = world.state()
-        torques = controller.compute_torques(state, command, t)
-        world.wrench = disturbance.wrench(t, rotation_from_quaternion(state.base_quaternion))
-        info = controller.last
-        if info.mpc is not None:
-            yaw = euler_zyx(state.base_quaternion)
-            c, s = np.cos(yaw[2]), np.sin(yaw[2])
-            v = state.base_linear_velocity
-            omega_world = rotation_from_quaternion(state.base_quaternion) @ state.base_angular_velocity
-            log.time.append(t)
-            log.base_position.append(state.base_position)
-            log.base_velocity_yaw.append(np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], omega_world[2]]))
-            log.vertical_velocity.append(float(v[2]))
-            log.angular_velocity.append(state.base_angular_velocity)
-            log.euler.append(yaw)
-            log.command.append(np.array([command.vx, command.vy, command.yaw_rate]))
-            log.contact.append(info.contact)
-            log.forces.append(info.forces)
-            log.mpc_time.append(info.mpc.solve_time)
-            log.mpc_iterations.append(info.mpc.iterations)
-            log.step_frequency.append(info.step_frequency)
-            log.disturbance.append(world.wrench)
-            log.wrench_estimate.append(_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)
-            if progress is not None and len(log.time) % 100 == 0:
-                progress(t)
-        world.step(torques)
+    try:
+        for step in range(steps):
+            t = step * cfg.sim_dt
+            state = world.state()
+            torques = controller.compute_torques(state, command, t)
+            world.wrench = disturbance.wrench(t, rotation_from_quaternion(state.base_quaternion))
+            info = controller.last
+            if info.mpc is not None:
+                yaw = euler_zyx(state.base_quaternion)
+                c, s = np.cos(yaw[2]), np.sin(yaw[2])
+                v = state.base_linear_velocity
+                omega_world = rotation_from_quaternion(state.base_quaternion) @ state.base_angular_velocity
+                log.time.append(t)
+                log.base_position.append(state.base_position)
+                log.base_velocity_yaw.append(np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], omega_world[2]]))
+                log.vertical_velocity.append(float(v[2]))
+                log.angular_velocity.append(state.base_angular_velocity)
+                log.euler.append(yaw)
+                log.command.append(np.array([command.vx, command.vy, command.yaw_rate]))
+                log.contact.append(info.contact)
+                log.forces.append(info.forces)
+                log.mpc_time.append(info.mpc.solve_time)
+                log.mpc_iterations.append(info.mpc.iterations)
+                log.step_frequency.append(info.step_frequency)
+                log.disturbance.append(world.wrench)
+                log.wrench_estimate.append(_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)
+                if progress is not None and len(log.time) % 100 == 0:
+                    progress(t)
+            world.step(torques)
+            if recorder is not None:
+                recorder.capture(world.data)
+            fall_reason = world.termination()
+            if fall_reason is not None:
+                break
+    except BaseException:
         if recorder is not None:
-            recorder.capture(world.data)
-        fall_reason = world.termination()
-        if fall_reason is not None:
-            break
+            recorder.discard()
+        raise
     if recorder is not None:
         recorder.close()
     info = controller.last

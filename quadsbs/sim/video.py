@@ -47,3 +47,11 @@ class VideoRecorder:
         """Finish the file (it appears under its name only when complete)."""
         self.renderer.close()
         return commit(self.tmp, self.path, self.writer.close)
+
+    def discard(self) -> None:
+        """Stop without a file: the episode did not finish."""
+        self.renderer.close()
+        try:
+            self.writer.close()
+        finally:
+            self.tmp.unlink(missing_ok=True)
