@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -16,27 +16,50 @@ from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.world import World
 
 
-@dataclass
 class EpisodeLog:
-    """Time series sampled each time the MPC is solved. Arrays stack along the first axis."""
+    """Time series sampled each time the MPC is solved, one row per solve.
 
-    time: list[float] = field(default_factory=list)
-    base_position: list[np.ndarray] = field(default_factory=list)
-    base_velocity_yaw: list[np.ndarray] = field(default_factory=list)  # (vx, vy, yaw rate) in the yaw frame
-    vertical_velocity: list[float] = field(default_factory=list)  # world z velocity of the base
-    angular_velocity: list[np.ndarray] = field(default_factory=list)  # body frame
-    euler: list[np.ndarray] = field(default_factory=list)
-    command: list[np.ndarray] = field(default_factory=list)  # (vx, vy, yaw rate)
-    contact: list[np.ndarray] = field(default_factory=list)
-    forces: list[np.ndarray] = field(default_factory=list)
-    mpc_time: list[float] = field(default_factory=list)
-    mpc_iterations: list[int] = field(default_factory=list)
-    step_frequency: list[float] = field(default_factory=list)
-    disturbance: list[np.ndarray] = field(default_factory=list)  # (6,) external wrench on the base, world
-    wrench_estimate: list[np.ndarray] = field(default_factory=list)  # (6,) the observer's (NaN without one)
+    The rows live in arrays allocated for the whole episode (``capacity`` rows, doubled if ever full):
+    small arrays kept from every tick would pin the C heap between the MPC's large per-tick tensors, and
+    the process would grow by tens of MB per simulated second.
+    """
+
+    FIELDS: dict[str, tuple[tuple[int, ...], type]] = {
+        "time": ((), float),
+        "base_position": ((3,), float),
+        "base_velocity_yaw": ((3,), float),  # (vx, vy, yaw rate) in the yaw frame
+        "vertical_velocity": ((), float),  # world z velocity of the base
+        "angular_velocity": ((3,), float),  # body frame
+        "euler": ((3,), float),
+        "command": ((3,), float),  # (vx, vy, yaw rate)
+        "contact": ((4,), bool),
+        "forces": ((4, 3), float),
+        "mpc_time": ((), float),
+        "mpc_iterations": ((), int),
+        "step_frequency": ((), float),
+        "disturbance": ((6,), float),  # external wrench on the base, world
+        "wrench_estimate": ((6,), float),  # the observer's (NaN without one)
+    }
+
+    def __init__(self, capacity: int):
+        self._rows = {name: np.zeros((capacity, *shape), dtype) for name, (shape, dtype) in self.FIELDS.items()}
+        self.size = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def record(self, **row) -> None:
+        """Append one row: a value for every field."""
+        if row.keys() != self._rows.keys():
+            raise ValueError(f"a row needs exactly the fields {list(self._rows)}, got {list(row)}")
+        if self.size == len(self._rows["time"]):
+            self._rows = {name: np.concatenate([rows, np.zeros_like(rows)]) for name, rows in self._rows.items()}
+        for name, value in row.items():
+            self._rows[name][self.size] = value
+        self.size += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+        return {name: rows[:self.size] for name, rows in self._rows.items()}
 
 
 @dataclass
@@ -78,8 +101,8 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     else:
         controller.reset(cfg.seed)
     command = cfg.command
-    log = EpisodeLog()
     steps = int(round(cfg.duration / cfg.sim_dt))
+    log = EpisodeLog(capacity=int(np.ceil(cfg.duration * cfg.controller.frequency)) + 2)
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
     fall_reason = None
     warm_up_time = controller.warm_up(world.state(), command)
@@ -101,21 +124,14 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                 c, s = np.cos(yaw[2]), np.sin(yaw[2])
                 v = state.base_linear_velocity
                 omega_world = rotation_from_quaternion(state.base_quaternion) @ state.base_angular_velocity
-                log.time.append(t)
-                log.base_position.append(state.base_position)
-                log.base_velocity_yaw.append(np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], omega_world[2]]))
-                log.vertical_velocity.append(float(v[2]))
-                log.angular_velocity.append(state.base_angular_velocity)
-                log.euler.append(yaw)
-                log.command.append(np.array([command.vx, command.vy, command.yaw_rate]))
-                log.contact.append(info.contact)
-                log.forces.append(info.forces)
-                log.mpc_time.append(info.mpc.solve_time)
-                log.mpc_iterations.append(info.mpc.iterations)
-                log.step_frequency.append(info.step_frequency)
-                log.disturbance.append(world.wrench)
-                log.wrench_estimate.append(_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)
-                if progress is not None and len(log.time) % 100 == 0:
+                log.record(time=t, base_position=state.base_position,
+                           base_velocity_yaw=(c * v[0] + s * v[1], -s * v[0] + c * v[1], omega_world[2]),
+                           vertical_velocity=v[2], angular_velocity=state.base_angular_velocity, euler=yaw,
+                           command=(command.vx, command.vy, command.yaw_rate), contact=info.contact,
+                           forces=info.forces, mpc_time=info.mpc.solve_time, mpc_iterations=info.mpc.iterations,
+                           step_frequency=info.step_frequency, disturbance=world.wrench,
+                           wrench_estimate=_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)
+                if progress is not None and len(log) % 100 == 0:
                     progress(t)
             world.step(torques)
             if recorder is not None:
