@@ -1,10 +1,15 @@
+import dataclasses
+
 import numpy as np
 import pytest
+import qpsolvers
+import scipy.sparse as sp
 
 from quadsbs.constants import GRAVITY
 from quadsbs.gait import GaitSchedule
-from quadsbs.mpc.convex import ConvexMPC
-from quadsbs.mpc.problem import MPCProblem, Reference, RigidBodyState
+from quadsbs.geometry import rotation_from_euler
+from quadsbs.mpc.convex import PYRAMIDS, ConvexMPC, condensed_cost
+from quadsbs.mpc.problem import MPCProblem, Reference, RigidBodyState, reference_states, safe_forces
 from quadsbs.schedule import ContactSchedule
 
 STANDING = ContactSchedule(np.zeros(4), 0.0, 0.65)  # every leg in stance, over any horizon
@@ -90,5 +95,159 @@ def test_the_inscribed_pyramid_keeps_every_force_inside_the_friction_cone(config
         plan = mpc.solve(problem).force_plan
         stance = plan[np.linalg.norm(plan, axis=-1) > 1e-3]  # [N]: swing legs and solver zeros out
         radius = np.linalg.norm(stance[:, :2], axis=1)
-        outside[model] = np.mean(radius > cfg.controller.friction_coefficient * stance[:, 2] * (1 + 1e-3) + 1e-6)
+        tol = 1e-3 * robot.mass * GRAVITY  # the solver meets the pyramid to its tolerance
+        outside[model] = np.mean(radius > cfg.controller.friction_coefficient * stance[:, 2] + tol)
     assert outside["pyramid"] > 0 and outside["inscribed_pyramid"] == 0
+
+
+def loop_prediction(a, b, horizon):
+    """Sx, Su of X = Sx x0 + Su U built block by block: the reference for the vectorised construction."""
+    nx, nu = b.shape
+    powers = [np.eye(nx)]
+    for _ in range(horizon):
+        powers.append(a @ powers[-1])
+    su = np.zeros((horizon * nx, horizon * nu))
+    for k in range(horizon):
+        for j in range(k + 1):
+            su[k * nx:(k + 1) * nx, j * nu:(j + 1) * nu] = powers[k - j] @ b
+    return np.vstack(powers[1:]), su
+
+
+def reference_plan(mpc, problem, **settings):
+    """The convex MPC's QP as first written: loop-built prediction, only the stance legs' forces as
+    variables, solved from scratch by OSQP through qpsolvers."""
+    cfg, n, s = mpc.cfg, mpc.cfg.horizon, problem.state
+    x0 = np.concatenate([s.position, s.velocity, s.euler, rotation_from_euler(s.euler) @ s.angular_velocity,
+                         [GRAVITY]])
+    sx, su = loop_prediction(*mpc.linear_dynamics(problem), n)
+    active = np.repeat(problem.schedule.contact_sequence(n, cfg.dt).reshape(-1), 3)
+    su = su[:, active]
+    q_diag = np.tile(mpc.state_weights, n)
+    x_ref = np.column_stack([reference_states(problem.reference, n, cfg.dt), np.full(n, GRAVITY)])
+    hessian = 2.0 * (su.T @ (q_diag[:, None] * su) + np.diag(np.tile(mpc.force_weights, n * 4)[active]))
+    gradient = 2.0 * su.T @ (q_diag * (sx @ x0 - x_ref.reshape(-1)))
+    n_forces = int(active.sum()) // 3
+    mu = cfg.friction_coefficient * PYRAMIDS[cfg.friction_model]
+    pyramid = np.array([[1.0, 0.0, -mu], [-1.0, 0.0, -mu], [0.0, 1.0, -mu], [0.0, -1.0, -mu]])
+    f_max = cfg.force_max_ratio * mpc.mass * GRAVITY
+    qp = qpsolvers.Problem(sp.csc_matrix(hessian), gradient, sp.block_diag([pyramid] * n_forces, format="csc"),
+                           np.zeros(4 * n_forces), lb=np.tile([-mu * f_max, -mu * f_max, cfg.force_min], n_forces),
+                           ub=np.tile([mu * f_max, mu * f_max, f_max], n_forces))
+    result = qpsolvers.solve_problem(qp, solver="osqp", verbose=False, **settings)
+    assert result.found
+    plan = np.zeros(12 * n)
+    plan[active] = result.x
+    return plan.reshape(n, 4, 3)
+
+
+def random_problem(robot, rng, wrench=True):
+    """A trotting-height body with random velocity, attitude and rates, feet near their nominal stance,
+    random leg phases (so any pattern of contact changes over the horizon) and a random external wrench."""
+    problem = standing_problem(robot, schedule=ContactSchedule(rng.uniform(0, 1, 4), 1.4, 0.65))
+    s = problem.state
+    s.position = s.position + rng.normal(0, 0.01, 3)
+    s.velocity = np.array([0.5, 0.0, 0.0]) + rng.normal(0, 0.1, 3)
+    s.euler = rng.normal(0, 0.05, 3) + np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)])
+    s.angular_velocity = rng.normal(0, 0.2, 3)
+    problem.foot_positions = problem.foot_positions + np.column_stack([rng.normal(0, 0.03, (4, 2)), np.zeros(4)])
+    problem.reference = dataclasses.replace(problem.reference, velocity=np.array([0.5, rng.normal(0, 0.1), 0.0]),
+                                            yaw=s.euler[2], yaw_rate=rng.normal(0, 0.2))
+    if wrench:
+        problem.external_wrench = np.concatenate([rng.uniform(-20, 20, 3), rng.uniform(-5, 5, 3)])
+    return problem
+
+
+@pytest.mark.parametrize("horizon", [1, 2, 7, 12, 24])
+def test_the_condensed_cost_equals_the_prediction_built_block_by_block(horizon):
+    rng = np.random.default_rng(horizon)
+    nx, nu = 13, 12
+    a = np.eye(nx) + 0.05 * rng.normal(size=(nx, nx))
+    b = 0.05 * rng.normal(size=(nx, nu))
+    weights, x0, x_ref = rng.uniform(0, 10, nx), rng.normal(size=nx), rng.normal(size=(horizon, nx))
+    hessian, gradient = condensed_cost(a, b, weights, x0, x_ref)
+    sx, su = loop_prediction(a, b, horizon)
+    q = np.tile(weights, horizon)
+    error0 = sx @ x0 - x_ref.reshape(-1)
+    np.testing.assert_allclose(hessian, su.T @ (q[:, None] * su), rtol=1e-10, atol=1e-12 * np.abs(hessian).max())
+    np.testing.assert_allclose(gradient, su.T @ (q * error0), rtol=1e-10, atol=1e-12 * np.abs(gradient).max())
+    # and the cost it stands for, stepped through the dynamics one step at a time
+    u = rng.normal(size=(horizon, nu))
+    x, cost = x0, 0.0
+    for k in range(horizon):
+        x = a @ x + b @ u[k]
+        cost += (x - x_ref[k]) @ (weights * (x - x_ref[k]))
+    flat = u.reshape(-1)
+    assert flat @ hessian @ flat + 2 * gradient @ flat + error0 @ (q * error0) == pytest.approx(cost, rel=1e-9)
+
+
+@pytest.mark.parametrize("friction_model", ["pyramid", "inscribed_pyramid"])
+def test_the_persistent_osqp_workspace_solves_the_qp_a_fresh_solve_does(config, robot_named, friction_model):
+    """One controller through random states, contact changes and external wrenches (the observer's input):
+    one workspace, updated and warm-started, against a fresh tight solve of the QP as first written."""
+    robot = robot_named("aliengo")
+    tight = config(f"controller.friction_model={friction_model}", "controller.osqp.eps_abs=1e-7",
+                   "controller.osqp.eps_rel=1e-7", "controller.osqp.max_iter=20000").controller
+    # the default tolerance; independent random problems can take more iterations than consecutive ticks
+    default = config(f"controller.friction_model={friction_model}", "controller.osqp.max_iter=4000").controller
+    controllers = [ConvexMPC(cfg, robot.mass, robot.lumped_inertia) for cfg in (tight, default)]
+    rng = np.random.default_rng(7)
+    workspaces = set()
+    for i in range(8):
+        problem = random_problem(robot, rng, wrench=i % 2 == 0)
+        reference = reference_plan(controllers[0], problem, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000,
+                                   polishing=True)
+        solutions = [mpc.solve(problem) for mpc in controllers]
+        assert not any(s.fallback for s in solutions), [s.status for s in solutions]
+        np.testing.assert_allclose(solutions[0].force_plan, reference, atol=0.05)  # [N]
+        # At the default tolerance the plan may move along the cost's flat directions, not its cost.
+        hessian, gradient, _, _ = controllers[1].quadratic_program(
+            problem, problem.schedule.contact_sequence(default.horizon, default.dt))
+        costs = [0.5 * u @ hessian @ u + gradient @ u for u in (solutions[1].force_plan.reshape(-1),
+                                                                reference.reshape(-1))]
+        assert costs[0] == pytest.approx(costs[1], rel=1e-4)
+        workspaces.add(tuple(id(mpc._workspace) for mpc in controllers))
+    assert len(workspaces) == 1  # set up once, then only updated
+
+
+def test_a_new_horizon_sets_the_workspace_up_again(config, robot_named):
+    robot = robot_named("aliengo")
+    cfg = config("controller.osqp.eps_abs=1e-7", "controller.osqp.eps_rel=1e-7", "controller.osqp.max_iter=20000")
+    mpc = ConvexMPC(cfg.controller, robot.mass, robot.lumped_inertia)
+    rng = np.random.default_rng(3)
+    mpc.solve(random_problem(robot, rng))
+    mpc.cfg = dataclasses.replace(cfg.controller, horizon=8)
+    problem = random_problem(robot, rng)
+    solution = mpc.solve(problem)
+    assert not solution.fallback and solution.force_plan.shape == (8, 4, 3)
+    np.testing.assert_allclose(solution.force_plan, reference_plan(mpc, problem, eps_abs=1e-9, eps_rel=1e-9,
+                                                                   max_iter=100000, polishing=True), atol=0.05)
+
+
+def test_a_solve_that_does_not_converge_never_reaches_the_motors(config, robot_named):
+    robot = robot_named("aliengo")
+    mpc = ConvexMPC(config("controller.osqp.max_iter=1").controller, robot.mass, robot.lumped_inertia)
+    problem = random_problem(robot, np.random.default_rng(0))
+    solution = mpc.solve(problem)
+    assert solution.fallback and mpc.fallbacks == 1 and "maximum iterations" in solution.status
+    np.testing.assert_allclose(solution.forces, safe_forces(problem.schedule.contact(), robot.mass * GRAVITY))
+
+
+def test_another_solver_through_qpsolvers_solves_the_same_qp(config, robot_named):
+    robot = robot_named("aliengo")
+    mpc = ConvexMPC(config("controller.qp_solver=daqp").controller, robot.mass, robot.lumped_inertia)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        problem = random_problem(robot, rng)
+        solution = mpc.solve(problem)
+        assert not solution.fallback and solution.status == "daqp: solved"
+        np.testing.assert_allclose(solution.force_plan, reference_plan(mpc, problem, eps_abs=1e-9, eps_rel=1e-9,
+                                                                       max_iter=100000, polishing=True), atol=0.05)
+
+
+def test_an_unknown_qp_solver_is_refused_with_the_installed_ones_listed(config):
+    from quadsbs.validation import ConfigError
+
+    with pytest.raises(ConfigError, match="controller.qp_solver") as error:
+        config("controller.qp_solver=nosuchsolver")
+    for name in qpsolvers.available_solvers:
+        assert name in str(error.value)
