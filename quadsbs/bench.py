@@ -1,4 +1,5 @@
-"""Controller-tick benchmark: ``python -m quadsbs.bench [--samples 1000 10000 50000] [--devices cpu cuda]``.
+"""Controller-tick benchmark: ``python -m quadsbs.bench [--samples 1000 10000 50000] [--devices cpu cuda]
+[--threads T] [--load]``.
 
 Each sampling case runs eager and with ``controller.compile=true`` (torch.compile of the sampling,
 rollout and cost), with the ratio; the compiled path's first tick, which compiles, is reported apart.
@@ -8,17 +9,25 @@ the forces back to the host (or, for the convex MPC, building and solving the QP
 trotting aliengo with two legs in stance, perturbed each tick so that warm starts do not make it
 trivial. Each (controller, device, K, N) runs in a fresh process, so the peak memory is its own.
 Prints a table and writes ``bench.json``.
+
+``--threads T`` sets torch's intra-op threads in each case (default: torch's own choice). ``--load`` runs
+one competing process for the whole measurement, NumPy matrix products on one thread, the kind of load
+a robot computer's state estimator or logger gives; it is stopped afterwards, also on an error or
+Ctrl-C, and ends by itself if the benchmark dies. Both are recorded in every row.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import resource
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -41,10 +50,48 @@ def _problem(robot, cfg, rng: np.random.Generator):
                                                               com[2]))
 
 
+def spin() -> None:
+    """The competing load: matrix products on one thread until stopped or the process that started it is gone."""
+    parent = os.getppid()
+    a = np.random.default_rng(0).random((200, 200))
+    print("spinning", flush=True)
+    while os.getppid() == parent:
+        for _ in range(50):
+            a = a @ a
+            a /= np.abs(a).max()
+
+
+@contextmanager
+def competing_load(enabled: bool) -> Iterator[subprocess.Popen | None]:
+    """One busy process (:func:`spin`) for as long as the block runs, when ``enabled``."""
+    if not enabled:
+        yield None
+        return
+    one_thread = {key: "1" for key in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    process = subprocess.Popen([sys.executable, "-m", "quadsbs.bench", "--spin"], stdout=subprocess.PIPE,
+                               text=True, env={**os.environ, **one_thread})
+    try:
+        if process.stdout.readline().strip() != "spinning":  # busy before the first case starts
+            raise RuntimeError(f"the load process did not start (exit code {process.poll()})")
+        yield process
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+        process.stdout.close()
+
+
 def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int,
-            compiled: bool = False) -> dict:
-    """Time ``ticks`` solves after ``warmup`` ones, in this process (the first tick compiles, if asked)."""
+            compiled: bool = False, threads: int | None = None) -> dict:
+    """Time ``ticks`` solves after ``warmup`` ones, in this process (the first tick compiles, if asked), with
+    ``threads`` torch intra-op threads (None: torch's default)."""
     import torch
+
+    if threads is not None:
+        torch.set_num_threads(threads)
 
     from quadsbs.config import load_config
     from quadsbs.mpc.registry import make_predictive_controller
@@ -80,7 +127,7 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
         "ticks": ticks, "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
         "max_ms": float(ms.max()), "peak_memory_mb": peak / 2**20,
         "memory_kind": "CUDA allocated" if cuda else "process max RSS", "fallbacks": mpc.fallbacks,
-        "last_status": solution.status,
+        "last_status": solution.status, "threads": torch.get_num_threads(),
     }
 
 
@@ -110,37 +157,58 @@ def main(argv: list[str] | None = None) -> None:
                         help="eager PyTorch and/or torch.compile of sampling and rollout (sampling controllers)")
     parser.add_argument("--ticks", type=int, default=100)
     parser.add_argument("--warmup", type=int, default=10)
+    parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
+    parser.add_argument("--load", action="store_true",
+                        help="run one busy competing process (NumPy work on one core) during the measurement")
     parser.add_argument("--out", type=Path, default=Path("bench.json"))
     parser.add_argument("--one", nargs=5, metavar=("CONTROLLER", "DEVICE", "SAMPLES", "HORIZON", "PATH"),
                         help=argparse.SUPPRESS)  # internal: measure one case and print JSON
+    parser.add_argument("--spin", action="store_true", help=argparse.SUPPRESS)  # internal: the competing load
     args = parser.parse_args(argv)
+    if args.threads is not None and args.threads < 1:
+        parser.error(f"--threads must be a positive integer (got {args.threads})")
+    if args.spin:
+        spin()
+        return
     if args.one:
         controller, device, samples, horizon, path = args.one
         print(json.dumps(measure(controller, device, int(samples), int(horizon), args.ticks, args.warmup,
-                                 compiled=path == "compiled")))
+                                 compiled=path == "compiled", threads=args.threads)))
         return
 
     import torch
 
     devices = args.devices or (["cpu", "cuda"] if torch.cuda.is_available() else ["cpu"])
     cases = [("convex_mpc", "cpu", 0, n, "eager") for n in args.horizons]
-    cases += [(c, d, k, n, p) for d in devices for c in args.controllers for n in args.horizons for k in args.samples
-              for p in args.paths]
+    cases += [(c, d, k, n, p) for d in devices for c in args.controllers if c != "convex_mpc" for n in args.horizons
+              for k in args.samples for p in args.paths]
+    with competing_load(args.load):
+        rows = run_cases(cases, args)
+    failures = len(cases) - len(rows)
+    if not rows:
+        raise SystemExit(f"all {failures} cases failed: nothing written")
+    print(f"wrote {args.out}" + (f" ({failures} of {len(cases)} cases failed)" if failures else ""))
+
+
+def run_cases(cases: list[tuple], args: argparse.Namespace) -> list[dict]:
+    """Each case in its own process; prints a table row and rewrites ``args.out`` after each."""
     rows = []
-    header = (f"{'controller':<11} {'device':<7} {'samples':>8} {'N':>3} {'path':<9} {'median ms':>10} "
-              f"{'p90 ms':>8} {'vs eager':>8} {'peak MB':>8} {'1st tick s':>10}")
+    header = (f"{'controller':<11} {'device':<7} {'samples':>8} {'N':>3} {'path':<9} {'threads':>7} {'load':<5} "
+              f"{'median ms':>10} {'p90 ms':>8} {'vs eager':>8} {'peak MB':>8} {'1st tick s':>10}")
     print(header)
     print("-" * len(header))
+    threads = [] if args.threads is None else ["--threads", str(args.threads)]
     eager: dict[tuple, float] = {}
     for i, (controller, device, samples, horizon, path) in enumerate(cases, 1):
         run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
-                              str(args.warmup), "--one", controller, device, str(samples), str(horizon), path],
-                             capture_output=True, text=True)
+                              str(args.warmup), *threads, "--one", controller, device, str(samples), str(horizon),
+                              path], capture_output=True, text=True)
         if run.returncode != 0:
             print(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} {path} failed:\n"
                   f"{run.stderr[-2000:]}")
             continue
         row = json.loads(run.stdout.strip().splitlines()[-1])
+        row["load"] = args.load
         key = (controller, device, samples, horizon)
         if path == "eager":
             eager[key] = row["median_ms"]
@@ -148,15 +216,14 @@ def main(argv: list[str] | None = None) -> None:
         rows.append(row)
         k = "-" if row["num_samples"] is None else f"{row['num_samples']:,}"
         ratio = "-" if row["speedup_vs_eager"] is None else f"{row['speedup_vs_eager']:.2f}x"
-        print(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {row['median_ms']:>10.2f} "
-              f"{row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} {row['first_tick_s']:>10.1f}",
-              flush=True)
+        load = "busy" if args.load else "-"
+        print(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {row['threads']:>7} {load:<5} "
+              f"{row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} "
+              f"{row['first_tick_s']:>10.1f}", flush=True)
         # Rewritten after every case: an interrupted benchmark keeps what it measured.
-        write_json(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "results": rows})
-    failures = len(cases) - len(rows)
-    if not rows:
-        raise SystemExit(f"all {failures} cases failed: nothing written")
-    print(f"wrote {args.out}" + (f" ({failures} of {len(cases)} cases failed)" if failures else ""))
+        write_json(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "load": args.load,
+                              "threads": args.threads, "results": rows})
+    return rows
 
 
 if __name__ == "__main__":

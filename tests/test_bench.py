@@ -1,9 +1,14 @@
+import contextlib
 import json
+import os
 import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
-from quadsbs.bench import main
+from quadsbs.bench import competing_load, main
 
 
 def test_bench_writes_a_row_per_case(tmp_path, capsys):
@@ -27,3 +32,69 @@ def test_bench_fails_when_every_case_fails(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match="all 2 cases failed"):
         main(["--samples", "64", "--controllers", "naive", "--devices", "cpu", "--paths", "eager", "--out", str(out)])
     assert not out.exists()
+
+
+def _state(pid: int) -> str | None:
+    """The process's state letter from /proc (R running, S sleeping, Z zombie), None once it is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return None
+
+
+def _cpu_ticks(pid: int) -> int:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])  # utime + stime
+
+
+@pytest.mark.parametrize("ending", [None, RuntimeError, KeyboardInterrupt])
+def test_the_load_process_runs_busy_and_is_gone_afterwards(ending):
+    with pytest.raises(ending) if ending else contextlib.nullcontext():
+        with competing_load(True) as process:
+            pid = process.pid
+            start = _cpu_ticks(pid)
+            time.sleep(0.5)
+            assert process.poll() is None and _cpu_ticks(pid) > start  # alive and using the CPU
+            if ending:
+                raise ending("stop")
+    assert process.returncode is not None and _state(pid) is None
+
+
+def test_the_load_process_ends_by_itself_when_the_benchmark_dies():
+    parent = subprocess.Popen([sys.executable, "-c", "import os; from quadsbs.bench import competing_load; "
+                               "print(competing_load(True).__enter__().pid, flush=True); os._exit(0)"],
+                              stdout=subprocess.PIPE, text=True)
+    pid = int(parent.stdout.readline())
+    parent.wait()
+    deadline = time.monotonic() + 20
+    while _state(pid) not in (None, "Z") and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _state(pid) in (None, "Z")  # a zombie until whoever adopted it reaps it
+
+
+def test_bench_records_threads_and_load(tmp_path):
+    out = tmp_path / "bench.json"
+    main(["--controllers", "convex_mpc", "--ticks", "3", "--warmup", "1", "--threads", "1", "--load",
+          "--out", str(out)])
+    data = json.loads(out.read_text())
+    assert data["load"] is True and data["threads"] == 1
+    assert [(r["controller"], r["threads"], r["load"]) for r in data["results"]] == [("convex_mpc", 1, True)]
+    assert not [child for child in _children() if b"--spin" in _cmdline(child)]
+
+
+def _children() -> list[int]:
+    children = []
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            if int((proc / "stat").read_text().rsplit(")", 1)[1].split()[1]) == os.getpid():
+                children.append(int(proc.name))
+        except (OSError, ValueError):
+            pass  # gone meanwhile
+    return children
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
