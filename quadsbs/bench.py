@@ -68,11 +68,12 @@ def competing_load(enabled: bool) -> Iterator[subprocess.Popen | None]:
         yield None
         return
     one_thread = {key: "1" for key in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    # Run from this checkout's root, so that ``-m`` finds this quadsbs whatever the working directory holds.
     process = subprocess.Popen([sys.executable, "-m", "quadsbs.bench", "--spin"], stdout=subprocess.PIPE,
-                               text=True, env={**os.environ, **one_thread})
+                               text=True, env={**os.environ, **one_thread}, cwd=Path(__file__).resolve().parent.parent)
     try:
         if process.stdout.readline().strip() != "spinning":  # busy before the first case starts
-            raise RuntimeError(f"the load process did not start (exit code {process.poll()})")
+            raise RuntimeError(f"the load process did not start (exit code {process.wait(timeout=5)})")
         yield process
     finally:
         process.terminate()
