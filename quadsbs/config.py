@@ -10,7 +10,6 @@ config is turned into objects by :func:`to_config`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -24,7 +23,8 @@ from quadsbs.sim.disturbances import ScenarioConfig
 from quadsbs.state import VelocityCommand
 from quadsbs.validation import finite, require
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+# conf/ of the checkout, installed as this package (pyproject.toml), so a wheel has it too.
+CONF_MODULE = "quadsbs.conf"
 
 
 @dataclass
@@ -105,11 +105,11 @@ def to_config(cfg: DictConfig | Config) -> Config:
 
 def load_config(overrides: list[str] | None = None) -> Config:
     """Compose ``conf/config.yaml`` with command-line style overrides (tests, notebooks, quadsbs.evaluate)."""
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
     register_configs()
     if GlobalHydra.instance().is_initialized():  # inside a Hydra app (quadsbs.evaluate): its search path
         return to_config(compose(config_name="config", overrides=list(overrides or [])))
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+    with initialize_config_module(config_module=CONF_MODULE, version_base=None):
         return to_config(compose(config_name="config", overrides=list(overrides or [])))

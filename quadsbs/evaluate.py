@@ -335,7 +335,7 @@ def _consume(results: Iterable[EpisodeRow], rows: dict[tuple[str, int], EpisodeR
         write()
 
 
-@hydra.main(config_path="../conf", config_name="evaluate", version_base=None)
+@hydra.main(config_path="pkg://quadsbs.conf", config_name="evaluate", version_base=None)
 def main(dict_cfg: DictConfig) -> None:
     try:
         evaluation = to_config(dict_cfg)

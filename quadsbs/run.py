@@ -43,7 +43,7 @@ def summary(metrics: dict) -> str:
             + (f"\n  step frequency: {metrics['step_frequency']}" if "step_frequency" in metrics else ""))
 
 
-@hydra.main(config_path="../conf", config_name="config", version_base=None)
+@hydra.main(config_path="pkg://quadsbs.conf", config_name="config", version_base=None)
 def main(dict_cfg: DictConfig) -> None:
     try:
         cfg = to_config(dict_cfg)

@@ -1,0 +1,70 @@
+"""quadsbs installs and runs without the checkout: the wheel carries the configs, the console commands work."""
+
+import json
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+
+
+def test_the_package_list_names_every_package():
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "quadsbs").rglob("*.py")}
+    assert listed == found | {"quadsbs.conf"}
+
+
+@pytest.mark.parametrize("command", ["quadsbs-run", "quadsbs-evaluate"])
+def test_the_console_commands_find_the_configs_outside_the_checkout(tmp_path, command):
+    run = subprocess.run([str(BIN / command), "robot=go2", "--cfg", "job"], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "name: go2" in run.stdout
+
+
+def test_the_bench_command_runs():
+    run = subprocess.run([str(BIN / "quadsbs-bench"), "--help"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and "--controllers" in run.stdout
+
+
+@pytest.mark.slow
+def test_a_wheel_installs_into_a_fresh_venv_and_runs_an_episode_outside_the_checkout(tmp_path):
+    """Build the wheel, install it (torch pinned first, as the README says) and run 1 s from elsewhere."""
+    if shutil.which("git") is None:
+        pytest.skip("git is needed to copy the tracked files")
+
+    def check(*args: str, cwd: Path = tmp_path) -> str:
+        run = subprocess.run(list(args), cwd=cwd, capture_output=True, text=True, timeout=900)
+        assert run.returncode == 0, f"{' '.join(args)}:\n{run.stdout[-3000:]}\n{run.stderr[-3000:]}"
+        return run.stdout
+
+    # From a copy of the files git would commit: nothing built or cached in the checkout gets in, and the
+    # build leaves nothing there.
+    source = tmp_path / "source"
+    source.mkdir()
+    files = check("git", "ls-files", "-z", "--cached", "--others", "--exclude-standard", cwd=ROOT).split("\0")
+    for name in filter(None, files):
+        if (ROOT / name).is_file():
+            (source / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, source / name)
+    check(sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", str(tmp_path / "dist"),
+          str(source))
+    wheel = next((tmp_path / "dist").glob("quadsbs-*.whl"))
+    venv = tmp_path / "venv"
+    check(sys.executable, "-m", "venv", str(venv))
+    pip = str(venv / "bin" / "pip")
+    check(pip, "install", "--quiet", "torch==2.13.0")
+    check(pip, "install", "--quiet", str(wheel))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    location = check(str(venv / "bin" / "python"), "-c", "import quadsbs; print(quadsbs.__file__)", cwd=elsewhere)
+    assert Path(location.strip()).is_relative_to(venv)
+    check(str(venv / "bin" / "quadsbs-run"), "robot=go2", "duration=1", "plots=false", "hydra.run.dir=out",
+          cwd=elsewhere)
+    metrics = json.loads((elsewhere / "out" / "metrics.json").read_text())
+    assert metrics["fell"] is False and metrics["sim_time"] > 0.99
