@@ -9,11 +9,13 @@ config is turned into objects by :func:`to_config`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import torch
 from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from quadsbs.gait import GaitConfig
 from quadsbs.mpc.config import PredictiveConfig
@@ -21,7 +23,7 @@ from quadsbs.mpc.registry import CONTROLLERS, controller_entry
 from quadsbs.robots.config import RobotConfig
 from quadsbs.sim.disturbances import ScenarioConfig
 from quadsbs.state import VelocityCommand
-from quadsbs.validation import finite, require
+from quadsbs.validation import ConfigError, finite, require
 
 # conf/ of the checkout, installed as this package (pyproject.toml), so a wheel has it too.
 CONF_MODULE = "quadsbs.conf"
@@ -103,13 +105,28 @@ def to_config(cfg: DictConfig | Config) -> Config:
     return obj
 
 
-def load_config(overrides: list[str] | None = None) -> Config:
-    """Compose ``conf/config.yaml`` with command-line style overrides (tests, notebooks, quadsbs.evaluate)."""
+GROUPS = ("robot", "gait", "controller", "scenario")
+
+
+def load_config(overrides: list[str] | None = None, settings: Mapping[str, Any] | None = None) -> Config:
+    """Compose ``conf/config.yaml`` with command-line style overrides (tests, notebooks, quadsbs.evaluate).
+
+    ``settings`` maps dotted keys to Python values (``{"controller.num_samples": 1000}``), set after the
+    overrides and checked by the same schemas: an unknown key or a wrong type raises ConfigError naming it.
+    """
     from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
     register_configs()
     if GlobalHydra.instance().is_initialized():  # inside a Hydra app (quadsbs.evaluate): its search path
-        return to_config(compose(config_name="config", overrides=list(overrides or [])))
-    with initialize_config_module(config_module=CONF_MODULE, version_base=None):
-        return to_config(compose(config_name="config", overrides=list(overrides or [])))
+        composed = compose(config_name="config", overrides=list(overrides or []))
+    else:
+        with initialize_config_module(config_module=CONF_MODULE, version_base=None):
+            composed = compose(config_name="config", overrides=list(overrides or []))
+    for key, value in (settings or {}).items():
+        require(key not in GROUPS, key, f"is a config group: choose it with the override '{key}=NAME'", value)
+        try:
+            OmegaConf.update(composed, key, value, merge=True)
+        except OmegaConfBaseException as error:
+            raise ConfigError(f"{key}: {str(error).splitlines()[0]}") from None
+    return to_config(composed)

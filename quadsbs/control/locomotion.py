@@ -9,26 +9,27 @@ A bad sample (a non-finite value, a zero quaternion, a non-finite time or comman
 into anything: the stance legs hold the last forces and the next good sample carries on. Time that
 goes back, or jumps ahead by more than ``RESYNC_GAP`` MPC periods, restarts the clock there.
 
-Example::
+Example (the state contract: docs/integration.md)::
 
-    from quadsbs import LocomotionController, RobotState, VelocityCommand, load_config, load_robot
+    from quadsbs import LocomotionController, RobotState, VelocityCommand
 
-    cfg = load_config(["robot=aliengo", "controller=convex_mpc"])
-    robot = load_robot(cfg.robot)
-    controller = LocomotionController.from_config(cfg, robot)
+    controller = LocomotionController.create(robot="aliengo", controller="convex_mpc", sim_dt=0.002)
     torques = controller.compute_torques(state, VelocityCommand(vx=0.5), time=t)  # state: a RobotState
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from time import perf_counter
+from typing import Any
 
 import numpy as np
 
-from quadsbs.config import Config
+from quadsbs.config import Config, load_config
 from quadsbs.control.reference import VelocityReference, rigid_body_state
 from quadsbs.control.scheduling import SolveScheduler
 from quadsbs.gait import GaitConfig, GaitSchedule
@@ -37,9 +38,11 @@ from quadsbs.legs.controller import LegController
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
-from quadsbs.robots.description import RobotModel
+from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.robots.kinematics import LegDynamics
 from quadsbs.state import RobotState, VelocityCommand
+
+log = logging.getLogger("quadsbs")
 
 
 @dataclass
@@ -48,6 +51,8 @@ class ControlTick:
 
     contact: np.ndarray = field(default_factory=lambda: np.ones(4, dtype=bool))
     forces: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # acting on the stance legs (world)
+    foot_positions: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # measured (world)
+    footholds: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # touch-down targets (world)
     mpc: MPCSolution | None = None  # set on the calls where the MPC was solved
     torque_fallback: bool = False
     step_frequency: float = 0.0  # [Hz] of the gait after this call
@@ -76,7 +81,38 @@ class LocomotionController:
         self.reset()
 
     @classmethod
+    def create(cls, robot: str = "aliengo", controller: str = "convex_mpc", sim_dt: float = 0.002, gait: str = "trot",
+               overrides: Sequence[str] = (), warm_up: bool = True, **settings: Any) -> LocomotionController:
+        """The controller for a simulator or a robot, in one call.
+
+        ``robot``, ``controller`` and ``gait`` name configs (``conf/robot``, ``conf/controller``,
+        ``conf/gait``); ``sim_dt`` is the period at which you call :meth:`compute_torques` [s] (your
+        plant's control period; the MPC rate must divide its rate). Further settings as Hydra overrides
+        (``overrides=["controller.num_samples=1000"]``) or as dotted keys with Python values
+        (``**{"controller.num_samples": 1000, "robot.passive_joint_compensation": False, "seed": 3}``),
+        checked by the same config classes as the command line: a typo, a wrong type or an impossible
+        value raises naming the field, an unknown name lists the configs there are.
+
+        ``warm_up`` runs (and forgets) one tick at the nominal stance, where a sampling controller with
+        ``controller.compile=true`` compiles (15-130 s, cached on disk afterwards), so that the first
+        :meth:`compute_torques` of your loop does not stall.
+        """
+        cfg = load_config([f"robot={robot}", f"controller={controller}", f"gait={gait}", *overrides],
+                          {"sim_dt": sim_dt, **settings})
+        built = cls.from_config(cfg, load_robot(cfg.robot))
+        if warm_up:
+            compiles = getattr(cfg.controller, "compile", False)
+            if compiles:
+                log.info("warming up %s: its first solve compiles (15-130 s, cached on disk after)", controller)
+            seconds = built.warm_up()
+            if compiles:
+                log.info("warm-up took %.1f s", seconds)
+        return built
+
+    @classmethod
     def from_config(cls, cfg: Config, robot: RobotModel) -> LocomotionController:
+        """From a composed config (``quadsbs.config.load_config``; its scenario, command and duration are not
+        used) and the robot it names; see :meth:`create` for the short way."""
         c = cfg.controller
         mpc = make_predictive_controller(c, robot.mass, robot.inertia(c.inertia), device=cfg.device, dtype=cfg.dtype,
                                          seed=cfg.seed)
@@ -100,14 +136,14 @@ class LocomotionController:
         self.mpc.start_episode(seed)
         self.last = ControlTick(step_frequency=self.gait.step_frequency)
 
-    def warm_up(self, state: RobotState, command: VelocityCommand) -> float:
-        """Run one tick and forget it; returns its wall time [s].
+    def warm_up(self, state: RobotState | None = None, command: VelocityCommand | None = None) -> float:
+        """Run one tick and forget it; returns its wall time [s]. By default at the nominal stance, at rest.
 
-        With ``controller.compile=true`` the first solve compiles (seconds); a robot does that before
+        With ``controller.compile=true`` the first solve compiles (15-130 s); a robot does that before
         it is switched on, so an episode calls this before its clock and its latency model start.
         """
         start = perf_counter()
-        self.compute_torques(state, command, 0.0)
+        self.compute_torques(state or self.robot.nominal_state(), command or VelocityCommand(), 0.0)
         self.reset()
         return perf_counter() - start
 
@@ -152,7 +188,8 @@ class LocomotionController:
         if self.observer is not None:
             self.observer.apply(self.legs.applied_forces(legs, contact, torques), legs.foot_positions, body.position)
         self._legs = legs
-        self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0), mpc=solution,
+        self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0),
+                                foot_positions=legs.foot_positions, footholds=targets, mpc=solution,
                                 torque_fallback=torque_fallback, step_frequency=gait.step_frequency,
                                 mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
                                 overruns=self.scheduler.overruns, wrench_estimate=wrench,

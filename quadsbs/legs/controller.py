@@ -23,6 +23,9 @@ class LegController:
         self.robot = robot
         self.kinematics = LegKinematics(robot)
         self.limits = robot.torque_limits * robot.config.torque_limit_scale
+        compensate = robot.config.passive_joint_compensation
+        self.joint_damping = robot.joint_damping if compensate else np.zeros(12)
+        self.joint_friction = robot.joint_friction if compensate else np.zeros(12)
         self.reset()
 
     def reset(self) -> None:
@@ -63,9 +66,10 @@ class LegController:
                 legs.jacobians[swing], legs.mass_matrices[swing], legs.nonlinear_torques[swing],
                 legs.foot_positions[swing], legs.foot_velocities[swing], legs.foot_bias_accelerations[swing],
                 position, velocity, acceleration, cfg.swing_kp, cfg.swing_kd)
-        # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity).
+        # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity), unless
+        # robot.passive_joint_compensation is off.
         qd = joint_velocities
-        self._compensation = robot.joint_damping * qd + robot.joint_friction * np.tanh(qd / 0.05)
+        self._compensation = self.joint_damping * qd + self.joint_friction * np.tanh(qd / 0.05)
         torques = torques.reshape(-1) + self._compensation
         fell_back = not np.all(np.isfinite(torques))
         if fell_back:

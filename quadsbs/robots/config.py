@@ -27,6 +27,10 @@ class RobotConfig:
     swing_kd: float = 10.0  # Cartesian swing PD damping [N s/m]
     capture_offset_max: float = 0.05  # [m] bound of the foothold's capture term sqrt(z / g) (v - v_ref)
     torque_limit_scale: float = 0.9  # the controller commands at most this share of each motor's range
+    # Add the description's passive joint damping and dry friction (MJCF damping, frictionloss) to the torques:
+    # right for a plant that has them (our MuJoCo world); false where the joints differ (another simulator or
+    # a robot, whose motor drivers may compensate friction themselves), or the legs get torque they do not need.
+    passive_joint_compensation: bool = True
 
     def __post_init__(self) -> None:
         require(self.source in ROBOT_SOURCES, "robot.source", f"must be one of {ROBOT_SOURCES}", self.source)

@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from quadsbs.constants import GRAVITY
 from quadsbs.robots.config import RobotConfig
+from quadsbs.state import RobotState
 
 # MuJoCo reads these mesh formats; collision meshes in others (hyq's .dae) are dropped.
 _MUJOCO_MESH_SUFFIXES = (".stl", ".obj", ".msh")
@@ -67,6 +68,11 @@ class RobotModel:
     @property
     def weight(self) -> float:
         return self.mass * GRAVITY
+
+    def nominal_state(self) -> RobotState:
+        """Standing at rest in the nominal stance, the base ``nominal_height`` above the world origin."""
+        return RobotState(np.array([0.0, 0.0, self.nominal_height]), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3),
+                          np.zeros(3), self.stance_joint_positions.copy(), np.zeros(12))
 
 
 def _urdf_text_for_mujoco(path: Path, robots_dir: Path) -> str:
