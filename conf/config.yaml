@@ -14,6 +14,7 @@ dtype: float32
 sim_dt: 0.002
 plots: true
 render: false
+viewer: false  # true: MuJoCo's viewer, live; arrows vx / vy, page up / down yaw rate, end stop
 command:
   vx: 0.5
   vy: 0.0

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadsbs.experiments.progress import progress_bar
 from quadsbs.files import write_json
 
 
@@ -132,27 +133,30 @@ def main(argv: list[str] | None = None) -> None:
     print(header)
     print("-" * len(header))
     eager: dict[tuple, float] = {}
-    for i, (controller, device, samples, horizon, path) in enumerate(cases, 1):
-        run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
-                              str(args.warmup), "--one", controller, device, str(samples), str(horizon), path],
-                             capture_output=True, text=True)
-        if run.returncode != 0:
-            print(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} {path} failed:\n"
-                  f"{run.stderr[-2000:]}")
-            continue
-        row = json.loads(run.stdout.strip().splitlines()[-1])
-        key = (controller, device, samples, horizon)
-        if path == "eager":
-            eager[key] = row["median_ms"]
-        row["speedup_vs_eager"] = eager[key] / row["median_ms"] if key in eager else None
-        rows.append(row)
-        k = "-" if row["num_samples"] is None else f"{row['num_samples']:,}"
-        ratio = "-" if row["speedup_vs_eager"] is None else f"{row['speedup_vs_eager']:.2f}x"
-        print(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {row['median_ms']:>10.2f} "
-              f"{row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} {row['first_tick_s']:>10.1f}",
-              flush=True)
-        # Rewritten after every case: an interrupted benchmark keeps what it measured.
-        write_json(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "results": rows})
+    with progress_bar(len(cases), description="cases", unit="case") as bar:
+        for i, (controller, device, samples, horizon, path) in enumerate(cases, 1):
+            bar.set_postfix_str(f"{controller} {device} K={samples} N={horizon} {path}")
+            run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
+                                  str(args.warmup), "--one", controller, device, str(samples), str(horizon), path],
+                                 capture_output=True, text=True)
+            if run.returncode != 0:
+                bar.write(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} {path} failed:\n"
+                          f"{run.stderr[-2000:]}")
+                bar.update()
+                continue
+            row = json.loads(run.stdout.strip().splitlines()[-1])
+            key = (controller, device, samples, horizon)
+            if path == "eager":
+                eager[key] = row["median_ms"]
+            row["speedup_vs_eager"] = eager[key] / row["median_ms"] if key in eager else None
+            rows.append(row)
+            k = "-" if row["num_samples"] is None else f"{row['num_samples']:,}"
+            ratio = "-" if row["speedup_vs_eager"] is None else f"{row['speedup_vs_eager']:.2f}x"
+            bar.write(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {row['median_ms']:>10.2f} "
+                      f"{row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} {row['first_tick_s']:>10.1f}")
+            # Rewritten after every case: an interrupted benchmark keeps what it measured.
+            write_json(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "results": rows})
+            bar.update()
     failures = len(cases) - len(rows)
     if not rows:
         raise SystemExit(f"all {failures} cases failed: nothing written")

@@ -43,6 +43,7 @@ class Config:
     sim_dt: float = 0.002  # MuJoCo step and torque-control period [s]
     plots: bool = True
     render: bool = False  # quadsbs.run: an MP4 of the episode (MuJoCo offscreen renderer, EGL when headless)
+    viewer: bool = False  # quadsbs.run: MuJoCo's interactive viewer, real time, command from the keyboard
 
     def __post_init__(self) -> None:
         require(isinstance(self.controller, PredictiveConfig), "controller", "must be a controller config",

@@ -35,6 +35,7 @@ from quadsbs.config import Config, EvaluationConfig, load_config, register_confi
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.experiments.episode import episode_file, run_episode
 from quadsbs.experiments.metrics import episode_metrics, wilson_interval
+from quadsbs.experiments.progress import progress_bar
 from quadsbs.files import write_json, write_npz, write_text
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.validation import ConfigError
@@ -113,8 +114,8 @@ def controller_configs(evaluation: EvaluationConfig, overrides: list[str]) -> di
 
 
 def _config_yaml(cfg: Config) -> str:
-    """What must match for episodes to be comparable (plots and videos do not change an episode)."""
-    return OmegaConf.to_yaml(OmegaConf.structured(dataclasses.replace(cfg, plots=True, render=False)))
+    """What must match for episodes to be comparable (plots, videos and the viewer do not change an episode)."""
+    return OmegaConf.to_yaml(OmegaConf.structured(dataclasses.replace(cfg, plots=True, render=False, viewer=False)))
 
 
 def check_folder(out_dir: Path, configs: dict[str, Config]) -> None:
@@ -324,15 +325,30 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
 
 def _consume(results: Iterable[EpisodeRow], rows: dict[tuple[str, int], EpisodeRow], write: Callable[[], object],
              done: int, total: int, start: float) -> None:
-    """Log each finished episode and rewrite the tables with it."""
-    for row in results:
-        done += 1
-        rows[(row.controller, row.seed)] = row
-        status = "ok" if row.success else f"FELL at {row.fall_time:.2f} s"
-        log.info("[%d/%d] %s seed %d: %s, mean cost %.3f, |vx err| %.3f (%.0f s elapsed)", done, total,
-                 row.controller, row.seed, status, row.mean_cost or float("nan"), row.mean_abs_vx_error,
-                 time.perf_counter() - start)
-        write()
+    """Log each finished episode and rewrite the tables with it; on a terminal, a progress bar with the
+    successes so far of each controller and the time left."""
+    with progress_bar(total, done, "episodes", unit="episode") as bar:
+        bar.set_postfix_str(_successes(rows))
+        for row in results:
+            done += 1
+            rows[(row.controller, row.seed)] = row
+            status = "ok" if row.success else f"FELL at {row.fall_time:.2f} s"
+            log.info("[%d/%d] %s seed %d: %s, mean cost %.3f, |vx err| %.3f (%.0f s elapsed)", done, total,
+                     row.controller, row.seed, status, row.mean_cost or float("nan"), row.mean_abs_vx_error,
+                     time.perf_counter() - start)
+            write()
+            bar.set_postfix_str(_successes(rows), refresh=False)
+            bar.update()
+
+
+def _successes(rows: dict[tuple[str, int], EpisodeRow]) -> str:
+    """'convex_mpc 3/4 ok, naive 1/4 ok': successes of the finished episodes, by controller."""
+    counts: dict[str, list[int]] = {}
+    for row in rows.values():
+        count = counts.setdefault(row.controller, [0, 0])
+        count[0] += bool(row.success)
+        count[1] += 1
+    return ", ".join(f"{name} {ok}/{n} ok" for name, (ok, n) in counts.items())
 
 
 @hydra.main(config_path="pkg://quadsbs.conf", config_name="evaluate", version_base=None)

@@ -56,7 +56,9 @@ def main(dict_cfg: DictConfig) -> None:
              robot.name, cfg.gait.name, cfg.controller.name, cfg.scenario.name,
              cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate, cfg.duration)
     result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration),
-                         video=out_dir / "episode.mp4" if cfg.render else None)
+                         video=out_dir / "episode.mp4" if cfg.render else None, viewer=cfg.viewer)
+    if cfg.viewer:
+        log.info("viewer: %d frames drawn", result.viewer_frames)
     metrics = episode_metrics(result, cfg, robot.nominal_height)
     write_npz(out_dir / "timeseries.npz", **result.log.arrays())
     write_json(out_dir / "metrics.json", metrics)

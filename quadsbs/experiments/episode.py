@@ -51,6 +51,7 @@ class EpisodeResult:
     rejected_samples: int = 0  # controller calls with a bad state sample, answered with held forces
     time_resyncs: int = 0  # controller calls whose time went back or jumped ahead
     warm_up_time: float = 0.0  # [s] the untimed first tick (torch.compile compiles there)
+    viewer_frames: int = 0  # frames the live viewer drew
 
 
 _NO_ESTIMATE = np.full(6, np.nan)
@@ -62,8 +63,12 @@ def episode_file(out_dir: Path, controller: str, seed: int, suffix: str = ".json
 
 
 def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable[[float], None] | None = None,
-                controller: LocomotionController | None = None, video: Path | None = None) -> EpisodeResult:
+                controller: LocomotionController | None = None, video: Path | None = None,
+                viewer: bool = False) -> EpisodeResult:
     """Simulate ``cfg.duration`` seconds (or until termination) and log it; ``video``: write an MP4 there.
+
+    ``viewer``: show it live in MuJoCo's viewer, in real time, the command taken from its keyboard
+    (``quadsbs.sim.viewer``); closing the window ends the episode.
 
     A ``controller`` built from the same config may be passed in to be reused (an evaluation does
     that, so torch.compile compiles once): it is reset and reseeded with ``cfg.seed``.
@@ -87,9 +92,18 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         from quadsbs.sim.video import VideoRecorder
 
         recorder = VideoRecorder(world.model, world.base_body, video)
+    live = None
+    if viewer:
+        from quadsbs.sim.viewer import LiveViewer
+
+        live = LiveViewer(world.model, world.data, command, world.base_body)
     start = wall.perf_counter()
     for step in range(steps):
         t = step * cfg.sim_dt
+        if live is not None:
+            if not live.is_running():
+                break
+            command = live.command
         state = world.state()
         torques = controller.compute_torques(state, command, t)
         world.wrench = disturbance.wrench(t)
@@ -118,13 +132,17 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         world.step(torques)
         if recorder is not None:
             recorder.capture(world.data)
+        if live is not None:
+            live.frame(world.time, info.foot_positions, info.forces, info.contact, info.footholds)
         fall_reason = world.termination()
         if fall_reason is not None:
             break
     if recorder is not None:
         recorder.close()
+    if live is not None:
+        live.close()
     info = controller.last
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, mpc_fallbacks=info.mpc_fallbacks,
                          torque_fallbacks=info.torque_fallbacks, wall_time=wall.perf_counter() - start,
                          overruns=info.overruns, warm_up_time=warm_up_time, rejected_samples=info.rejected_samples,
-                         time_resyncs=info.time_resyncs)
+                         time_resyncs=info.time_resyncs, viewer_frames=0 if live is None else live.frames)
