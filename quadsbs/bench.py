@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadsbs.experiments.progress import progress_bar
 from quadsbs.files import write_json
 
 
@@ -200,30 +201,34 @@ def run_cases(cases: list[tuple], args: argparse.Namespace) -> list[dict]:
     print("-" * len(header))
     threads = [] if args.threads is None else ["--threads", str(args.threads)]
     eager: dict[tuple, float] = {}
-    for i, (controller, device, samples, horizon, path) in enumerate(cases, 1):
-        run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
-                              str(args.warmup), *threads, "--one", controller, device, str(samples), str(horizon),
-                              path], capture_output=True, text=True)
-        if run.returncode != 0:
-            print(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} {path} failed:\n"
-                  f"{run.stderr[-2000:]}")
-            continue
-        row = json.loads(run.stdout.strip().splitlines()[-1])
-        row["load"] = args.load
-        key = (controller, device, samples, horizon)
-        if path == "eager":
-            eager[key] = row["median_ms"]
-        row["speedup_vs_eager"] = eager[key] / row["median_ms"] if key in eager else None
-        rows.append(row)
-        k = "-" if row["num_samples"] is None else f"{row['num_samples']:,}"
-        ratio = "-" if row["speedup_vs_eager"] is None else f"{row['speedup_vs_eager']:.2f}x"
-        load = "busy" if args.load else "-"
-        print(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {row['threads']:>7} {load:<5} "
-              f"{row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} "
-              f"{row['first_tick_s']:>10.1f}", flush=True)
-        # Rewritten after every case: an interrupted benchmark keeps what it measured.
-        write_json(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "load": args.load,
-                              "threads": args.threads, "results": rows})
+    with progress_bar(len(cases), description="cases", unit="case") as bar:
+        for i, (controller, device, samples, horizon, path) in enumerate(cases, 1):
+            bar.set_postfix_str(f"{controller} {device} K={samples} N={horizon} {path}")
+            run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
+                                  str(args.warmup), *threads, "--one", controller, device, str(samples), str(horizon),
+                                  path], capture_output=True, text=True)
+            if run.returncode != 0:
+                bar.write(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} {path} failed:\n"
+                          f"{run.stderr[-2000:]}")
+                bar.update()
+                continue
+            row = json.loads(run.stdout.strip().splitlines()[-1])
+            row["load"] = args.load
+            key = (controller, device, samples, horizon)
+            if path == "eager":
+                eager[key] = row["median_ms"]
+            row["speedup_vs_eager"] = eager[key] / row["median_ms"] if key in eager else None
+            rows.append(row)
+            k = "-" if row["num_samples"] is None else f"{row['num_samples']:,}"
+            ratio = "-" if row["speedup_vs_eager"] is None else f"{row['speedup_vs_eager']:.2f}x"
+            load = "busy" if args.load else "-"
+            bar.write(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {row['threads']:>7} {load:<5} "
+                      f"{row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} "
+                      f"{row['first_tick_s']:>10.1f}")
+            # Rewritten after every case: an interrupted benchmark keeps what it measured.
+            write_json(args.out, {"machine": machine(), "ticks": args.ticks, "warmup": args.warmup, "load": args.load,
+                                  "threads": args.threads, "results": rows})
+            bar.update()
     return rows
 
 
