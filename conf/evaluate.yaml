@@ -1,12 +1,13 @@
 # python -m quadsbs.evaluate scenario=random_wrench_20 controllers=[convex_mpc,naive,naive_adaptive] episodes=50
 # The same robot, gait, scenario and command as quadsbs.run; `controllers` lists controller configs
-# (conf/controller/*.yaml), each run on the same episode seeds. `controller.*` overrides apply to all.
+# (conf/controller/*.yaml), each run on the same episode seeds. A `controller.*` override applies to every
+# listed controller that has the setting; `controller` itself is a stand-in holding any controller's keys.
 defaults:
   - quadsbs_evaluation_schema
   - _self_
   - robot: aliengo
   - gait: trot
-  - controller: convex_mpc  # a stand-in: each entry of `controllers` replaces it
+  - /schema/evaluation/any_controller@controller
   - scenario: random_wrench_20
 
 duration: 10.0

@@ -9,8 +9,11 @@ config is turned into objects by :func:`to_config`.
 
 from __future__ import annotations
 
+import dataclasses
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cache
 from typing import Any
 
 import torch
@@ -46,21 +49,27 @@ class Config:
     viewer: bool = False  # quadsbs.run: MuJoCo's interactive viewer, real time, command from the keyboard
 
     def __post_init__(self) -> None:
-        require(isinstance(self.controller, PredictiveConfig), "controller", "must be a controller config",
-                self.controller)
-        entry = controller_entry(self.controller.name)
-        require(type(self.controller) is entry.config, "controller.name",
-                f"names {entry.config.__name__}, not this {type(self.controller).__name__}", self.controller.name)
+        self._check_run()
+        self._check_controller()
+
+    def _check_run(self) -> None:
         require(finite(self.sim_dt) and self.sim_dt > 0, "sim_dt", "must be positive and finite", self.sim_dt)
-        period = 1.0 / self.controller.frequency
-        require(finite(self.duration) and self.duration >= period, "duration",
-                f"must be finite and at least one MPC period ({period:g} s)", self.duration)
         require(0 <= self.seed < 2**32, "seed", "must be in [0, 2**32) (larger seeds wrap)", self.seed)
         require(self.dtype in ("float32", "float64"), "dtype", "must be float32 or float64", self.dtype)
         require(self.device == "cpu" or self.device.startswith("cuda"), "device", "must be cpu or cuda[:N]",
                 self.device)
         if self.device.startswith("cuda"):
             require(torch.cuda.is_available(), "device", "is cuda, but torch finds no CUDA device", self.device)
+
+    def _check_controller(self) -> None:
+        require(isinstance(self.controller, PredictiveConfig), "controller", "must be a controller config",
+                self.controller)
+        entry = controller_entry(self.controller.name)
+        require(type(self.controller) is entry.config, "controller.name",
+                f"names {entry.config.__name__}, not this {type(self.controller).__name__}", self.controller.name)
+        period = 1.0 / self.controller.frequency
+        require(finite(self.duration) and self.duration >= period, "duration",
+                f"must be finite and at least one MPC period ({period:g} s)", self.duration)
         ratio = 1.0 / (self.controller.frequency * self.sim_dt)
         require(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "controller.frequency",
                 f"must divide the simulation rate 1/sim_dt = {1 / self.sim_dt:g} Hz", self.controller.frequency)
@@ -68,14 +77,18 @@ class Config:
 
 @dataclass
 class EvaluationConfig(Config):
-    """``python -m quadsbs.evaluate``: ``episodes`` seeded episodes of each of ``controllers``."""
+    """``python -m quadsbs.evaluate``: ``episodes`` seeded episodes of each of ``controllers``.
+
+    Its ``controller`` is the stand-in :func:`any_controller_schema`, which holds the ``controller.*``
+    overrides of the command line; each listed controller's own config is checked when it is built.
+    """
 
     episodes: int = 50
     controllers: list[str] = field(default_factory=lambda: ["convex_mpc", "naive", "naive_adaptive"])
     workers: int = 1  # episodes run in parallel processes; torch threads are shared out between them
 
     def __post_init__(self) -> None:
-        super().__post_init__()
+        self._check_run()
         require(self.episodes > 0, "episodes", "must be positive", self.episodes)
         require(self.seed + self.episodes <= 2**32, "episodes", "must keep the seeds seed + i below 2**32",
                 self.episodes)
@@ -83,6 +96,23 @@ class EvaluationConfig(Config):
         require(len(set(self.controllers)) == len(self.controllers), "controllers", "must not repeat",
                 self.controllers)
         require(self.workers > 0, "workers", "must be positive", self.workers)
+
+
+@cache
+def any_controller_schema() -> type:
+    """A dataclass with every setting of every registered controller (the first one's default where two
+    share a name): an evaluation's stand-in controller, so that its command line may carry the keys of any
+    of its controllers (``controller.frequency_switch`` of a sampling one beside a convex MPC, say)."""
+    fields, seen = [], set()
+    for entry in CONTROLLERS.values():
+        hints = typing.get_type_hints(entry.config)
+        for f in dataclasses.fields(entry.config):
+            if f.name not in seen:
+                seen.add(f.name)
+                default = (dataclasses.field(default=f.default) if f.default is not dataclasses.MISSING
+                           else dataclasses.field(default_factory=f.default_factory))
+                fields.append((f.name, hints[f.name], default))
+    return dataclasses.make_dataclass("AnyControllerConfig", fields)
 
 
 def register_configs() -> None:
@@ -95,6 +125,7 @@ def register_configs() -> None:
     cs.store(name="quadsbs_evaluation_schema", node=EvaluationConfig)
     for name, entry in CONTROLLERS.items():
         cs.store(group="schema/controller", name=name, node=entry.config)
+    cs.store(group="schema/evaluation", name="any_controller", node=any_controller_schema())
 
 
 def to_config(cfg: DictConfig | Config) -> Config:

@@ -187,6 +187,20 @@ def test_a_refused_evaluation_leaves_the_folders_hydra_record_as_it_was(tmp_path
     assert (tmp_path / ".hydra" / "config.yaml").read_text() == record
 
 
+def test_the_command_line_takes_a_setting_only_some_listed_controllers_have(tmp_path):
+    """The evaluation's stand-in controller holds every controller's keys, so Hydra composes them; each
+    listed controller then takes the ones it has."""
+    run = subprocess.run([sys.executable, "-m", "quadsbs.evaluate", "controllers=[convex_mpc,naive]",
+                          "controller.num_samples=64", "controller.compile=false",
+                          "controller.frequency_switch=immediate", "episodes=1", "duration=0.1", "plots=false",
+                          f"hydra.run.dir={tmp_path}"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    naive = (tmp_path / "configs" / "naive.yaml").read_text()
+    assert "num_samples: 64" in naive and "frequency_switch: immediate" in naive
+    assert "num_samples" not in (tmp_path / "configs" / "convex_mpc.yaml").read_text()
+
+
 def test_bad_evaluation_settings_are_refused(tmp_path, config):
     with pytest.raises(ConfigError, match="episodes"):
         _evaluation(tmp_path, config, 0)
