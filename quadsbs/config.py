@@ -116,8 +116,9 @@ def any_controller_schema() -> type:
 
 
 def register_configs() -> None:
-    """Register the schemas with Hydra's ConfigStore: ``conf/config.yaml`` names ``quadsbs_schema``, and
-    each ``conf/controller/*.yaml`` its controller's ``/schema/controller/<name>``."""
+    """Register the schemas with Hydra's ConfigStore: ``conf/config.yaml`` names ``quadsbs_schema``, each
+    ``conf/controller/*.yaml`` its controller's ``/schema/controller/<name>``, and ``conf/evaluate.yaml``
+    the stand-in ``/schema/evaluation/any_controller``."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()

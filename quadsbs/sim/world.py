@@ -7,6 +7,7 @@ import numpy as np
 
 from quadsbs.geometry import euler_zyx
 from quadsbs.robots.description import RobotModel
+from quadsbs.sim.disturbances import TERMINATIONS
 from quadsbs.state import RobotState
 
 # MuJoCo's checks that reset the data when the state or acceleration diverges ("simulation is unstable").
@@ -24,8 +25,8 @@ class World:
 
     def __init__(self, robot: RobotModel, timestep: float = 0.002, friction: float = 1.0,
                  termination: str = "fall"):
-        if termination not in ("fall", "ground_contact"):
-            raise ValueError(f"termination must be 'fall' or 'ground_contact', got {termination!r}")
+        if termination not in TERMINATIONS:
+            raise ValueError(f"termination must be one of {TERMINATIONS}, got {termination!r}")
         self.robot = robot
         self._falls_on_pose = termination == "fall"
         spec = robot.mujoco_spec()
