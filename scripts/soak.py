@@ -48,9 +48,8 @@ def soak(controller: str, minutes: float, samples: int, threads: int) -> dict:
 
     torch.set_num_threads(threads)
     overrides = [f"controller={controller}", "scenario=flat", "command.vx=0.5", f"duration={minutes * 60.0}"]
-    if controller != "convex_mpc" and not controller.startswith("convex"):
-        overrides.append(f"controller.num_samples={samples}")
-    cfg = load_config(overrides)
+    sampling = hasattr(load_config(overrides).controller, "num_samples")
+    cfg = load_config(overrides + [f"controller.num_samples={samples}"] if sampling else overrides)
     robot = load_robot(cfg.robot)
     world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction)
     locomotion = LocomotionController.from_config(cfg, robot)
@@ -79,11 +78,11 @@ def soak(controller: str, minutes: float, samples: int, threads: int) -> dict:
     wall = time.perf_counter() - start
     after_first_minute = next((mb for t, mb in memory if t >= 60.0), memory[-1][1])
     medians = [1e3 * float(np.median(m)) for m in solve_times if m]
-    growth = memory[-1][1] - after_first_minute
     return {
-        "controller": controller, "samples": samples if "convex" not in controller else None, "threads": threads,
+        "controller": controller, "samples": samples if sampling else None, "threads": threads,
         "sim_time": world.time, "wall_time": wall, "real_time_factor": world.time / wall, "fall": fall,
-        "memory_mb": memory, "growth_after_first_minute_mb": growth,
+        "memory_mb": memory, "rss_after_first_minute_mb": after_first_minute,
+        "growth_after_first_minute_mb": memory[-1][1] - after_first_minute,
         "mpc_median_ms_per_minute": medians,
         "mpc_time_change": medians[-1] / medians[0] - 1.0 if len(medians) > 1 else 0.0,
     }
@@ -115,10 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n| controller | K | sim min | RSS at 1 min MB | RSS at end MB | growth MB | MPC median first / last "
           f"min ms | real-time factor | fall | passed |\n|{'---|' * 10}")
     for r in runs:
-        mb = dict(r["memory_mb"])
-        first = next((v for t, v in r["memory_mb"] if t >= 60.0), r["memory_mb"][-1][1])
-        print(f"| {r['controller']} | {r['samples'] or '-'} | {r['sim_time'] / 60:.1f} | {first:.0f} | "
-              f"{list(mb.values())[-1]:.0f} | {r['growth_after_first_minute_mb']:+.1f} | "
+        print(f"| {r['controller']} | {r['samples'] or '-'} | {r['sim_time'] / 60:.1f} | "
+              f"{r['rss_after_first_minute_mb']:.0f} | {r['memory_mb'][-1][1]:.0f} | "
+              f"{r['growth_after_first_minute_mb']:+.1f} | "
               f"{r['mpc_median_ms_per_minute'][0]:.2f} / {r['mpc_median_ms_per_minute'][-1]:.2f} | "
               f"{r['real_time_factor']:.2f} | {r['fall'] or 'no'} | {'yes' if r['passed'] else 'NO'} |")
     print(f"wrote {args.out}")

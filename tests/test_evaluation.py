@@ -56,7 +56,7 @@ def test_paper_protocol_wrenches_hold_2_to_6_s_back_to_back_without_vertical_for
                               random_wrench_hold=2.0, random_wrench_hold_max=6.0, random_torque_frame="body")
     disturbance = Disturbance(scenario, 7, 30.0)
     times = np.arange(0.0, 30.0, 0.002)
-    identity = np.eye(3)
+    identity = np.array([1.0, 0.0, 0.0, 0.0])
     a = np.array([disturbance.wrench(t, identity) for t in times])
     assert np.all(a[:, 2] == 0) and np.all(np.abs(a) <= 18.0)
     assert np.all(np.any(a != 0, axis=1))  # from the first step, no gap between wrenches
@@ -64,11 +64,11 @@ def test_paper_protocol_wrenches_hold_2_to_6_s_back_to_back_without_vertical_for
     holds = np.diff(np.concatenate([[0.0], changes]))
     assert len(holds) >= 4 and np.all(holds >= 2.0 - 0.003) and np.all(holds <= 6.0 + 0.003)
     # The torque is in the body frame: a base yawed by 90 deg turns a body x torque into a world y torque.
-    yawed = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    yawed = np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])
     body, world = disturbance.wrench(1.0, identity), disturbance.wrench(1.0, yawed)
     np.testing.assert_array_equal(world[:3], body[:3])
-    np.testing.assert_allclose(world[3:], yawed @ body[3:])
-    with pytest.raises(ValueError, match="base rotation"):
+    np.testing.assert_allclose(world[3:], [-body[4], body[3], body[5]], atol=1e-12)
+    with pytest.raises(ValueError, match="base orientation"):
         disturbance.wrench(1.0)
 
 

@@ -131,7 +131,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                 command = live.command
             state = world.state()
             torques = controller.compute_torques(state, command, t)
-            world.wrench = disturbance.wrench(t, rotation_from_quaternion(state.base_quaternion))
+            world.wrench = disturbance.wrench(t, state.base_quaternion)
             info = controller.last
             if info.mpc is not None:
                 yaw = euler_zyx(state.base_quaternion)

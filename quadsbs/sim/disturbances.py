@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from omegaconf import MISSING
 
+from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.validation import finite, require
 
 _STREAM = 0xD157  # keeps the disturbance stream apart from other uses of the episode seed
@@ -104,10 +105,10 @@ class Disturbance:
     def random_interval(self, index: int) -> tuple[float, float]:
         return float(self._starts[index]), float(self._ends[index])
 
-    def wrench(self, time: float, base_rotation: np.ndarray | None = None) -> np.ndarray:
+    def wrench(self, time: float, base_quaternion: np.ndarray | None = None) -> np.ndarray:
         """(6,) world-frame force and torque on the base at ``time`` [s].
 
-        ``base_rotation`` (3, 3) body to world is needed when the random torque is in the body frame.
+        ``base_quaternion`` (w, x, y, z) is needed when the random torque is in the body frame.
         """
         total = np.zeros(6)
         if self.push is not None and self.push[0] <= time < self.push[1]:
@@ -121,8 +122,8 @@ class Disturbance:
             if index < len(self.random_wrenches) and time < self._ends[index]:
                 random = self.random_wrenches[index]
                 if s.random_torque_frame == "body":
-                    if base_rotation is None:
-                        raise ValueError("a body-frame random torque needs the base rotation")
-                    random = np.concatenate([random[:3], base_rotation @ random[3:]])
+                    if base_quaternion is None:
+                        raise ValueError("a body-frame random torque needs the base orientation")
+                    random = np.concatenate([random[:3], rotation_from_quaternion(base_quaternion) @ random[3:]])
                 total += random
         return total
