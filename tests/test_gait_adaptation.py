@@ -153,3 +153,23 @@ def test_bad_switch_and_budget_settings_are_refused(config):
         config("controller=naive", "controller.frequency_switch=sometimes")
     with pytest.raises(ConfigError, match="controller.time_budget_ms"):
         config("controller=naive", "controller.time_budget_ms=-1")
+
+
+@pytest.mark.parametrize("compile", ["false", "true"])
+def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cost(config, robot_named, compile):
+    """Each stratum is scored under its frequency's contact sequence as a fixed gait: the same costs as the
+    per-sample contact sequences and frequency costs."""
+    from tests.test_sampling import make, problem
+
+    cfg = config("controller=naive_adaptive", "controller.num_samples=300", f"controller.compile={compile}")
+    robot = robot_named("aliengo")
+    mpc = make(cfg, robot, seed=3)
+    p = problem(robot, cfg)
+    p.schedule = ContactSchedule(np.array([0.6, 0.1, 0.1, 0.6]), 1.3, 0.65)  # legs switch at different steps per f
+    batch = mpc.batch(p)
+    samples, frequencies = mpc.sample(mpc.noise.next_key())
+    strata = mpc.stratum_batches(batch)
+    assert [s.contact.shape for s in strata] == [(cfg.controller.horizon, 4)] * 3
+    assert not all(torch.equal(strata[0].contact, s.contact) for s in strata[1:])
+    per_sample = mpc.kernel.score(samples, frequencies, batch)
+    torch.testing.assert_close(mpc.score(samples, frequencies, batch, strata), per_sample, rtol=1e-5, atol=1e-3)

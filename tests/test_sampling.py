@@ -81,11 +81,11 @@ def scored_in_one_iteration(mpc, batch, monkeypatch):
     """The samples (and step frequencies) that one ``iterate`` scores; the scores are all zero."""
     scored = {}
 
-    def score_samples(samples, frequencies, batch):
+    def score(samples, frequencies, batch, strata):
         scored.update(samples=samples.clone(), frequencies=None if frequencies is None else frequencies.clone())
         return torch.zeros(samples.shape[0], dtype=samples.dtype)
 
-    monkeypatch.setattr(mpc, "score_samples", score_samples)
+    monkeypatch.setattr(mpc, "score", score)
     mpc.iterate(batch)
     monkeypatch.undo()
     return scored["samples"], scored["frequencies"]

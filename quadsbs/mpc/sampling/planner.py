@@ -6,7 +6,8 @@ Gait adaptation adds a step frequency theta_1 per sample, which sets that sample
 and the cost rho (f - f_nominal)^2. With a discrete frequency set the samples are split evenly into
 strata, one per frequency, each with its own warm-started optimizer: a force plan tuned to one contact
 sequence is a poor start for another, so a single shared mean never let a new frequency win
-(docs/architecture.md). The chosen frequency is the best sample's.
+(docs/architecture.md). The chosen frequency is the best sample's. A stratum's samples share one
+contact sequence, so each stratum is rolled out as a fixed gait.
 
 Speed: with ``compile=true`` the draw, the kernel (chunk after chunk of samples, so that the working
 set stays in cache), the Gauss-Newton linearisation and the solution's forces are torch.compile'd;
@@ -61,9 +62,11 @@ class SamplingMPC(PredictiveController):
         self.frequency_set = self._tensor(cfg.step_frequencies)
         self.step_frequency = self._tensor(cfg.nominal_step_frequency)  # theta_1 of the current solution
         self._current = 0  # index of the stratum whose mean is the current solution
+        # With strata each stratum is scored on its own (``score``), so chunks split a stratum.
+        scored = cfg.samples_per_stratum if cfg.strata > 1 else cfg.num_samples
         chunk = cfg.rollout_chunk or max(_CHUNK_ELEMENTS // cfg.horizon, 1)
-        chunks = -(-cfg.num_samples // chunk)
-        self.chunk_size = -(-cfg.num_samples // chunks)  # equal chunks; the last one is padded
+        chunks = -(-scored // chunk)
+        self.chunk_size = -(-scored // chunks)  # equal chunks; the last one is padded
         compiled = _compiler(cfg.compile)
         self._sample, self._score = compiled(self.sample), compiled(self.kernel.score)
         self._solution_forces = compiled(self.solution_forces)
@@ -140,6 +143,24 @@ class SamplingMPC(PredictiveController):
             costs.append(self._score(chunk, chunk_frequencies, batch))
         return torch.cat(costs)[:k]
 
+    def stratum_batches(self, batch: RolloutBatch) -> list[RolloutBatch] | None:
+        """With strata, one batch per stratum whose contact sequence is that of its step frequency; else None."""
+        if len(self.optimizers) == 1:
+            return None
+        return [batch._replace(contact=contact) for contact in self.kernel.contact(batch, self.frequency_set)]
+
+    def score(self, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
+              strata: list[RolloutBatch] | None) -> torch.Tensor:
+        """(K,) costs. A stratum's samples all share one step frequency, hence one contact sequence: each
+        stratum is scored as a fixed gait (the kernel's cheaper path) plus its frequency's cost, which gives
+        the per-sample contact sequences' costs."""
+        if strata is None:
+            return self.score_samples(samples, frequencies, batch)
+        costs = [self.score_samples(stratum_samples, None, stratum_batch)
+                 for stratum_samples, stratum_batch in zip(samples.chunk(len(strata)), strata, strict=True)]
+        frequency_costs = self.kernel.cost.frequency_cost(self.frequency_set)
+        return (torch.stack(costs) + frequency_costs[:, None]).reshape(-1)
+
     def candidates(self, batch: RolloutBatch) -> torch.Tensor:
         """(S, L, D) Gauss-Newton candidates of each stratum's mean, each under its stratum's contacts."""
         means = torch.stack([optimizer.mean for optimizer in self.optimizers])
@@ -149,15 +170,18 @@ class SamplingMPC(PredictiveController):
             contact = self.kernel.contact(batch, frequencies)
         return self.gauss_newton.candidates(means, batch, contact)
 
-    def iterate(self, batch: RolloutBatch) -> None:
+    def iterate(self, batch: RolloutBatch, stratum_batches: list[RolloutBatch] | None = None) -> None:
         """One optimizer iteration: sample (with the Gauss-Newton candidates as samples 1..L of each
-        stratum; sample 0 stays the mean), score, update every stratum, choose the step frequency."""
+        stratum; sample 0 stays the mean), score, update every stratum, choose the step frequency.
+        ``stratum_batches``: ``self.stratum_batches(batch)``, made once per tick."""
         candidates = None if self.gauss_newton is None else self.candidates(batch)
         samples, frequencies = self._sample(self.noise.next_key())
         if candidates is not None:
             strata, count = candidates.shape[:2]
             samples.view(strata, -1, samples.shape[1])[:, 1:1 + count] = candidates
-        costs = self.score_samples(samples, frequencies, batch)
+        if stratum_batches is None:
+            stratum_batches = self.stratum_batches(batch)
+        costs = self.score(samples, frequencies, batch, stratum_batches)
         strata = len(self.optimizers)
         for optimizer, stratum_samples, stratum_costs in zip(
                 self.optimizers, samples.chunk(strata), costs.chunk(strata), strict=True):
@@ -194,11 +218,12 @@ class SamplingMPC(PredictiveController):
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         start = time.perf_counter()
         batch = self.batch(problem)
+        stratum_batches = self.stratum_batches(batch)
         for optimizer in self.optimizers:
             optimizer.start_tick()
         done = 0
         while self._iterations_fit(done, start):
-            self.iterate(batch)
+            self.iterate(batch, stratum_batches)
             done += 1
         plan = self._solution_forces(self._current_mean(), batch).cpu().numpy().astype(float)
         step_frequency = float(self.step_frequency) if self.cfg.gait_adaptation else None
