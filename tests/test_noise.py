@@ -32,3 +32,15 @@ def test_draws_are_reproducible_and_distinct():
     assert abs(np.corrcoef(x.numpy(), y.numpy())[0, 1]) < 0.1
     a.reset()
     torch.testing.assert_close(NoiseStream(a.next_key()).normal((1000,), torch.float64), first[0], rtol=0, atol=0)
+
+
+def test_int32_bits_are_the_32_bit_hash_eager_and_compiled():
+    """The per-sample int32 hash gives the bits of the reference hash, for patterns above 2^31 too."""
+    from quadsbs.mpc.sampling.noise import as_int32, mix, mix32
+
+    values = torch.cat([torch.arange(70_000, dtype=torch.int64), torch.tensor([2**31 - 1, 2**31, 2**32 - 1]),
+                        torch.randint(0, 2**32, (70_000,), generator=torch.Generator().manual_seed(0))])
+    reference = mix(values)
+    patterns = as_int32(values)
+    for hash32 in (mix32, torch.compile(mix32, dynamic=False)):
+        assert torch.equal(hash32(patterns).to(torch.int64) & 0xFFFFFFFF, reference)

@@ -6,8 +6,10 @@ An integer hash is a handful of elementwise tensor ops, so ``torch.compile`` fus
 kernel, and it gives the same numbers on every device, so CPU and CUDA solves can be compared sample
 for sample.
 
-The hash is the 32-bit integer mix with multiplier 0x45d9f3b, computed in int64 with 32-bit masks
-(every product stays below 2^63). Normals come from pairs of uniforms by Box-Muller.
+The hash is the 32-bit integer mix with multiplier 0x45d9f3b. Per-sample bits are computed in int32,
+whose products wrap modulo 2^32, as the hash's do, with logical shifts written as arithmetic shifts and a
+mask: twice the vector lanes of int64, and the same bits (``mix`` on Python ints, or int64 tensors masked
+to 32 bits, is the reference). Normals come from pairs of uniforms by Box-Muller.
 """
 
 from __future__ import annotations
@@ -26,6 +28,23 @@ def mix(x):
     x = (((x >> 16) ^ x) * _MULTIPLIER) & _MASK
     x = (((x >> 16) ^ x) * _MULTIPLIER) & _MASK
     return (x >> 16) ^ x
+
+
+def _shift16(x: torch.Tensor) -> torch.Tensor:
+    """Logical x >> 16 of int32 tensors holding 32-bit patterns."""
+    return (x >> 16) & 0xFFFF
+
+
+def mix32(x: torch.Tensor) -> torch.Tensor:
+    """``mix`` of int32 tensors holding 32-bit patterns (the same bits, as int32)."""
+    x = (_shift16(x) ^ x) * _MULTIPLIER
+    x = (_shift16(x) ^ x) * _MULTIPLIER
+    return _shift16(x) ^ x
+
+
+def as_int32(x: torch.Tensor) -> torch.Tensor:
+    """int64 values in [0, 2^32) as the int32 tensors of the same bit patterns."""
+    return torch.where(x >= 2**31, x - 2**32, x).to(torch.int32)
 
 
 class NoiseSource:
@@ -56,15 +75,17 @@ class NoiseStream:
         self.streams = 0
 
     def _bits(self, count: int) -> torch.Tensor:
+        """(count,) int32 random 32-bit patterns."""
         self.streams += 1
-        stream_key = mix(self.key ^ ((self.streams * _GOLDEN) & _MASK))
-        index = torch.arange(count, dtype=torch.int64, device=self.key.device)
-        return mix(mix(index) ^ stream_key)
+        stream_key = as_int32(mix(self.key ^ ((self.streams * _GOLDEN) & _MASK)))
+        index = torch.arange(count, dtype=torch.int32, device=self.key.device)
+        return mix32(mix32(index) ^ stream_key)
 
     def uniform(self, shape: tuple[int, ...], dtype: torch.dtype) -> torch.Tensor:
         """Uniform in the open interval (0, 1), 24 bits of resolution."""
         count = math.prod(shape)
-        return (((self._bits(count) >> 8).to(dtype) + 0.5) * 2.0**-24).reshape(shape)
+        top = (self._bits(count) >> 8) & 0xFFFFFF  # the upper 24 bits
+        return ((top.to(dtype) + 0.5) * 2.0**-24).reshape(shape)
 
     def normal(self, shape: tuple[int, ...], dtype: torch.dtype) -> torch.Tensor:
         """Standard normal by Box-Muller: each pair of uniforms gives a cosine and a sine normal."""
