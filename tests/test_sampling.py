@@ -28,6 +28,11 @@ def random_forces(n=4000, seed=0):
     return torch.randn(n, 3, generator=g, dtype=torch.float64) * torch.tensor([80.0, 80.0, 150.0])
 
 
+def stacked(feasibility, forces, *settings):
+    """A feasibility map of force components, on (n, 3) forces."""
+    return torch.stack(feasibility(*forces.unbind(-1), *settings), dim=-1)
+
+
 def feasible(f, tol=1e-9):
     radius = torch.linalg.vector_norm(f[:, :2], dim=1)
     return (radius <= MU * f[:, 2] + tol) & (f[:, 2] >= F_MIN - tol) & (f[:, 2] <= F_MAX + tol)
@@ -35,17 +40,17 @@ def feasible(f, tol=1e-9):
 
 def test_cone_projection_lands_inside_and_keeps_feasible_forces():
     forces = random_forces()
-    projected = project_to_friction_cone(forces, MU, F_MIN, F_MAX)
+    projected = stacked(project_to_friction_cone, forces, MU, F_MIN, F_MAX)
     assert feasible(projected).all()
     inside = feasible(forces)
     assert inside.any()
     torch.testing.assert_close(projected[inside], forces[inside])
-    assert feasible(clip_to_friction_box(forces, MU / np.sqrt(2), F_MIN, F_MAX)).all()
+    assert feasible(stacked(clip_to_friction_box, forces, MU / np.sqrt(2), F_MIN, F_MAX)).all()
 
 
 def test_cone_projection_is_never_farther_than_a_brute_force_search():
     forces = random_forces(300, seed=1)
-    projected = project_to_friction_cone(forces, MU, F_MIN, F_MAX)
+    projected = stacked(project_to_friction_cone, forces, MU, F_MIN, F_MAX)
     # Dense samples of the feasible set: heights, radii (boundary included) and angles.
     z = torch.linspace(F_MIN, F_MAX, 120, dtype=torch.float64)
     r = torch.linspace(0, 1, 30, dtype=torch.float64)

@@ -37,21 +37,22 @@ def spline_matrix(num_knots: int, times: np.ndarray, knot_span: tuple[float, flo
     return spline(np.clip(times, knots[0], knots[-1]))
 
 
-def project_to_friction_cone(forces: torch.Tensor, mu: float, f_min: float, f_max: float,
-                             dim: int = -1) -> torch.Tensor:
-    """Exact Euclidean projection of forces (x, y, z along ``dim``) onto {f_min <= f_z <= f_max, |f_xy| <= mu f_z}.
+def project_to_friction_cone(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, mu: float, f_min: float,
+                             f_max: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Exact Euclidean projection of forces, given by their components, onto
+    {f_min <= f_z <= f_max, |f_xy| <= mu f_z}.
 
     The projection keeps the horizontal direction, so it is computed on (radius, f_z) pairs. It lies on
     the cone's side or on one of the two disks that cut the cone: the cone-side candidate is the answer
-    when its f_z is within bounds, otherwise the nearer of the two disk projections is.
+    when its f_z is within bounds, otherwise the nearer of the two disk projections is. Divisions by
+    constants are products with their reciprocals: vector division is slow, and these run per force.
     """
-    x, y, z = forces.unbind(dim)
     radius = torch.sqrt(x * x + y * y)
     # Onto the cone's side: radius a and height a / mu with a = mu (mu r + z) / (mu^2 + 1), or the apex.
-    a = (mu * (mu * radius + z) / (mu * mu + 1.0)).clamp_min(0.0)
+    a = ((mu / (mu * mu + 1.0)) * (mu * radius + z)).clamp_min(0.0)
     inside = radius <= mu * z
     side_radius = torch.where(inside, radius, a)
-    side_z = torch.where(inside, z, a / mu)
+    side_z = torch.where(inside, z, a * (1.0 / mu))
     side_ok = (side_z >= f_min) & (side_z <= f_max)
     bottom_radius = radius.clamp(max=mu * f_min)
     top_radius = radius.clamp(max=mu * f_max)
@@ -62,14 +63,15 @@ def project_to_friction_cone(forces: torch.Tensor, mu: float, f_min: float, f_ma
     new_radius = torch.where(side_ok, side_radius, disk_radius)
     new_z = torch.where(side_ok, side_z, disk_z)
     scale = new_radius / radius.clamp_min(1e-12)
-    return torch.stack([x * scale, y * scale, new_z], dim=dim)
+    return x * scale, y * scale, new_z
 
 
-def clip_to_friction_box(forces: torch.Tensor, mu: float, f_min: float, f_max: float, dim: int = -1) -> torch.Tensor:
-    """The reference implementation's feasibility: f_z clipped, then f_x and f_y each to +-mu f_z."""
-    x, y, z = forces.unbind(dim)
+def clip_to_friction_box(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, mu: float, f_min: float,
+                         f_max: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The reference implementation's feasibility on force components: f_z clipped, then f_x and f_y each
+    to +-mu f_z."""
     z = z.clamp(f_min, f_max)
-    return torch.stack([torch.clamp(x, -mu * z, mu * z), torch.clamp(y, -mu * z, mu * z), z], dim=dim)
+    return torch.clamp(x, -mu * z, mu * z), torch.clamp(y, -mu * z, mu * z), z
 
 
 class ForceSpline:
@@ -105,10 +107,10 @@ class ForceSpline:
         stance = contact.to(self.dtype)
         stance = stance.permute(1, 2, 0) if stance.dim() == 3 else stance.unsqueeze(-1)  # (N, 4, K or 1)
         share = self.weight / stance.sum(dim=1, keepdim=True).clamp_min(1.0)  # m g / n_stance
+        # On components, stacked once at the end: each stack between the steps was a pass over memory.
         x, y, z = forces.unbind(2)
-        forces = torch.stack([x, y, z + share * stance], dim=2)
-        forces = self._feasible(forces, self.mu, self.f_min, self.f_max, dim=2)
-        return forces * stance.unsqueeze(2)
+        x, y, z = self._feasible(x, y, z + share * stance, self.mu, self.f_min, self.f_max)
+        return torch.stack([x * stance, y * stance, z * stance], dim=2)
 
     def shift(self, params: torch.Tensor) -> torch.Tensor:
         """(D,) knots of the same forces one control period later (held at the end)."""
