@@ -10,7 +10,8 @@ trotting aliengo with two legs in stance, perturbed each tick so that warm start
 trivial. Each (controller, device, K, N) runs in a fresh process, so the peak memory is its own.
 Prints a table and writes ``bench.json``.
 
-``--threads T`` sets torch's intra-op threads in each case (default: torch's own choice). ``--load`` runs
+``--threads T`` sets torch's intra-op threads in each case; 0 (the default) is the controllers' own automatic
+policy (:mod:`quadsbs.threads`), consulted before every tick as the closed loop does. ``--load`` runs
 one competing process for the whole measurement, NumPy matrix products on one thread, the kind of load
 a robot computer's state estimator or logger gives; it is stopped afterwards, also on an error or
 Ctrl-C, and ends by itself if the benchmark dies. Both are recorded in every row.
@@ -87,14 +88,14 @@ def competing_load(enabled: bool) -> Iterator[subprocess.Popen | None]:
 
 
 def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int,
-            compiled: bool = False, threads: int | None = None) -> dict:
+            compiled: bool = False, threads: int = 0) -> dict:
     """Time ``ticks`` solves after ``warmup`` ones, in this process (the first tick compiles, if asked), with
-    ``threads`` torch intra-op threads (None: torch's default)."""
+    ``threads`` torch intra-op threads (0: automatic, :class:`quadsbs.threads.ThreadPolicy`)."""
     import torch
 
-    if threads is not None:
-        torch.set_num_threads(threads)
+    from quadsbs.threads import ThreadPolicy
 
+    policy = ThreadPolicy(threads)
     from quadsbs.config import load_config
     from quadsbs.mpc.registry import make_predictive_controller
     from quadsbs.robots.description import load_robot
@@ -109,18 +110,21 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     rng = np.random.default_rng(0)
     problems = [_problem(robot, cfg, rng) for _ in range(16)]
     cuda = device.startswith("cuda")
+    policy.update()
     start = time.perf_counter()
     mpc.solve(problems[-1])
     first_tick = time.perf_counter() - start
-    times = []
+    times, thread_counts = [], {}
     for i in range(warmup + ticks):
         if cuda:
             torch.cuda.synchronize()
+        threads_now = policy.update()
         start = time.perf_counter()
         solution = mpc.solve(problems[i % len(problems)])  # returns host forces: includes the sync
         elapsed = time.perf_counter() - start
         if i >= warmup:
             times.append(elapsed)
+            thread_counts[threads_now] = thread_counts.get(threads_now, 0) + 1
     ms = 1e3 * np.asarray(times)
     peak = (torch.cuda.max_memory_allocated() if cuda else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
     return {
@@ -129,7 +133,9 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
         "ticks": ticks, "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
         "max_ms": float(ms.max()), "peak_memory_mb": peak / 2**20,
         "memory_kind": "CUDA allocated" if cuda else "process max RSS", "fallbacks": mpc.fallbacks,
-        "last_status": solution.status, "threads": torch.get_num_threads(),
+        "last_status": solution.status, "thread_policy": "auto" if threads == 0 else "fixed",
+        "threads": "/".join(str(t) for t in sorted(thread_counts)),  # the counts the measured ticks ran with
+        "ticks_per_thread_count": {str(t): n for t, n in sorted(thread_counts.items())},
     }
 
 
@@ -159,7 +165,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="eager PyTorch and/or torch.compile of sampling and rollout (sampling controllers)")
     parser.add_argument("--ticks", type=int, default=100)
     parser.add_argument("--warmup", type=int, default=10)
-    parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
+    parser.add_argument("--threads", type=int, default=0,
+                        help="torch intra-op threads (default 0: automatic, the cores other processes leave free)")
     parser.add_argument("--load", action="store_true",
                         help="run one busy competing process (NumPy work on one core) during the measurement")
     parser.add_argument("--out", type=Path, default=Path("bench.json"))
@@ -167,8 +174,8 @@ def main(argv: list[str] | None = None) -> None:
                         help=argparse.SUPPRESS)  # internal: measure one case and print JSON
     parser.add_argument("--spin", action="store_true", help=argparse.SUPPRESS)  # internal: the competing load
     args = parser.parse_args(argv)
-    if args.threads is not None and args.threads < 1:
-        parser.error(f"--threads must be a positive integer (got {args.threads})")
+    if args.threads < 0:
+        parser.error(f"--threads must be a non-negative integer, 0 for automatic (got {args.threads})")
     if args.spin:
         spin()
         return
@@ -199,14 +206,13 @@ def run_cases(cases: list[tuple], args: argparse.Namespace) -> list[dict]:
               f"{'median ms':>10} {'p90 ms':>8} {'vs eager':>8} {'peak MB':>8} {'1st tick s':>10}")
     print(header)
     print("-" * len(header))
-    threads = [] if args.threads is None else ["--threads", str(args.threads)]
     eager: dict[tuple, float] = {}
     with progress_bar(len(cases), description="cases", unit="case") as bar:
         for i, (controller, device, samples, horizon, path) in enumerate(cases, 1):
             bar.set_postfix_str(f"{controller} {device} K={samples} N={horizon} {path}")
             run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
-                                  str(args.warmup), *threads, "--one", controller, device, str(samples), str(horizon),
-                                  path], capture_output=True, text=True)
+                                  str(args.warmup), "--threads", str(args.threads), "--one", controller, device,
+                                  str(samples), str(horizon), path], capture_output=True, text=True)
             if run.returncode != 0:
                 bar.write(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} {path} failed:\n"
                           f"{run.stderr[-2000:]}")
@@ -222,7 +228,8 @@ def run_cases(cases: list[tuple], args: argparse.Namespace) -> list[dict]:
             k = "-" if row["num_samples"] is None else f"{row['num_samples']:,}"
             ratio = "-" if row["speedup_vs_eager"] is None else f"{row['speedup_vs_eager']:.2f}x"
             load = "busy" if args.load else "-"
-            bar.write(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {row['threads']:>7} {load:<5} "
+            threads = ("auto " if row["thread_policy"] == "auto" else "") + row["threads"]
+            bar.write(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {threads:>7} {load:<5} "
                       f"{row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} "
                       f"{row['first_tick_s']:>10.1f}")
             # Rewritten after every case: an interrupted benchmark keeps what it measured.

@@ -43,6 +43,8 @@ class Config:
     seed: int = 0
     device: str = "cpu"  # torch device of the sampling controllers
     dtype: str = "float32"
+    # torch intra-op threads; 0: automatic, the cores other processes leave free (quadsbs/threads.py)
+    threads: int = 0
     sim_dt: float = 0.002  # MuJoCo step and torque-control period [s]
     plots: bool = True
     render: bool = False  # quadsbs.run: an MP4 of the episode (MuJoCo offscreen renderer, EGL when headless)
@@ -56,6 +58,7 @@ class Config:
         require(finite(self.sim_dt) and self.sim_dt > 0, "sim_dt", "must be positive and finite", self.sim_dt)
         require(0 <= self.seed < 2**32, "seed", "must be in [0, 2**32) (larger seeds wrap)", self.seed)
         require(self.dtype in ("float32", "float64"), "dtype", "must be float32 or float64", self.dtype)
+        require(self.threads >= 0, "threads", "must be a non-negative integer (0: automatic)", self.threads)
         require(self.device == "cpu" or self.device.startswith("cuda"), "device", "must be cpu or cuda[:N]",
                 self.device)
         if self.device.startswith("cuda"):

@@ -173,15 +173,8 @@ class EpisodeRunner:
 _worker_runner: EpisodeRunner | None = None
 
 
-def _set_threads(threads: int) -> None:
-    import torch
-
-    torch.set_num_threads(threads)
-
-
-def _start_worker(threads: int, configs: dict[str, Config], out_dir: Path) -> None:
+def _start_worker(configs: dict[str, Config], out_dir: Path) -> None:
     global _worker_runner
-    _set_threads(threads)
     _worker_runner = EpisodeRunner(configs, out_dir)
 
 
@@ -308,9 +301,11 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
 
     start = time.perf_counter()
     workers = min(evaluation.workers, max(len(todo), 1))
-    threads = max(1, (os.cpu_count() or 1) // workers)
+    if workers > 1 and evaluation.threads == 0:
+        # Parallel episodes are each other's load by design: the cores are shared out between them.
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        configs = {name: dataclasses.replace(cfg, threads=threads) for name, cfg in configs.items()}
     if workers == 1:
-        _set_threads(threads)
         runner = EpisodeRunner(configs, out_dir)
         _consume((runner.run(c, s) for c, s in todo), rows, write, done, total, start)
     else:
@@ -318,7 +313,7 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
 
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
-                                 initargs=(threads, configs, out_dir)) as pool:
+                                 initargs=(configs, out_dir)) as pool:
             futures = [pool.submit(_run_in_worker, c, s) for c, s in todo]
             _consume((f.result() for f in as_completed(futures)), rows, write, done, total, start)
     summary = write()

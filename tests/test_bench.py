@@ -78,7 +78,8 @@ def test_bench_records_threads_and_load(tmp_path):
           "--out", str(out)])
     data = json.loads(out.read_text())
     assert data["load"] is True and data["threads"] == 1
-    assert [(r["controller"], r["threads"], r["load"]) for r in data["results"]] == [("convex_mpc", 1, True)]
+    assert [(r["controller"], r["threads"], r["thread_policy"], r["load"]) for r in data["results"]] == [
+        ("convex_mpc", "1", "fixed", True)]
     assert not [child for child in _children() if b"--spin" in _cmdline(child)]
 
 

@@ -17,6 +17,7 @@ from quadsbs.validation import ConfigError
     ("controller.dt=0", "controller.dt"),
     ("controller.frequency=333", "controller.frequency"),
     ("duration=-1", "duration"),
+    ("threads=-1", "threads"),
 ])
 def test_impossible_values_are_refused_with_the_field_named(config, override, field):
     with pytest.raises(ConfigError, match=field):

@@ -41,6 +41,7 @@ from quadsbs.mpc.registry import make_predictive_controller
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.robots.kinematics import LegDynamics
 from quadsbs.state import RobotState, VelocityCommand
+from quadsbs.threads import ThreadPolicy
 
 log = logging.getLogger("quadsbs")
 
@@ -69,10 +70,12 @@ RESYNC_GAP = 10
 
 
 class LocomotionController:
-    def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, torque_period: float = 0.002):
+    def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, torque_period: float = 0.002,
+                 threads: ThreadPolicy | None = None):
         """``mpc.cfg`` sets the horizon, the MPC rate, the latency and the disturbance observer;
-        ``torque_period`` is how often :meth:`compute_torques` is called [s]."""
-        self.robot, self.gait_config, self.mpc = robot, gait, mpc
+        ``torque_period`` is how often :meth:`compute_torques` is called [s]; ``threads``, when given, sets
+        torch's threads before each solve."""
+        self.robot, self.gait_config, self.mpc, self.threads = robot, gait, mpc, threads
         self.reference = VelocityReference(robot.nominal_height + robot.com_offset[2])
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.frequency, mpc.cfg.latency_seconds, torque_period)
         self.legs = LegController(robot)
@@ -119,7 +122,7 @@ class LocomotionController:
         gait = cfg.gait
         if c.adapts_gait:  # start at the nominal rate the sampler regularises towards
             gait = dataclasses.replace(gait, step_frequency=c.nominal_step_frequency)
-        return cls(robot, gait, mpc, torque_period=cfg.sim_dt)
+        return cls(robot, gait, mpc, torque_period=cfg.sim_dt, threads=ThreadPolicy(cfg.threads))
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode: gait, filters, warm starts and counters; ``seed`` reseeds a sampling MPC."""
@@ -177,6 +180,8 @@ class LocomotionController:
         if self.scheduler.due(time):
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
             feet = np.where(contact[:, None], legs.foot_positions, targets)
+            if self.threads is not None:
+                self.threads.update()
             solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference, wrench))
             self.scheduler.submit(time, solution)
             if solution.step_frequency is not None:

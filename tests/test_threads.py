@@ -1,0 +1,70 @@
+"""The thread policy: fixed counts, the arithmetic of free cores, and the automatic policy under a real
+competing process."""
+
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from quadsbs.threads import ThreadPolicy, allowed_cores, busy_seconds, free_cores
+
+
+@pytest.fixture(autouse=True)
+def _keep_torch_threads():
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_free_cores_leave_at_least_one_and_ignore_a_trickle():
+    assert free_cores(2, 0.0) == 2 and free_cores(2, 0.15) == 2  # background noise takes no core
+    assert free_cores(2, 0.5) == 1 and free_cores(2, 1.0) == 1 and free_cores(2, 3.0) == 1
+    assert free_cores(8, 2.1) == 6 and free_cores(8, 2.3) == 5
+
+
+def test_a_fixed_count_is_set_and_kept():
+    policy = ThreadPolicy(1)
+    assert not policy.automatic and policy.update() == 1 and torch.get_num_threads() == 1
+    with pytest.raises(ValueError, match="threads"):
+        ThreadPolicy(-1)
+
+
+def test_busy_time_grows_with_work_and_is_none_without_proc_stat(tmp_path):
+    first = busy_seconds(allowed_cores())
+    if first is None:
+        pytest.skip("no /proc/stat")
+    deadline = time.monotonic() + 0.3
+    while time.monotonic() < deadline:
+        pass
+    assert busy_seconds(allowed_cores()) >= first + 0.2
+    assert busy_seconds([0], stat=tmp_path / "missing") is None
+    assert not ThreadPolicy(0, stat=tmp_path / "missing").automatic
+
+
+@pytest.mark.skipif(min(len(allowed_cores()), torch.get_num_threads()) < 2 or busy_seconds(allowed_cores()) is None,
+                    reason="needs two cores for torch and /proc/stat")
+def test_automatic_policy_gives_a_core_to_a_busy_process_and_takes_it_back():
+    policy = ThreadPolicy(0, interval=0.4)
+    assert policy.automatic and policy.threads == policy.most
+
+    def run(seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            policy.update()
+            torch.ones(64).sum()  # a light tick
+            time.sleep(0.01)
+
+    spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        run(1.3)
+        expected = min(policy.most, len(allowed_cores()) - 1)
+        assert policy.threads == expected and torch.get_num_threads() == expected
+        loaded = policy.other_cores
+        assert loaded > 0.7  # the spinning process, about one core
+    finally:
+        spinner.kill()
+        spinner.wait()
+    run(1.3)
+    assert policy.other_cores < loaded - 0.5
