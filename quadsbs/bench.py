@@ -2,7 +2,8 @@
 [--threads T] [--load]``.
 
 Each sampling case runs eager and with ``controller.compile=true`` (torch.compile of the sampling,
-rollout and cost), with the ratio; the compiled path's first tick, which compiles, is reported apart.
+rollout and cost), with the ratio; the compiled path's first ticks, which compile (one per thread count the
+thread policy may choose), are reported apart.
 
 One tick is one whole ``solve``: sampling, splines, feasibility, rollout, cost, update and the copy of
 the forces back to the host (or, for the convex MPC, building and solving the QP). The problem is a
@@ -110,10 +111,12 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     rng = np.random.default_rng(0)
     problems = [_problem(robot, cfg, rng) for _ in range(16)]
     cuda = device.startswith("cuda")
-    policy.update()
     start = time.perf_counter()
-    mpc.solve(problems[-1])
+    for level in policy.levels:  # compiled once per thread count, as the controller's warm-up does
+        with policy.holding(level):
+            mpc.solve(problems[-1])
     first_tick = time.perf_counter() - start
+    policy.restart()
     times, thread_counts = [], {}
     for i in range(warmup + ticks):
         if cuda:

@@ -6,6 +6,10 @@ slowest ticks grow many times over; one thread fewer does not (docs/architecture
 policy (``threads=0``) reads, every ``interval`` seconds, how much CPU time the cores this process may
 run on spent busy and subtracts this process's own; a core counts as taken once other processes used
 more than ``TAKEN`` of one. Linux only (``/proc/stat``); elsewhere torch keeps its own default.
+
+torch.compile'd code is compiled for one thread count (dynamo guards on it), so the automatic policy
+chooses among a few ``levels`` (every core, one fewer, one), which the controller's warm-up compiles
+in turn; a count never compiled would stall the first tick that used it.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import logging
 import math
 import os
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -53,35 +59,64 @@ class ThreadPolicy:
     """Sets torch's intra-op threads: ``threads`` of them, or with 0 the cores other processes leave free,
     re-read at most every ``interval`` seconds by :meth:`update` (call it before each tick)."""
 
-    def __init__(self, threads: int = 0, interval: float = 0.5, stat: Path = _PROC_STAT):
+    def __init__(self, threads: int = 0, interval: float = 0.25, stat: Path = _PROC_STAT):
         if threads < 0:
             raise ValueError(f"threads must be non-negative (0: automatic), got {threads}")
-        self.fixed, self.interval, self.stat = threads, interval, stat
+        self.interval, self.stat = interval, stat
         self.cores = allowed_cores()
         self.automatic = threads == 0 and busy_seconds(self.cores, stat) is not None
         if threads == 0 and not self.automatic:
             log.info("no %s: torch keeps its %d threads", stat, torch.get_num_threads())
         # Automatic never goes above torch's own count (its default leaves hyperthreads out).
         self.most = min(len(self.cores), torch.get_num_threads())
-        self.threads = threads or self.most
+        self.levels = (tuple(sorted({self.most, max(1, self.most - 1), 1}, reverse=True)) if self.automatic
+                       else (threads or torch.get_num_threads(),))
+        self.threads = self.levels[0]
+        self._held: int | None = None  # a count :meth:`holding` runs with
         self.other_cores = 0.0  # other processes' load over the last interval, in cores
         self._last: tuple[float, float, float] | None = None  # (wall, busy, own CPU) seconds
         torch.set_num_threads(self.threads)
 
     def update(self) -> int:
         """The thread count for the next tick (set in torch when it changes)."""
-        if not self.automatic:
-            return self.threads
-        now = time.monotonic()
-        if self._last is not None and now - self._last[0] < self.interval:
-            return self.threads
+        if self._held is not None:
+            return self._held
+        if self.automatic:
+            now = time.monotonic()
+            if self._last is None or now - self._last[0] >= self.interval:
+                self._measure(now)
+        return self.threads
+
+    def restart(self, settle: float = 0.2) -> int:
+        """Decide afresh from ``settle`` seconds of this process idle (after a warm-up, whose compile
+        workers count as other processes), so that the first ticks already run with the right count."""
+        if self.automatic:
+            self._last = None
+            self._measure(time.monotonic())
+            time.sleep(settle)
+            self._measure(time.monotonic())
+        return self.threads
+
+    def _measure(self, now: float) -> None:
+        """Close the window that began at the last measurement: other processes' load, and the count."""
         sample = (now, busy_seconds(self.cores, self.stat), time.process_time())
-        if self._last is not None and sample[1] is not None:
+        if self._last is not None and sample[1] is not None and self._last[1] is not None:
             wall, busy, own = (new - old for new, old in zip(sample, self._last, strict=True))
             self.other_cores = max(0.0, busy - own) / wall
-            threads = min(self.most, free_cores(len(self.cores), self.other_cores))
+            free = free_cores(len(self.cores), self.other_cores)
+            threads = max((level for level in self.levels if level <= free), default=self.levels[-1])
             if threads != self.threads:
                 torch.set_num_threads(threads)
                 self.threads = threads
         self._last = sample
-        return self.threads
+
+    @contextmanager
+    def holding(self, threads: int) -> Iterator[None]:
+        """Run the block with ``threads`` threads (a warm-up compiling each level), then set back."""
+        torch.set_num_threads(threads)
+        self._held = threads
+        try:
+            yield
+        finally:
+            self._held = None
+            torch.set_num_threads(self.threads)

@@ -68,3 +68,14 @@ def test_automatic_policy_gives_a_core_to_a_busy_process_and_takes_it_back():
         spinner.wait()
     run(1.3)
     assert policy.other_cores < loaded - 0.5
+
+
+def test_automatic_levels_and_a_held_count_win_over_the_policy():
+    policy = ThreadPolicy(0)
+    if not policy.automatic:
+        pytest.skip("no /proc/stat")
+    assert policy.levels[0] == policy.most and policy.levels[-1] == 1
+    assert list(policy.levels) == sorted(set(policy.levels), reverse=True) and len(policy.levels) <= 3
+    with policy.holding(1):
+        assert torch.get_num_threads() == 1 and policy.update() == 1
+    assert torch.get_num_threads() == policy.threads

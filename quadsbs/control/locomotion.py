@@ -28,6 +28,7 @@ from time import perf_counter
 from typing import Any
 
 import numpy as np
+import torch
 
 from quadsbs.config import Config, load_config
 from quadsbs.control.reference import VelocityReference, rigid_body_state
@@ -73,9 +74,10 @@ class LocomotionController:
     def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, torque_period: float = 0.002,
                  threads: ThreadPolicy | None = None):
         """``mpc.cfg`` sets the horizon, the MPC rate, the latency and the disturbance observer;
-        ``torque_period`` is how often :meth:`compute_torques` is called [s]; ``threads``, when given, sets
-        torch's threads before each solve."""
-        self.robot, self.gait_config, self.mpc, self.threads = robot, gait, mpc, threads
+        ``torque_period`` is how often :meth:`compute_torques` is called [s]; ``threads`` sets torch's
+        threads before each solve (default: torch's count now, fixed)."""
+        self.robot, self.gait_config, self.mpc = robot, gait, mpc
+        self.threads = threads or ThreadPolicy(torch.get_num_threads())
         self.reference = VelocityReference(robot.nominal_height + robot.com_offset[2])
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.frequency, mpc.cfg.latency_seconds, torque_period)
         self.legs = LegController(robot)
@@ -146,8 +148,11 @@ class LocomotionController:
         it is switched on, so an episode calls this before its clock and its latency model start.
         """
         start = perf_counter()
-        self.compute_torques(state or self.robot.nominal_state(), command or VelocityCommand(), 0.0)
-        self.reset()
+        for threads in self.threads.levels:  # torch.compile compiles once per thread count
+            with self.threads.holding(threads):
+                self.compute_torques(state or self.robot.nominal_state(), command or VelocityCommand(), 0.0)
+            self.reset()
+        self.threads.restart()
         return perf_counter() - start
 
     def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:
@@ -180,8 +185,7 @@ class LocomotionController:
         if self.scheduler.due(time):
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
             feet = np.where(contact[:, None], legs.foot_positions, targets)
-            if self.threads is not None:
-                self.threads.update()
+            self.threads.update()
             solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference, wrench))
             self.scheduler.submit(time, solution)
             if solution.step_frequency is not None:
