@@ -1,0 +1,88 @@
+"""Where a sampling tick's time goes: ``python scripts/profile_tick.py [--controller naive] [--samples 10000]``.
+
+Times each part of one ``solve`` on the benchmark's problem, each compiled on its own as the planner
+compiles the whole (``controller.compile``): the draw, the spline and feasibility of the forces, the
+rollout, the cost, the optimizer update and the solution's forces copied to the host; then the whole
+tick and the whole kernel (forces, rollout and cost fused). Parts compiled apart cannot fuse with each
+other, so they add up to more than the kernel. Prints a table and writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from quadsbs.bench import _problem, machine
+from quadsbs.config import load_config
+from quadsbs.dynamics.srbd import rollout
+from quadsbs.files import write_json
+from quadsbs.mpc.registry import make_predictive_controller
+from quadsbs.mpc.sampling.planner import _compiler
+from quadsbs.robots.description import load_robot
+
+
+def median_ms(function, repeats: int) -> float:
+    function()  # compiles, if it is compiled
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(times))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--controller", default="naive")
+    parser.add_argument("--samples", type=int, default=10000)
+    parser.add_argument("--horizon", type=int, default=12)
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument("--repeats", type=int, default=200)
+    parser.add_argument("--out", type=Path, default=Path("profile_tick.json"))
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    cfg = load_config([f"controller={args.controller}", f"controller.num_samples={args.samples}",
+                       f"controller.horizon={args.horizon}"])
+    robot = load_robot(cfg.robot)
+    mpc = make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia), seed=0)
+    problems = [_problem(robot, cfg, np.random.default_rng(i)) for i in range(16)]
+    for i in range(20):
+        mpc.solve(problems[i % len(problems)])
+    kernel, batch = mpc.kernel, mpc.batch(problems[0])
+    compiled = _compiler(cfg.controller.compile)
+    key = mpc.noise.next_key()
+    samples, frequencies = mpc._sample(key)
+    spline = compiled(lambda params, contact: kernel.spline.forces(params, contact))
+    forces = spline(samples, batch.contact)
+    dynamics = compiled(lambda x0, f, feet: rollout(kernel.body, x0, f, feet, kernel.dt, None))
+    states = dynamics(batch.x0, forces, batch.feet)
+    cost = compiled(lambda s, reference, f, p: kernel.cost.total(kernel.cost.residuals(s, reference, f, p)))
+    costs = mpc.score_samples(samples, frequencies, batch)
+    optimizer = mpc.optimizers[0]
+    parts = {
+        "draw": lambda: mpc._sample(key),
+        "spline and feasibility": lambda: spline(samples, batch.contact),
+        "rollout": lambda: dynamics(batch.x0, forces, batch.feet),
+        "cost": lambda: cost(states, batch.reference, forces, samples),
+        "optimizer update": lambda: optimizer.update(samples[:optimizer.num_samples], costs[:optimizer.num_samples]),
+        "solution forces to host": lambda: mpc._solution_forces(mpc._current_mean(), batch).cpu().numpy(),
+        "kernel (forces, rollout, cost fused)": lambda: mpc.score_samples(samples, frequencies, batch),
+        "whole tick (solve)": lambda: mpc.solve(problems[0]),
+    }
+    rows = {name: median_ms(function, args.repeats) for name, function in parts.items()}
+    print(f"{args.controller}, K = {args.samples:,}, N = {args.horizon}, {torch.get_num_threads()} threads, "
+          f"compile={cfg.controller.compile}, median of {args.repeats}")
+    for name, ms in rows.items():
+        print(f"  {name:<38} {ms:7.3f} ms")
+    write_json(args.out, {"machine": machine(), "controller": args.controller, "num_samples": args.samples,
+                          "horizon": args.horizon, "threads": torch.get_num_threads(), "median_ms": rows})
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
