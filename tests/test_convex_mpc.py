@@ -8,7 +8,7 @@ import scipy.sparse as sp
 from quadsbs.constants import GRAVITY
 from quadsbs.gait import GaitSchedule
 from quadsbs.geometry import rotation_from_euler
-from quadsbs.mpc.convex import PYRAMIDS, ConvexMPC, condensed_cost
+from quadsbs.mpc.convex import NS, PYRAMIDS, ConvexMPC, SparseQP, condensed_cost
 from quadsbs.mpc.problem import MPCProblem, Reference, RigidBodyState, reference_states, safe_forces
 from quadsbs.schedule import ContactSchedule
 
@@ -180,18 +180,58 @@ def test_the_condensed_cost_equals_the_prediction_built_block_by_block(horizon):
     assert flat @ hessian @ flat + 2 * gradient @ flat + error0 @ (q * error0) == pytest.approx(cost, rel=1e-9)
 
 
-@pytest.mark.parametrize("friction_model", ["pyramid", "inscribed_pyramid"])
-def test_the_persistent_osqp_workspace_solves_the_qp_a_fresh_solve_does(config, robot_named, friction_model):
-    """One controller through random states, contact changes and external wrenches (the observer's input):
-    one workspace, updated and warm-started, against a fresh tight solve of the QP as first written."""
+@pytest.mark.parametrize("horizon", [1, 2, 12])
+def test_the_sparse_qp_is_the_condensed_qp_with_the_states_as_variables(config, robot_named, horizon):
+    """For any forces U the dynamics rows admit exactly the predicted states, the sparse cost is the
+    condensed cost plus a constant, and the force rows are the condensed QP's pyramids and bounds."""
     robot = robot_named("aliengo")
-    tight = config(f"controller.friction_model={friction_model}", "controller.osqp.eps_abs=1e-7",
-                   "controller.osqp.eps_rel=1e-7", "controller.osqp.max_iter=20000").controller
+    mpc = ConvexMPC(config(f"controller.horizon={horizon}").controller, robot.mass, robot.lumped_inertia)
+    rng = np.random.default_rng(horizon)
+    problem = random_problem(robot, rng)
+    a, b = mpc.linear_dynamics(problem)
+    x0, x_ref = mpc.initial_and_reference_states(problem)
+    lb, ub = mpc.force_bounds(problem.schedule.contact_sequence(horizon, mpc.cfg.dt))
+    qp = SparseQP(horizon, mpc.mu, mpc.state_weights, mpc.force_weights, robot.mass * GRAVITY)
+    qp.set_dynamics(a, b)
+    q, lower, upper = qp.vectors(a, x0, x_ref, lb, ub)
+    hessian, gradient, pyramid = mpc.condensed_program(problem)
+    matrix, p = qp.constraints.toarray(), qp.hessian.toarray()
+    dynamics = states = slice(0, NS * horizon)  # the dynamics rows, the state columns
+    forces = slice(NS * horizon, None)  # the force rows, the force columns
+    np.testing.assert_array_equal(lower[dynamics], upper[dynamics])
+    np.testing.assert_array_equal(matrix[forces, states], 0.0)
+    np.testing.assert_array_equal(matrix[forces, forces], sp.vstack([pyramid, sp.eye(12 * horizon)]).toarray())
+    np.testing.assert_allclose(lower[forces] * qp.force_unit, np.concatenate([np.full(16 * horizon, -np.inf), lb]))
+    np.testing.assert_allclose(upper[forces] * qp.force_unit, np.concatenate([np.zeros(16 * horizon), ub]))
+    offsets = []
+    for _ in range(3):
+        u = rng.normal(0, 50, 12 * horizon)  # [N]
+        x, predicted = x0, []
+        for k in range(horizon):
+            x = a @ x + b @ u[12 * k:12 * k + 12]
+            predicted.append(x[:NS])
+        z = np.concatenate([np.ravel(predicted), u / qp.force_unit])
+        np.testing.assert_allclose(matrix[dynamics] @ z, lower[dynamics], rtol=1e-12, atol=1e-12)
+        condensed = 0.5 * u @ hessian @ u + gradient @ u
+        offsets.append(0.5 * z @ p @ z + q @ z - condensed)
+    np.testing.assert_allclose(offsets, offsets[0], rtol=0, atol=1e-9 * abs(condensed))
+
+
+@pytest.mark.parametrize("horizon", [12, 5])
+@pytest.mark.parametrize("friction_model", ["pyramid", "inscribed_pyramid"])
+def test_the_persistent_osqp_workspace_solves_the_qp_a_fresh_solve_does(config, robot_named, friction_model, horizon):
+    """One controller through random states, contact changes and external wrenches (the observer's input):
+    one workspace of the sparse QP, updated and warm-started, against a fresh tight solve of the condensed
+    QP as first written; a swing leg's forces are exactly zero."""
+    robot = robot_named("aliengo")
+    settings = [f"controller.friction_model={friction_model}", f"controller.horizon={horizon}"]
+    tight = config(*settings, "controller.osqp.eps_abs=1e-7", "controller.osqp.eps_rel=1e-7",
+                   "controller.osqp.max_iter=20000").controller
     # the default tolerance; independent random problems can take more iterations than consecutive ticks
-    default = config(f"controller.friction_model={friction_model}", "controller.osqp.max_iter=4000").controller
+    default = config(*settings, "controller.osqp.max_iter=4000").controller
     controllers = [ConvexMPC(cfg, robot.mass, robot.lumped_inertia) for cfg in (tight, default)]
     rng = np.random.default_rng(7)
-    workspaces = set()
+    workspaces, swing = set(), 0
     for i in range(8):
         problem = random_problem(robot, rng, wrench=i % 2 == 0)
         reference = reference_plan(controllers[0], problem, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000,
@@ -199,14 +239,13 @@ def test_the_persistent_osqp_workspace_solves_the_qp_a_fresh_solve_does(config, 
         solutions = [mpc.solve(problem) for mpc in controllers]
         assert not any(s.fallback for s in solutions), [s.status for s in solutions]
         np.testing.assert_allclose(solutions[0].force_plan, reference, atol=0.05)  # [N]
-        # At the default tolerance the plan may move along the cost's flat directions, not its cost.
-        hessian, gradient, _, _ = controllers[1].quadratic_program(
-            problem, problem.schedule.contact_sequence(default.horizon, default.dt))
-        costs = [0.5 * u @ hessian @ u + gradient @ u for u in (solutions[1].force_plan.reshape(-1),
-                                                                reference.reshape(-1))]
-        assert costs[0] == pytest.approx(costs[1], rel=1e-4)
+        np.testing.assert_allclose(solutions[1].force_plan, reference, atol=1.0)  # the default tolerance too
+        contact = problem.schedule.contact_sequence(horizon, default.dt)
+        for solution in solutions:
+            assert np.all(solution.force_plan[~contact] == 0.0)
+        swing += int((~contact).sum())
         workspaces.add(tuple(id(mpc._workspace) for mpc in controllers))
-    assert len(workspaces) == 1  # set up once, then only updated
+    assert swing > 0 and len(workspaces) == 1  # set up once, then only updated
 
 
 def test_a_new_horizon_sets_the_workspace_up_again(config, robot_named):

@@ -4,9 +4,10 @@ yaw, a quadratic tracking cost, friction pyramids, solved by OSQP.
 State x = (p, v, Theta, omega_world, g) (13): CoM position and velocity (world), roll-pitch-yaw, world
 angular velocity, and gravity as a constant state so the dynamics stay linear. With small roll and
 pitch, Theta' = R_z(yaw)^T omega and the world inertia is R_z I R_z^T; foot positions are held over
-the horizon. The QP is condensed onto the 12 N forces; a swing leg's forces are bounded to zero, so the
-QP's sparsity pattern depends on the horizon only and one OSQP workspace is updated and warm-started
-tick after tick. ``controller.qp_solver`` other than "osqp" solves the same QP through qpsolvers.
+the horizon. OSQP solves the sparse QP over states and forces (:class:`SparseQP`): its Hessian is
+constant and only the dynamics' values, q, l and u change, so one workspace is updated and warm-started
+tick after tick. ``controller.qp_solver`` other than "osqp" solves the same QP condensed onto the
+12 N forces through qpsolvers. A swing leg's forces are bounded to zero in both.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, r
 from quadsbs.validation import finite, require
 
 NX = 13
+NS = NX - 1  # the sparse QP's state variables: the constant gravity state enters as a constant term
 PYRAMIDS = {"pyramid": 1.0, "inscribed_pyramid": 1.0 / np.sqrt(2.0)}  # scale of mu
 
 
@@ -36,6 +38,12 @@ class OSQPConfig:
     eps_rel: float = 1e-4
     max_iter: int = 400  # a solve that has not converged by then falls back to the safe force
     polishing: bool = False  # an active-set refinement after ADMM: more exact, slower
+    # ADMM iterations between termination checks: each check costs a few iterations' time, and with OSQP's
+    # 25 a solve that just misses at 25 runs on to 50 (docs/architecture.md)
+    check_termination: int = 10
+    # Ruiz equilibration passes, redone at every update of the constraint matrix (every tick); the sparse
+    # QP's force unit already equilibrates it, so a few suffice (docs/architecture.md)
+    scaling: int = 2
 
     def __post_init__(self) -> None:
         for key in ("eps_abs", "eps_rel"):
@@ -44,6 +52,9 @@ class OSQPConfig:
         require(self.eps_abs > 0 or self.eps_rel > 0, "controller.osqp.eps_abs",
                 "and controller.osqp.eps_rel must not both be zero", (self.eps_abs, self.eps_rel))
         require(self.max_iter >= 1, "controller.osqp.max_iter", "must be a positive integer", self.max_iter)
+        require(self.check_termination >= 1, "controller.osqp.check_termination", "must be a positive integer",
+                self.check_termination)
+        require(self.scaling >= 0, "controller.osqp.scaling", "must be a non-negative integer", self.scaling)
 
 
 @dataclass
@@ -59,8 +70,9 @@ class ConvexMPCConfig(PredictiveConfig):
     # "pyramid": |f_x|, |f_y| <= mu f_z, whose corners leave the friction cone; "inscribed_pyramid": the
     # same with mu / sqrt(2), inside the cone the sampling MPCs respect.
     friction_model: str = "pyramid"
-    # "osqp": one OSQP workspace kept across ticks (settings in ``osqp``); any other of
-    # qpsolvers.available_solvers: a fresh solve through qpsolvers each tick, with that solver's defaults.
+    # "osqp": the sparse QP in one OSQP workspace kept across ticks (settings in ``osqp``); any other of
+    # qpsolvers.available_solvers: a fresh solve of the condensed QP through qpsolvers each tick, with that
+    # solver's defaults.
     qp_solver: str = "osqp"
     osqp: OSQPConfig = field(default_factory=OSQPConfig)
 
@@ -104,6 +116,100 @@ def condensed_cost(a: np.ndarray, b: np.ndarray, state_weights: np.ndarray, x0: 
     return hessian, gradient
 
 
+def pyramid_matrix(horizon: int, mu: float) -> sp.csc_matrix:
+    """(16 N, 12 N) the friction pyramid of every force: +-f_x - mu f_z <= 0, +-f_y - mu f_z <= 0."""
+    pyramid = np.array([[1.0, 0.0, -mu], [-1.0, 0.0, -mu], [0.0, 1.0, -mu], [0.0, -1.0, -mu]])
+    return sp.kron(sp.eye(4 * horizon), pyramid, format="csc")
+
+
+def dynamics_masks() -> tuple[np.ndarray, np.ndarray]:
+    """Where :meth:`ConvexMPC.linear_dynamics`' A (NS, NS) and B (NS, 12) can be non-zero, whatever the
+    yaw, inertia and foot positions: the sparse QP's constraint pattern."""
+    a = np.eye(NS, dtype=bool)
+    a[0:3, 3:6] = np.eye(3, dtype=bool)
+    a[6:9, 9:12] = True  # R_z^T
+    b = np.zeros((NS, 12), dtype=bool)
+    for leg in range(4):
+        b[3:6, 3 * leg:3 * leg + 3] = np.eye(3, dtype=bool)
+        b[9:12, 3 * leg:3 * leg + 3] = True  # I_world^-1 [r]_x
+    return a, b
+
+
+class SparseQP:
+    """The QP with the states as variables, z = (x_1 .. x_N, u_0 .. u_(N-1) / force_unit), x without
+    the gravity state: min 1/2 z^T P z + q^T z over l <= C z <= u, where C stacks
+
+    - the dynamics x_(k+1) - A x_k - B u_k = A[:, g] g (x_1 - B u_0 = A x_0 for k = 0), NS N equalities,
+    - the friction pyramids (:func:`pyramid_matrix`) <= 0, and
+    - the forces between their bounds (a swing leg's bounded to zero).
+
+    P = 2 diag(Q, .., Q, R, .., R) is constant; C's pattern depends on the horizon and mu only and its
+    values on A and B, which are the same for every step (the yaw and the feet are held over the horizon).
+    The forces are variables in units of ``force_unit`` (the body's weight), of the size of the states:
+    OSQP's tolerances are relative to the largest term of a residual, and with forces in newtons they
+    would let through dynamics residuals worth newtons. Its optimum is the condensed QP's
+    (:meth:`ConvexMPC.condensed_program`)."""
+
+    def __init__(self, horizon: int, mu: float, state_weights: np.ndarray, force_weights: np.ndarray,
+                 force_unit: float):
+        self.horizon, self.mu, self.force_unit = horizon, mu, force_unit
+        self.num_states, num_forces = NS * horizon, 12 * horizon
+        self.state_weights = state_weights[:NS]
+        self.hessian = sp.diags(2.0 * np.concatenate([np.tile(self.state_weights, horizon),
+                                                      force_unit**2 * np.tile(force_weights, 4 * horizon)]),
+                                format="csc")
+        a_mask, b_mask = dynamics_masks()
+        self._a_mask, self._b_mask = a_mask, b_mask
+        (a_rows, a_cols), (b_rows, b_cols) = np.nonzero(a_mask), np.nonzero(b_mask)
+        step = np.arange(horizon)[:, None]
+        pyramid = pyramid_matrix(horizon, mu).tocoo()
+        state_rows, force_rows = np.arange(self.num_states), np.arange(num_forces)
+        # (rows, columns, values) of C's blocks; A and B's values are filled in by set_dynamics
+        blocks = [(state_rows, state_rows, np.ones(self.num_states)),
+                  ((step[1:] * NS + a_rows).ravel(), ((step[1:] - 1) * NS + a_cols).ravel(), None),
+                  ((step * NS + b_rows).ravel(), (self.num_states + 12 * step + b_cols).ravel(), None),
+                  (self.num_states + pyramid.row, self.num_states + pyramid.col, pyramid.data),
+                  (self.num_states + 16 * horizon + force_rows, self.num_states + force_rows, np.ones(num_forces))]
+        rows, cols = np.concatenate([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks])
+        shape = (self.num_states + 28 * horizon, self.num_states + num_forces)
+        # Each entry's place in C's CSC data: build C from the entries' numbers and read where each went.
+        numbered = sp.csc_matrix((np.arange(1.0, len(rows) + 1), (rows, cols)), shape=shape)
+        place = np.empty(len(rows), dtype=int)
+        place[numbered.data.astype(int) - 1] = np.arange(len(rows))
+        ends = np.cumsum([len(b[0]) for b in blocks])
+        places = np.split(place, ends[:-1])
+        self.constraints = sp.csc_matrix((np.zeros(len(rows)), numbered.indices, numbered.indptr), shape=shape)
+        for where, (_, _, values) in zip(places, blocks, strict=True):
+            if values is not None:
+                self.constraints.data[where] = values
+        self._a_places = places[1].reshape(horizon - 1, len(a_rows))
+        self._b_places = places[2].reshape(horizon, len(b_rows))
+        self.dynamics_places = np.sort(np.concatenate([places[1], places[2]]))  # what set_dynamics changes
+        self._pyramid_lower, self._pyramid_upper = np.full(pyramid.shape[0], -np.inf), np.zeros(pyramid.shape[0])
+
+    def set_dynamics(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Write A (NX, NX) and B (NX, 12) into C; returns the values at :attr:`dynamics_places`."""
+        data = self.constraints.data
+        data[self._a_places] = -a[:NS, :NS][self._a_mask]
+        data[self._b_places] = -self.force_unit * b[:NS][self._b_mask]
+        return data[self.dynamics_places]
+
+    def vectors(self, a: np.ndarray, x0: np.ndarray, x_ref: np.ndarray, lb: np.ndarray,
+                ub: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, l, u) for the initial state ``x0`` (NX,), the reference ``x_ref`` (N, NX) and the force
+        bounds ``lb``, ``ub`` (12 N,) [N]."""
+        q = np.concatenate([(-2.0 * self.state_weights * x_ref[:, :NS]).ravel(), np.zeros(12 * self.horizon)])
+        dynamics = np.tile(a[:NS, NS] * x0[NS], self.horizon)  # the gravity state's constant term
+        dynamics[:NS] = a[:NS] @ x0
+        lower = np.concatenate([dynamics, self._pyramid_lower, lb / self.force_unit])
+        upper = np.concatenate([dynamics, self._pyramid_upper, ub / self.force_unit])
+        return q, lower, upper
+
+    def forces(self, z: np.ndarray) -> np.ndarray:
+        """(12 N,) the forces [N] of a solution ``z``."""
+        return self.force_unit * z[self.num_states:]
+
+
 class ConvexMPC(PredictiveController):
     def __init__(self, cfg: ConvexMPCConfig, mass: float, body_inertia: np.ndarray):
         super().__init__(cfg, mass)
@@ -113,15 +219,16 @@ class ConvexMPC(PredictiveController):
         self.force_weights = np.asarray(w.force, dtype=float)
         self._previous_plan: np.ndarray | None = None
         self._workspace: osqp.OSQP | None = None
-        self._workspace_key: tuple | None = None  # the horizon and pyramid the workspace was set up for
-        self._p_rows = self._p_cols = np.empty(0, dtype=int)  # P's upper triangle, in the workspace's order
-        self._pyramid_lower = self._pyramid_upper = np.empty(0)
-        self._pyramid_key: tuple | None = None
-        self._pyramid = sp.csc_matrix((0, 0))
+        self._sparse_qp: SparseQP | None = None  # the QP the workspace was set up for
 
     def reset(self) -> None:
         self._previous_plan = None
         self._workspace = None  # a fresh setup: no warm start from a failed or earlier episode's solve
+
+    @property
+    def mu(self) -> float:
+        """The friction pyramid's coefficient."""
+        return self.cfg.friction_coefficient * PYRAMIDS[self.cfg.friction_model]
 
     def linear_dynamics(self, problem: MPCProblem) -> tuple[np.ndarray, np.ndarray]:
         """Discrete (A, B) with B mapping the 12 leg forces, explicit Euler over ``cfg.dt``."""
@@ -141,40 +248,30 @@ class ConvexMPC(PredictiveController):
             b[9:12, 3 * leg:3 * leg + 3] = inertia_world_inv @ skew(problem.foot_positions[leg] - s.position)
         return np.eye(NX) + dt * a, dt * b
 
-    def quadratic_program(self, problem: MPCProblem,
-                          contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(P, q, lb, ub) of min 1/2 U^T P U + q^T U over the 12 N forces U, with lb <= U <= ub (the forces
-        of a leg out of ``contact`` (N, 4) bounded to zero) and the rows of :meth:`pyramid_rows` <= 0."""
-        cfg, n = self.cfg, self.cfg.horizon
-        s = problem.state
+    def initial_and_reference_states(self, problem: MPCProblem) -> tuple[np.ndarray, np.ndarray]:
+        """x0 (NX,) and the reference x_ref (N, NX) after steps 1..N."""
+        s, n = problem.state, self.cfg.horizon
         x0 = np.concatenate([s.position, s.velocity, s.euler, rotation_from_euler(s.euler) @ s.angular_velocity,
                              [GRAVITY]])
-        x_ref = np.column_stack([reference_states(problem.reference, n, cfg.dt), np.full(n, GRAVITY)])
-        state_hessian, state_gradient = condensed_cost(*self.linear_dynamics(problem), self.state_weights, x0, x_ref)
-        hessian = 2.0 * state_hessian
-        hessian[np.diag_indices_from(hessian)] += 2.0 * np.tile(self.force_weights, n * 4)
-        gradient = 2.0 * state_gradient
+        return x0, np.column_stack([reference_states(problem.reference, n, self.cfg.dt), np.full(n, GRAVITY)])
 
-        mu = cfg.friction_coefficient * PYRAMIDS[cfg.friction_model]
+    def force_bounds(self, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lb, ub) (12 N,) [N] of the forces, those of a leg out of ``contact`` (N, 4) zero."""
+        cfg, n, mu = self.cfg, self.cfg.horizon, self.mu
         f_max = cfg.force_max_ratio * self.mass * GRAVITY
-        stance = np.repeat(contact.reshape(-1), 3)  # (12 N,)
+        stance = np.repeat(contact.reshape(-1), 3)
         ub = np.where(stance, np.tile([mu * f_max, mu * f_max, f_max], 4 * n), 0.0)
         lb = np.where(stance, np.tile([-mu * f_max, -mu * f_max, cfg.force_min], 4 * n), 0.0)
-        return hessian, gradient, lb, ub
+        return lb, ub
 
-    def pyramid_rows(self) -> sp.csc_matrix:
-        """(16 N, 12 N) the friction pyramid of every force: +-f_x - mu f_z <= 0, +-f_y - mu f_z <= 0."""
-        key = self._constraint_key()
-        if self._pyramid_key != key:
-            mu = key[1]
-            pyramid = np.array([[1.0, 0.0, -mu], [-1.0, 0.0, -mu], [0.0, 1.0, -mu], [0.0, -1.0, -mu]])
-            self._pyramid = sp.kron(sp.eye(4 * self.cfg.horizon), pyramid, format="csc")
-            self._pyramid_key = key
-        return self._pyramid
-
-    def _constraint_key(self) -> tuple[int, float]:
-        """What the QP's sparsity pattern and constraint matrix depend on: the horizon and the pyramid's mu."""
-        return self.cfg.horizon, self.cfg.friction_coefficient * PYRAMIDS[self.cfg.friction_model]
+    def condensed_program(self, problem: MPCProblem) -> tuple[np.ndarray, np.ndarray, sp.csc_matrix]:
+        """(P, q, G) of the QP condensed onto the 12 N forces U: min 1/2 U^T P U + q^T U over G U <= 0
+        (the friction pyramids) and :meth:`force_bounds`."""
+        x0, x_ref = self.initial_and_reference_states(problem)
+        state_hessian, state_gradient = condensed_cost(*self.linear_dynamics(problem), self.state_weights, x0, x_ref)
+        hessian = 2.0 * state_hessian
+        hessian[np.diag_indices_from(hessian)] += 2.0 * np.tile(self.force_weights, 4 * self.cfg.horizon)
+        return hessian, 2.0 * state_gradient, pyramid_matrix(self.cfg.horizon, self.mu)
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         n = self.cfg.horizon
@@ -182,54 +279,47 @@ class ConvexMPC(PredictiveController):
         if not contact.any():
             return MPCSolution(forces=np.zeros((4, 3)), solve_time=0.0, status="no stance leg",
                                force_plan=np.zeros((n, 4, 3)))
-        hessian, gradient, lb, ub = self.quadratic_program(problem, contact)
-        if self.cfg.qp_solver == "osqp":
-            forces, status = self._solve_osqp(hessian, gradient, lb, ub)
-        else:
-            forces, status = self._solve_qpsolvers(hessian, gradient, lb, ub)
+        lb, ub = self.force_bounds(contact)
+        solve = self._solve_osqp if self.cfg.qp_solver == "osqp" else self._solve_qpsolvers
+        forces, status = solve(problem, lb, ub)
         if forces is None:
             return MPCSolution(forces=np.zeros((4, 3)), solve_time=0.0, status=status, fallback=True)
         plan = np.clip(forces, lb, ub).reshape(n, 4, 3)  # ADMM meets bounds to eps only: swing legs exactly zero
         self._previous_plan = plan
         return MPCSolution(forces=plan[0].copy(), solve_time=0.0, status=status, force_plan=plan)
 
-    def _solve_osqp(self, hessian: np.ndarray, gradient: np.ndarray, lb: np.ndarray,
-                    ub: np.ndarray) -> tuple[np.ndarray | None, str]:
-        """Update the persistent workspace and solve it, warm-started from the previous solution; set it up
-        anew only for a new horizon or pyramid (a new pattern or constraint matrix)."""
+    def _solve_osqp(self, problem: MPCProblem, lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray | None, str]:
+        """Write this tick's dynamics, q, l and u into the persistent workspace of the sparse QP and solve
+        it, warm-started from the previous solution; set it up anew only for a new horizon or pyramid."""
         cfg = self.cfg
-        key = self._constraint_key()
-        if self._workspace is not None and self._workspace_key == key:
-            p_values = hessian[self._p_rows, self._p_cols]
-            self._workspace.update(q=gradient, l=np.concatenate([self._pyramid_lower, lb]),
-                                   u=np.concatenate([self._pyramid_upper, ub]), Px=p_values)
-        else:
-            size = len(gradient)
-            # P's pattern is the whole upper triangle, zeros included, so that no value can change it.
-            self._p_cols, self._p_rows = np.tril_indices(size)  # CSC order: column by column, rows 0..column
-            indptr = np.concatenate([[0], np.cumsum(np.arange(1, size + 1))])
-            p_matrix = sp.csc_matrix((hessian[self._p_rows, self._p_cols], self._p_rows, indptr), shape=(size, size))
-            pyramid = self.pyramid_rows()
-            self._pyramid_lower, self._pyramid_upper = np.full(pyramid.shape[0], -np.inf), np.zeros(pyramid.shape[0])
+        a, b = self.linear_dynamics(problem)
+        x0, x_ref = self.initial_and_reference_states(problem)
+        qp = self._sparse_qp
+        if qp is None or (qp.horizon, qp.mu) != (cfg.horizon, self.mu):
+            qp = self._sparse_qp = SparseQP(cfg.horizon, self.mu, self.state_weights, self.force_weights,
+                                            self.mass * GRAVITY)
+            self._workspace = None
+        dynamics = qp.set_dynamics(a, b)
+        q, lower, upper = qp.vectors(a, x0, x_ref, lb, ub)
+        if self._workspace is None:
             self._workspace = osqp.OSQP()
-            self._workspace.setup(p_matrix, gradient, sp.vstack([pyramid, sp.eye(size)], format="csc"),
-                                  np.concatenate([self._pyramid_lower, lb]), np.concatenate([self._pyramid_upper, ub]),
-                                  verbose=False, eps_abs=cfg.osqp.eps_abs, eps_rel=cfg.osqp.eps_rel,
-                                  max_iter=cfg.osqp.max_iter, polishing=cfg.osqp.polishing, warm_starting=True,
-                                  # one rho for all rows: with one per row type, each contact change (a swing
-                                  # leg's rows turning into equalities) would refactor the KKT matrix again
-                                  rho_is_vec=False)
-            self._workspace_key = key
+            settings = cfg.osqp
+            self._workspace.setup(qp.hessian, q, qp.constraints, lower, upper, verbose=False,
+                                  eps_abs=settings.eps_abs, eps_rel=settings.eps_rel, max_iter=settings.max_iter,
+                                  polishing=settings.polishing, check_termination=settings.check_termination,
+                                  scaling=settings.scaling, warm_starting=True)
+        else:
+            self._workspace.update(q=q, l=lower, u=upper, Ax=dynamics, Ax_idx=qp.dynamics_places)
         result = self._workspace.solve(raise_error=False)
         status = f"osqp: {result.info.status}"
         if result.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
             return None, status
-        return np.array(result.x, dtype=float), status
+        return qp.forces(np.asarray(result.x, dtype=float)), status
 
-    def _solve_qpsolvers(self, hessian: np.ndarray, gradient: np.ndarray, lb: np.ndarray,
+    def _solve_qpsolvers(self, problem: MPCProblem, lb: np.ndarray,
                          ub: np.ndarray) -> tuple[np.ndarray | None, str]:
-        """A fresh solve of the same QP by ``cfg.qp_solver`` through qpsolvers."""
-        pyramid = self.pyramid_rows()
+        """A fresh solve of the condensed QP by ``cfg.qp_solver`` through qpsolvers."""
+        hessian, gradient, pyramid = self.condensed_program(problem)
         qp = qpsolvers.Problem(hessian, gradient, pyramid, np.zeros(pyramid.shape[0]), lb=lb, ub=ub)
         initvals = None if self._previous_plan is None else self._previous_plan.reshape(-1)
         result = qpsolvers.solve_problem(qp, solver=self.cfg.qp_solver, initvals=initvals, verbose=False)
