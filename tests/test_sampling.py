@@ -280,3 +280,19 @@ def test_a_time_budget_buys_more_iterations_and_none_runs_the_set_number(config,
     anytime = make(config("controller=naive", "controller.num_samples=64", "controller.time_budget_ms=200"), robot)
     solution = anytime.solve(p)
     assert solution.iterations > 2 and solution.solve_time < 0.4
+
+
+def test_costs_added_up_step_by_step_are_the_sum_of_the_squared_residuals(config, robot_named):
+    """The kernel's costs (no stored states) and the residuals the Gauss-Newton step linearises are one cost."""
+    cfg = config("controller=naive", "controller.num_samples=64", "dtype=float64",
+                 "controller.weights.force=[0.01,0.01,0.001]")  # the optional force term on too
+    robot = robot_named("aliengo")
+    mpc = make(cfg, robot, dtype="float64", seed=4)
+    batch = mpc.batch(problem(robot, cfg))
+    samples, _ = mpc.sample(mpc.noise.next_key())
+    kernel = mpc.kernel
+    assert kernel.cost.force_cost
+    residuals = kernel.residuals(samples, batch, batch.contact)
+    assert len(residuals) == 12 + 2
+    torch.testing.assert_close(kernel.costs(samples, batch, batch.contact), kernel.cost.total(residuals),
+                               rtol=1e-12, atol=1e-9)

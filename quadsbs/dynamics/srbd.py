@@ -16,6 +16,7 @@ step, written once as scalar expressions of component tensors (``_euler_step``),
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import torch
@@ -117,9 +118,9 @@ def step(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, contact: to
                                    _external(wrench)), dim=-1)
 
 
-def rollout(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: torch.Tensor, dt: float,
-            wrench: torch.Tensor | None = None) -> torch.Tensor:
-    """States (N, 12, K) after each of N steps of ``step``'s integrator.
+def rollout_steps(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: torch.Tensor, dt: float,
+                  wrench: torch.Tensor | None = None) -> Iterator[tuple[torch.Tensor, ...]]:
+    """The 12 state components, each (K,), after each of N steps of ``step``'s integrator.
 
     Samples are the last dimension throughout, so every operation runs over contiguous K-vectors:
     ``state`` (12,) or (12, K), ``forces`` (N, 4, 3, K) world-frame foot forces already zero in swing,
@@ -131,8 +132,13 @@ def rollout(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: to
     moment = torch.linalg.cross(feet[None, :, :, None], forces, dim=2).sum(dim=1)  # about the world origin
     components = state.reshape(12, -1).expand(12, forces.shape[-1]).unbind(0)
     external = _external(wrench)
-    states = []
     for n in range(forces.shape[0]):
         components = _euler_step(body, components, total[n].unbind(0), moment[n].unbind(0), dt, external)
-        states.append(torch.stack(components))
-    return torch.stack(states)
+        yield components
+
+
+def rollout(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: torch.Tensor, dt: float,
+            wrench: torch.Tensor | None = None) -> torch.Tensor:
+    """States (N, 12, K) after each of N steps of :func:`rollout_steps`."""
+    return torch.stack([torch.stack(components)
+                        for components in rollout_steps(body, state, forces, feet, dt, wrench)])

@@ -30,21 +30,32 @@ class TrackingCost:
         self.frequency_weight = cfg.frequency_weight
         self.nominal_step_frequency = tensor(cfg.nominal_step_frequency)
 
+    def state_residuals(self, components, reference: torch.Tensor) -> list[torch.Tensor]:
+        """The 12 weighted state residuals, each (..., K), of state ``components`` (12 tensors (..., K))
+        against ``reference`` (..., 12): one step (``components`` (K,), ``reference`` (12,)) or all."""
+        residuals = []
+        for i, (component, root) in enumerate(zip(components, self.state_root_weights.unbind(0), strict=True)):
+            error = component - reference[..., i, None]
+            if i == 8:  # yaw wraps
+                error = torch.remainder(error + torch.pi, 2 * torch.pi) - torch.pi
+            residuals.append(error * root)
+        return residuals
+
+    def input_residuals(self, forces: torch.Tensor, params: torch.Tensor) -> list[torch.Tensor]:
+        """Weighted residuals of forces (N, 4, 3, K), when the force term is on, and of parameters (K, D)."""
+        # Knots of a leg in swing do not change the forces; without this term they would random-walk
+        # and hand a wild warm start to the leg's next stance.
+        terms = [params.T * self.knot_root_weight]
+        if self.force_cost:
+            terms.append(forces * self.force_root_weights[None, None, :, None])
+        return terms
+
     def residuals(self, states: torch.Tensor, reference: torch.Tensor, forces: torch.Tensor,
                   params: torch.Tensor) -> list[torch.Tensor]:
         """Weighted residuals, each (..., K), of states (N, 12, K) against ``reference`` (N, 12), forces
         (N, 4, 3, K) and parameters (K, D)."""
-        error = states - reference[:, :, None]
-        yaw = torch.remainder(error[:, 8:9] + torch.pi, 2 * torch.pi) - torch.pi  # yaw wraps
-        root = self.state_root_weights[None, :, None]
         # Pieces, not one concatenated tensor: a cat here makes the compiled tick slower (docs/architecture.md).
-        terms = [error[:, :8] * root[:, :8], yaw * root[:, 8:9], error[:, 9:] * root[:, 9:]]
-        if self.force_cost:
-            terms.append(forces * self.force_root_weights[None, None, :, None])
-        # Knots of a leg in swing do not change the forces; without this term they would random-walk
-        # and hand a wild warm start to the leg's next stance.
-        terms.append(params.T * self.knot_root_weight)
-        return terms
+        return [*self.state_residuals(states.unbind(1), reference), *self.input_residuals(forces, params)]
 
     @staticmethod
     def total(terms: list[torch.Tensor]) -> torch.Tensor:

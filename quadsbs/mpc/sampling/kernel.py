@@ -13,6 +13,7 @@ import torch
 
 from quadsbs.dynamics.srbd import RigidBody
 from quadsbs.dynamics.srbd import rollout as rigid_body_rollout
+from quadsbs.dynamics.srbd import rollout_steps as rigid_body_rollout_steps
 from quadsbs.mpc.sampling.cost import TrackingCost
 from quadsbs.mpc.sampling.spline import ForceSpline
 
@@ -55,8 +56,14 @@ class RolloutKernel:
         return self.cost.residuals(states, batch.reference, forces, params)
 
     def costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> torch.Tensor:
-        """(K,) costs of (K, D) parameters under ``contact`` (N, 4) or (K, N, 4)."""
-        return self.cost.total(self.residuals(params, batch, contact))
+        """(K,) costs of (K, D) parameters under ``contact`` (N, 4) or (K, N, 4): the sum of the squares of
+        :meth:`residuals`, added up step by step, so that no (N, 12, K) states are stored."""
+        forces = self.spline.forces(params, contact)
+        cost = self.cost.total(self.cost.input_residuals(forces, params))
+        steps = rigid_body_rollout_steps(self.body, batch.x0, forces, batch.feet, self.dt, batch.wrench)
+        for reference, components in zip(batch.reference, steps, strict=True):
+            cost = cost + self.cost.total(self.cost.state_residuals(components, reference))
+        return cost
 
     def score(self, params: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch) -> torch.Tensor:
         """(K,) costs; with ``frequencies`` (K,) each sample has its own contact sequence and frequency cost."""
