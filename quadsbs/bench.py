@@ -88,15 +88,8 @@ def competing_load(enabled: bool) -> Iterator[subprocess.Popen | None]:
         process.stdout.close()
 
 
-def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int,
-            compiled: bool = False, threads: int = 0) -> dict:
-    """Time ``ticks`` solves after ``warmup`` ones, in this process (the first tick compiles, if asked), with
-    ``threads`` torch intra-op threads (0: automatic, :class:`quadsbs.threads.ThreadPolicy`)."""
-    import torch
-
-    from quadsbs.threads import ThreadPolicy
-
-    policy = ThreadPolicy(threads)
+def build_case(controller: str, device: str, samples: int, horizon: int, compiled: bool = True):
+    """The benchmark's controller (``samples`` ignored for the convex MPC) and its 16 perturbed problems."""
     from quadsbs.config import load_config
     from quadsbs.mpc.registry import make_predictive_controller
     from quadsbs.robots.description import load_robot
@@ -109,14 +102,29 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     mpc = make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia), device=device,
                                      dtype=cfg.dtype, seed=0)
     rng = np.random.default_rng(0)
-    problems = [_problem(robot, cfg, rng) for _ in range(16)]
+    return mpc, [_problem(robot, cfg, rng) for _ in range(16)]
+
+
+def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int,
+            compiled: bool = False, threads: int = 0) -> dict:
+    """Time ``ticks`` solves after ``warmup`` ones, in this process (the first tick compiles, if asked), with
+    ``threads`` torch intra-op threads (0: automatic, :class:`quadsbs.threads.ThreadPolicy`)."""
+    import torch
+
+    from quadsbs.threads import ThreadPolicy
+
+    policy = ThreadPolicy(threads)
+    mpc, problems = build_case(controller, device, samples, horizon, compiled)
     cuda = device.startswith("cuda")
-    start = time.perf_counter()
-    for level in policy.levels:  # compiled once per thread count, as the controller's warm-up does
-        with policy.holding(level):
-            mpc.solve(problems[-1])
-    first_tick = time.perf_counter() - start
-    policy.restart()
+    first_ticks = []
+
+    def first_tick_at_each_level() -> None:  # compiles, as the controller's warm-up does
+        start = time.perf_counter()
+        mpc.solve(problems[-1])
+        first_ticks.append(time.perf_counter() - start)
+
+    policy.warm_up(first_tick_at_each_level)
+    first_tick = sum(first_ticks)
     times, thread_counts = [], {}
     for i in range(warmup + ticks):
         if cuda:

@@ -18,7 +18,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -72,7 +72,8 @@ class ThreadPolicy:
         self.levels = (tuple(sorted({self.most, max(1, self.most - 1), 1}, reverse=True)) if self.automatic
                        else (threads or torch.get_num_threads(),))
         self.threads = self.levels[0]
-        self._held: int | None = None  # a count :meth:`holding` runs with
+        self._held: int | None = None  # a count :meth:`_holding` runs with
+        self._warmed: set[int] = set()  # levels :meth:`warm_up` has run at
         self.other_cores = 0.0  # other processes' load over the last interval, in cores
         self._last: tuple[float, float, float] | None = None  # (wall, busy, own CPU) seconds
         torch.set_num_threads(self.threads)
@@ -110,9 +111,18 @@ class ThreadPolicy:
                 self.threads = threads
         self._last = sample
 
+    def warm_up(self, tick: Callable[[], object]) -> None:
+        """Run ``tick`` once at each level it has not run at before (torch.compile compiles there), at
+        least once, then :meth:`restart`."""
+        for level in [level for level in self.levels if level not in self._warmed] or [self.threads]:
+            with self._holding(level):
+                tick()
+            self._warmed.add(level)
+        self.restart()
+
     @contextmanager
-    def holding(self, threads: int) -> Iterator[None]:
-        """Run the block with ``threads`` threads (a warm-up compiling each level), then set back."""
+    def _holding(self, threads: int) -> Iterator[None]:
+        """Run the block with ``threads`` threads, whatever :meth:`update` would choose, then set back."""
         torch.set_num_threads(threads)
         self._held = threads
         try:

@@ -16,23 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsbs.bench import _problem, machine
-from quadsbs.config import load_config
+from quadsbs.bench import build_case, machine
 from quadsbs.files import write_json
-from quadsbs.mpc.registry import make_predictive_controller
-from quadsbs.robots.description import load_robot
 from quadsbs.threads import ThreadPolicy
 
 
 def build(case: str):
     controller, samples, horizon = case.split(":")
-    overrides = [f"controller={controller}", f"controller.horizon={horizon}"]
-    if controller != "convex_mpc":
-        overrides.append(f"controller.num_samples={samples}")
-    cfg = load_config(overrides)
-    robot = load_robot(cfg.robot)
-    mpc = make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia), seed=0)
-    return mpc, [_problem(robot, cfg, np.random.default_rng(i)) for i in range(16)]
+    return build_case(controller, "cpu", int(samples), int(horizon))
 
 
 def main() -> None:
@@ -46,11 +37,7 @@ def main() -> None:
     args = parser.parse_args()
     policy = ThreadPolicy(args.threads)
     cases = [build(case) for case in (args.first, args.second)]
-    for level in policy.levels:  # compile every thread count the policy may choose
-        with policy.holding(level):
-            for mpc, problems in cases:
-                mpc.solve(problems[-1])
-    policy.restart()
+    policy.warm_up(lambda: [mpc.solve(problems[-1]) for mpc, problems in cases])  # compiles per thread count
     times: list[list[float]] = [[], []]
     for i in range(args.warmup + args.ticks):
         for which, (mpc, problems) in enumerate(cases):

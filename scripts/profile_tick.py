@@ -16,13 +16,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from quadsbs.bench import _problem, machine
-from quadsbs.config import load_config
+from quadsbs.bench import build_case, machine
 from quadsbs.dynamics.srbd import rollout
 from quadsbs.files import write_json
-from quadsbs.mpc.registry import make_predictive_controller
 from quadsbs.mpc.sampling.planner import _compiler
-from quadsbs.robots.description import load_robot
 
 
 def median_ms(function, repeats: int) -> float:
@@ -46,15 +43,11 @@ def main() -> None:
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
-    cfg = load_config([f"controller={args.controller}", f"controller.num_samples={args.samples}",
-                       f"controller.horizon={args.horizon}"])
-    robot = load_robot(cfg.robot)
-    mpc = make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia), seed=0)
-    problems = [_problem(robot, cfg, np.random.default_rng(i)) for i in range(16)]
+    mpc, problems = build_case(args.controller, "cpu", args.samples, args.horizon)
     for i in range(20):
         mpc.solve(problems[i % len(problems)])
     kernel, batch = mpc.kernel, mpc.batch(problems[0])
-    compiled = _compiler(cfg.controller.compile)
+    compiled = _compiler(mpc.cfg.compile)
     key = mpc.noise.next_key()
     samples, frequencies = mpc._sample(key)
     spline = compiled(lambda params, contact: kernel.spline.forces(params, contact))
@@ -76,7 +69,7 @@ def main() -> None:
     }
     rows = {name: median_ms(function, args.repeats) for name, function in parts.items()}
     print(f"{args.controller}, K = {args.samples:,}, N = {args.horizon}, {torch.get_num_threads()} threads, "
-          f"compile={cfg.controller.compile}, median of {args.repeats}")
+          f"compile={mpc.cfg.compile}, median of {args.repeats}")
     for name, ms in rows.items():
         print(f"  {name:<38} {ms:7.3f} ms")
     write_json(args.out, {"machine": machine(), "controller": args.controller, "num_samples": args.samples,

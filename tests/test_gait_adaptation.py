@@ -168,8 +168,9 @@ def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cos
     p.schedule = ContactSchedule(np.array([0.6, 0.1, 0.1, 0.6]), 1.3, 0.65)  # legs switch at different steps per f
     batch = mpc.batch(p)
     samples, frequencies = mpc.sample(mpc.noise.next_key())
+    assert frequencies is None
     strata = mpc.stratum_batches(batch)
     assert [s.contact.shape for s in strata] == [(cfg.controller.horizon, 4)] * 3
     assert not all(torch.equal(strata[0].contact, s.contact) for s in strata[1:])
-    per_sample = mpc.kernel.score(samples, frequencies, batch)
-    torch.testing.assert_close(mpc.score(samples, frequencies, batch, strata), per_sample, rtol=1e-5, atol=1e-3)
+    per_sample = mpc.kernel.score(samples, mpc.frequency_set.repeat_interleave(100), batch)
+    torch.testing.assert_close(mpc.score(samples, None, batch, strata), per_sample, rtol=1e-5, atol=1e-3)

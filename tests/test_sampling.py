@@ -91,7 +91,7 @@ def scored_in_one_iteration(mpc, batch, monkeypatch):
         return torch.zeros(samples.shape[0], dtype=samples.dtype)
 
     monkeypatch.setattr(mpc, "score", score)
-    mpc.iterate(batch)
+    mpc.iterate(batch, mpc.stratum_batches(batch))
     monkeypatch.undo()
     return scored["samples"], scored["frequencies"]
 
@@ -265,11 +265,11 @@ def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_
     candidates = mpc.candidates(batch)
     assert candidates.shape == (3, 2, mpc.optimizer.dim)
     samples, frequencies = scored_in_one_iteration(mpc, batch, monkeypatch)
+    assert frequencies is None  # a sample's frequency is its stratum's
     per_stratum = samples.view(3, 100, -1)
     torch.testing.assert_close(per_stratum[:, 1:3], candidates)
     for stratum in range(3):
         torch.testing.assert_close(per_stratum[stratum, 0], means[stratum])
-        assert torch.all(frequencies.view(3, 100)[stratum] == mpc.frequency_set[stratum])
 
 
 def test_a_time_budget_buys_more_iterations_and_none_runs_the_set_number(config, robot_named):

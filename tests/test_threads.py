@@ -70,12 +70,17 @@ def test_automatic_policy_gives_a_core_to_a_busy_process_and_takes_it_back():
     assert policy.other_cores < loaded - 0.5
 
 
-def test_automatic_levels_and_a_held_count_win_over_the_policy():
+def test_the_warm_up_runs_each_level_once_then_only_one_tick():
     policy = ThreadPolicy(0)
     if not policy.automatic:
         pytest.skip("no /proc/stat")
     assert policy.levels[0] == policy.most and policy.levels[-1] == 1
     assert list(policy.levels) == sorted(set(policy.levels), reverse=True) and len(policy.levels) <= 3
-    with policy.holding(1):
-        assert torch.get_num_threads() == 1 and policy.update() == 1
+    seen = []
+    tick = lambda: seen.append((torch.get_num_threads(), policy.update()))  # noqa: E731
+    policy.warm_up(tick)
+    assert seen == [(level, level) for level in policy.levels]  # each level held, whatever update would say
     assert torch.get_num_threads() == policy.threads
+    seen.clear()
+    policy.warm_up(tick)  # the next episode's warm-up: every level compiled already
+    assert seen == [(policy.threads, policy.threads)]

@@ -148,11 +148,12 @@ class LocomotionController:
         it is switched on, so an episode calls this before its clock and its latency model start.
         """
         start = perf_counter()
-        for threads in self.threads.levels:  # torch.compile compiles once per thread count
-            with self.threads.holding(threads):
-                self.compute_torques(state or self.robot.nominal_state(), command or VelocityCommand(), 0.0)
+
+        def tick() -> None:
+            self.compute_torques(state or self.robot.nominal_state(), command or VelocityCommand(), 0.0)
             self.reset()
-        self.threads.restart()
+
+        self.threads.warm_up(tick)  # once per thread count the policy may choose: compiled per count
         return perf_counter() - start
 
     def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:

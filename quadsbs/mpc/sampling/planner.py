@@ -109,22 +109,20 @@ class SamplingMPC(PredictiveController):
             wrench=None if problem.external_wrench is None else self._tensor(problem.external_wrench))
 
     def sample_frequencies(self, noise: NoiseStream) -> torch.Tensor:
-        """(K,) step frequencies: per stratum of a discrete set, or a continuous range (the mean, sample 0,
-        and its Gauss-Newton candidates keep the current frequency, the rest uniform)."""
-        if len(self.optimizers) > 1:
-            return self.frequency_set.repeat_interleave(self.cfg.samples_per_stratum)
+        """(K,) step frequencies from the continuous range of the set (the mean, sample 0, and its
+        Gauss-Newton candidates keep the current frequency, the rest uniform)."""
         low, high = self.frequency_set.min(), self.frequency_set.max()
         frequencies = low + (high - low) * noise.uniform((self.cfg.num_samples,), self.dtype)
         frequencies[:1 + len(self.cfg.gauss_newton_steps)] = self.step_frequency
         return frequencies
 
     def sample(self, key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """One iteration's samples (K, D), stratum after stratum, and with gait adaptation their step
-        frequencies (K,)."""
+        """One iteration's samples (K, D), stratum after stratum, and with continuously sampled step
+        frequencies theirs (K,); else None (with strata, a sample's frequency is its stratum's)."""
         noise = NoiseStream(key)
         samples = torch.cat([optimizer.sample(noise) for optimizer in self.optimizers])
-        frequencies = self.sample_frequencies(noise) if self.cfg.gait_adaptation else None
-        return samples, frequencies
+        continuous = self.cfg.gait_adaptation and len(self.optimizers) == 1
+        return samples, self.sample_frequencies(noise) if continuous else None
 
     def score_samples(self, samples: torch.Tensor, frequencies: torch.Tensor | None,
                       batch: RolloutBatch) -> torch.Tensor:
@@ -151,9 +149,10 @@ class SamplingMPC(PredictiveController):
 
     def score(self, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
               strata: list[RolloutBatch] | None) -> torch.Tensor:
-        """(K,) costs. A stratum's samples all share one step frequency, hence one contact sequence: each
-        stratum is scored as a fixed gait (the kernel's cheaper path) plus its frequency's cost, which gives
-        the per-sample contact sequences' costs."""
+        """(K,) costs; ``frequencies`` as :meth:`sample` gives them, ``strata`` as :meth:`stratum_batches`.
+        A stratum's samples all share one step frequency, hence one contact sequence: each stratum is
+        scored as a fixed gait (the kernel's cheaper path) plus its frequency's cost, which gives the
+        per-sample contact sequences' costs."""
         if strata is None:
             return self.score_samples(samples, frequencies, batch)
         costs = [self.score_samples(stratum_samples, None, stratum_batch)
@@ -170,7 +169,7 @@ class SamplingMPC(PredictiveController):
             contact = self.kernel.contact(batch, frequencies)
         return self.gauss_newton.candidates(means, batch, contact)
 
-    def iterate(self, batch: RolloutBatch, stratum_batches: list[RolloutBatch] | None = None) -> None:
+    def iterate(self, batch: RolloutBatch, stratum_batches: list[RolloutBatch] | None) -> None:
         """One optimizer iteration: sample (with the Gauss-Newton candidates as samples 1..L of each
         stratum; sample 0 stays the mean), score, update every stratum, choose the step frequency.
         ``stratum_batches``: ``self.stratum_batches(batch)``, made once per tick."""
@@ -179,8 +178,6 @@ class SamplingMPC(PredictiveController):
         if candidates is not None:
             strata, count = candidates.shape[:2]
             samples.view(strata, -1, samples.shape[1])[:, 1:1 + count] = candidates
-        if stratum_batches is None:
-            stratum_batches = self.stratum_batches(batch)
         costs = self.score(samples, frequencies, batch, stratum_batches)
         strata = len(self.optimizers)
         for optimizer, stratum_samples, stratum_costs in zip(
