@@ -1,7 +1,7 @@
 """Compare controller ticks of several configs in one process, alternating between them, so that a
 machine whose speed drifts affects all alike:
 
-    python scripts/compare_ticks.py "controller=naive" "controller=naive controller.rollout_chunk=4096" \\
+    python scripts/compare_ticks.py "controller=naive" "controller=naive controller.num_knots=4" \\
         "controller=convex_mpc"
 
 Each argument is one config's overrides; prints median and p90 of ``rounds`` x ``ticks`` solves each.

@@ -1,10 +1,9 @@
 """Where a sampling tick's time goes: ``python scripts/profile_tick.py [--controller naive] [--samples 10000]``.
 
-Times each part of one ``solve`` on the benchmark's problem, each compiled on its own as the planner
-compiles the whole (``controller.compile``): the draw, the spline and feasibility of the forces, the
-rollout, the cost, the optimizer update and the solution's forces copied to the host; then the whole
-tick and the whole kernel (forces, rollout and cost fused). Parts compiled apart cannot fuse with each
-other, so they add up to more than the kernel. Prints a table and writes JSON.
+Times each part of one ``solve`` on the benchmark's problem, as the planner runs it (compiled with
+``controller.compile``): the draw, the kernel (forces, rollout and cost in one loop over the samples),
+the optimizer update and the solution's forces copied to the host; then the whole tick. Prints a table
+and writes JSON.
 """
 
 from __future__ import annotations
@@ -17,9 +16,7 @@ import numpy as np
 import torch
 
 from quadsbs.bench import build_case, machine
-from quadsbs.dynamics.srbd import rollout
 from quadsbs.files import write_json
-from quadsbs.mpc.sampling.planner import _compiler
 
 
 def median_ms(function, repeats: int) -> float:
@@ -46,25 +43,15 @@ def main() -> None:
     mpc, problems = build_case(args.controller, "cpu", args.samples, args.horizon)
     for i in range(20):
         mpc.solve(problems[i % len(problems)])
-    kernel, batch = mpc.kernel, mpc.batch(problems[0])
-    compiled = _compiler(mpc.cfg.compile)
-    key = mpc.noise.next_key()
-    samples, frequencies = mpc._sample(key)
-    spline = compiled(lambda params, contact: kernel.spline.forces(params, contact))
-    forces = spline(samples, batch.contact)
-    dynamics = compiled(lambda x0, f, feet: rollout(kernel.body, x0, f, feet, kernel.dt, None))
-    states = dynamics(batch.x0, forces, batch.feet)
-    cost = compiled(lambda s, reference, f, p: kernel.cost.total(kernel.cost.residuals(s, reference, f, p)))
-    costs = mpc.score_samples(samples, frequencies, batch)
+    batch = mpc.batch(problems[0])
+    samples, frequencies = mpc._sample(mpc.noise.next_key())
+    costs = mpc.score(samples, frequencies, batch, None)
     optimizer = mpc.optimizers[0]
     parts = {
-        "draw": lambda: mpc._sample(key),
-        "spline and feasibility": lambda: spline(samples, batch.contact),
-        "rollout": lambda: dynamics(batch.x0, forces, batch.feet),
-        "cost": lambda: cost(states, batch.reference, forces, samples),
-        "optimizer update": lambda: optimizer.update(samples[:optimizer.num_samples], costs[:optimizer.num_samples]),
+        "draw": lambda: mpc._sample(mpc.noise.next_key()),
+        "kernel (forces, rollout, cost)": lambda: mpc.score(samples, frequencies, batch, None),
+        "optimizer update": lambda: optimizer.update(samples, costs),
         "solution forces to host": lambda: mpc._solution_forces(mpc._current_mean(), batch).cpu().numpy(),
-        "kernel (forces, rollout, cost fused)": lambda: mpc.score_samples(samples, frequencies, batch),
         "whole tick (solve)": lambda: mpc.solve(problems[0]),
     }
     rows = {name: median_ms(function, args.repeats) for name, function in parts.items()}

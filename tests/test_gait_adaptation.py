@@ -19,7 +19,7 @@ def test_per_sample_sequences_equal_the_single_frequency_generator():
     frequencies = torch.tensor([1.3, 2.0, 2.4, 1.3, 2.4], dtype=torch.float64)
     batched = contact_sequences(torch.tensor(phases), frequencies, 0.65, 12, 0.02)
     for k, f in enumerate(frequencies.tolist()):
-        np.testing.assert_array_equal(batched[k].numpy(), contact_sequence(phases, f, 0.65, 12, 0.02))
+        np.testing.assert_array_equal(batched[..., k].numpy(), contact_sequence(phases, f, 0.65, 12, 0.02))
 
 
 class FixedFrequencyMPC(PredictiveController):

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 import torch
 
+from quadsbs.dynamics.srbd import rollout
 from quadsbs.gait import GaitSchedule
 from quadsbs.mpc.problem import MPCProblem, Reference, RigidBodyState
 from quadsbs.mpc.registry import make_predictive_controller
@@ -175,7 +176,6 @@ def test_nan_state_falls_back(config, robot_named):
     ("controller.friction_model=pyramid", "controller.friction_model"),
     ("controller.gauss_newton_steps=[1.0,-0.5]", "controller.gauss_newton_steps"),
     ("controller.gauss_newton_damping=0", "controller.gauss_newton_damping"),
-    ("controller.rollout_chunk=-1", "controller.rollout_chunk"),
 ])
 def test_bad_sampling_settings_are_refused(config, override, field):
     with pytest.raises(ConfigError, match=field):
@@ -209,23 +209,11 @@ def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_na
     samples, _ = scored_in_one_iteration(compiled, batch, monkeypatch)
     torch.testing.assert_close(samples, scored_in_one_iteration(eager, batch, monkeypatch)[0])
     eager.reset()
-    torch.testing.assert_close(compiled.score_samples(samples, None, batch), eager.score_samples(samples, None, batch),
+    torch.testing.assert_close(compiled.score(samples, None, batch, None), eager.score(samples, None, batch, None),
                                rtol=1e-4, atol=1e-3)
     compiled.reset()
     for _ in range(3):
         np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)
-
-
-def test_chunked_evaluation_gives_the_costs_of_one_piece(config, robot_named):
-    """Samples scored chunk by chunk (last chunk padded) cost the same as all at once."""
-    robot = robot_named("aliengo")
-    whole, chunked = (make(config("controller=naive", "controller.num_samples=50", f"controller.rollout_chunk={chunk}",
-                                  "dtype=float64"), robot, dtype="float64", seed=2) for chunk in (64, 16))
-    assert chunked.chunk_size == 13  # 4 equal chunks; the last has 11 samples plus 2 of padding
-    batch = whole.batch(problem(robot, config("controller=naive")))
-    samples, _ = whole.sample(whole.noise.next_key())
-    torch.testing.assert_close(chunked.score_samples(samples, None, batch), whole.score_samples(samples, None, batch),
-                               rtol=1e-12, atol=1e-9)
 
 
 def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_sampling(config, robot_named):
@@ -293,6 +281,16 @@ def test_costs_added_up_step_by_step_are_the_sum_of_the_squared_residuals(config
     kernel = mpc.kernel
     assert kernel.cost.force_cost
     residuals = kernel.residuals(samples, batch, batch.contact)
-    assert len(residuals) == 12 + 2
+    assert all(r.shape == (64,) for r in residuals)
     torch.testing.assert_close(kernel.costs(samples, batch, batch.contact), kernel.cost.total(residuals),
                                rtol=1e-12, atol=1e-9)
+    # The same cost from stored (N, 12, K) states and (N, 4, 3, K) forces, written out by hand.
+    forces = mpc.spline.forces(samples, batch.contact)
+    states = rollout(kernel.body, batch.x0, forces, batch.feet, kernel.dt, batch.wrench)
+    error = states - batch.reference[:, :, None]
+    error[:, 8] = torch.remainder(error[:, 8] + torch.pi, 2 * torch.pi) - torch.pi
+    w = cfg.controller.weights
+    expected = ((torch.tensor(w.state(), dtype=torch.float64)[None, :, None] * error ** 2).sum(dim=(0, 1))
+                + cfg.controller.knot_weight * (samples ** 2).sum(dim=1)
+                + (torch.tensor(w.force, dtype=torch.float64)[None, None, :, None] * forces ** 2).sum(dim=(0, 1, 2)))
+    torch.testing.assert_close(kernel.costs(samples, batch, batch.contact), expected, rtol=1e-10, atol=1e-8)

@@ -11,12 +11,13 @@ FL, FR, RL, RR; contact flags (..., 4) switch them on or off; foot positions (4,
 
 Every leading dimension is a batch dimension (samples); nothing loops over them. One explicit-Euler
 step, written once as scalar expressions of component tensors (``_euler_step``), serves both ``step``
-((..., 12) states) and ``rollout`` (samples last, which torch.compile fuses into one loop).
+((..., 12) states) and ``rollout_steps`` (component tensors over the samples, which torch.compile fuses
+into one loop).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import torch
@@ -118,27 +119,40 @@ def step(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, contact: to
                                    _external(wrench)), dim=-1)
 
 
-def rollout_steps(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: torch.Tensor, dt: float,
-                  wrench: torch.Tensor | None = None) -> Iterator[tuple[torch.Tensor, ...]]:
-    """The 12 state components, each (K,), after each of N steps of ``step``'s integrator.
+LegForces = list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]  # (x, y, z) world force of each leg
 
-    Samples are the last dimension throughout, so every operation runs over contiguous K-vectors:
-    ``state`` (12,) or (12, K), ``forces`` (N, 4, 3, K) world-frame foot forces already zero in swing,
-    ``feet`` (4, 3), fixed over the horizon; ``wrench`` (6,) an external wrench held over the horizon
-    (world force at the CoM, torque about it) or None; torch.compile turns the steps into one loop over
-    samples with the horizon unrolled inside.
+
+def rollout_steps(body: RigidBody, state: torch.Tensor, step_forces: Iterable[LegForces], feet: torch.Tensor,
+                  dt: float, wrench: torch.Tensor | None = None) -> Iterator[tuple[torch.Tensor, ...]]:
+    """The 12 state components, each (K,), after each step of ``step``'s integrator.
+
+    Everything is a component tensor over the samples (K,) (or a scalar that broadcasts): ``state`` (12,)
+    or (12, K); ``step_forces`` per step the four legs' world-frame forces (x, y, z), already zero in
+    swing; ``feet`` (4, 3), fixed over the horizon; ``wrench`` (6,) an external wrench held over the
+    horizon (world force at the CoM, torque about it) or None. With every operation over the same K
+    samples, torch.compile makes the whole rollout one loop over samples with the horizon unrolled
+    inside: no force or state is ever written to memory.
     """
-    total = forces.sum(dim=1)  # (N, 3, K)
-    moment = torch.linalg.cross(feet[None, :, :, None], forces, dim=2).sum(dim=1)  # about the world origin
-    components = state.reshape(12, -1).expand(12, forces.shape[-1]).unbind(0)
+    feet_components = [leg.unbind(0) for leg in feet.unbind(0)]
+    components = state.reshape(12, -1).unbind(0)
     external = _external(wrench)
-    for n in range(forces.shape[0]):
-        components = _euler_step(body, components, total[n].unbind(0), moment[n].unbind(0), dt, external)
+    for legs in step_forces:
+        force, moment = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]  # moment about the world origin
+        for (rx, ry, rz), (x, y, z) in zip(feet_components, legs, strict=True):
+            force = [force[0] + x, force[1] + y, force[2] + z]
+            moment = [moment[0] + (ry * z - rz * y), moment[1] + (rz * x - rx * z), moment[2] + (rx * y - ry * x)]
+        components = _euler_step(body, components, force, moment, dt, external)
         yield components
+
+
+def leg_forces(forces: torch.Tensor) -> Iterator[LegForces]:
+    """Per step the legs' force components of (N, 4, 3, K) forces, as ``rollout_steps`` takes them."""
+    for step in forces.unbind(0):
+        yield [tuple(leg.unbind(0)) for leg in step.unbind(0)]
 
 
 def rollout(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: torch.Tensor, dt: float,
             wrench: torch.Tensor | None = None) -> torch.Tensor:
-    """States (N, 12, K) after each of N steps of :func:`rollout_steps`."""
-    return torch.stack([torch.stack(components)
-                        for components in rollout_steps(body, state, forces, feet, dt, wrench)])
+    """States (N, 12, K) after each of N steps of :func:`rollout_steps` under (N, 4, 3, K) forces."""
+    return torch.stack([torch.stack(torch.broadcast_tensors(*components))
+                        for components in rollout_steps(body, state, leg_forces(forces), feet, dt, wrench)])

@@ -34,7 +34,6 @@ class SamplingConfig(PredictiveConfig):
     horizontal_scale: float = 0.333  # noise on f_x, f_y knots relative to f_z knots
     knot_weight: float = 1e-4  # cost per N^2 of knot value: keeps knots of swing legs from drifting
     compile: bool = True  # torch.compile sampling, rollout and cost (false: the eager reference path)
-    rollout_chunk: int = 0  # samples rolled out per call, to keep the working set in cache; 0: 131,072 / N
     # Gait frequency adaptation (the paper's section IV-C): each sample also carries a step frequency.
     gait_adaptation: bool = False
     step_frequencies: list[float] = field(default_factory=lambda: [1.3, 2.0, 2.4])  # [Hz] the sampled set
@@ -52,8 +51,6 @@ class SamplingConfig(PredictiveConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         require(self.num_samples >= 1, "controller.num_samples", "must be a positive integer", self.num_samples)
-        require(self.rollout_chunk >= 0, "controller.rollout_chunk", "must be non-negative (0: automatic)",
-                self.rollout_chunk)
         require(self.iterations >= 1, "controller.iterations", "must be a positive integer", self.iterations)
         require(0 <= self.time_budget_ms < float("inf"), "controller.time_budget_ms",
                 "must be a non-negative number of milliseconds (0: off)", self.time_budget_ms)

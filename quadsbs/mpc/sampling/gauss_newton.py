@@ -30,15 +30,15 @@ class GaussNewtonCandidates:
     def normal_equations(self, means: torch.Tensor, batch: RolloutBatch,
                          contact: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(S, D, D) J^T J + lambda I and (S, D) J^T r of the residuals at each of S means (S, D);
-        ``contact`` (N, 4) or (S, N, 4), one per mean."""
+        ``contact`` (N, 4) or (N, 4, S), one per mean."""
         s, d = means.shape
         h = _PROBE
         eye = torch.eye(d, dtype=means.dtype, device=means.device)
         probes = means[:, None, :] + torch.cat([means.new_zeros(1, d), h * eye])
         if contact.dim() == 3:
-            contact = contact.repeat_interleave(d + 1, dim=0)
+            contact = contact.repeat_interleave(d + 1, dim=-1)
         terms = self.kernel.residuals(probes.reshape(-1, d), batch, contact)
-        r = torch.cat([term.reshape(-1, term.shape[-1]) for term in terms]).T.reshape(s, d + 1, -1)
+        r = torch.stack(terms).T.reshape(s, d + 1, -1)
         jacobian = (r[:, 1:] - r[:, :1]) / h  # (S, D, R): row i is d r / d knot i
         hessian = jacobian @ jacobian.transpose(1, 2) + self.damping * eye
         return hessian, (jacobian @ r[:, 0, :, None])[..., 0]

@@ -1,8 +1,10 @@
 """The fast kernel of the sampling MPCs: parameters in, costs out, for one batch of samples.
 
 ``RolloutKernel.score`` is a pure function of the parameters and one small ``RolloutBatch``: feasible
-forces from the spline, the batched single-rigid-body rollout, the residual cost. It has no state, so
-torch.compile turns it into one fused function (the planner compiles it once per shape).
+forces from the spline, the batched single-rigid-body rollout, the residual cost. Every quantity in it
+is a component tensor over the K samples, so torch.compile turns it into one loop over the samples, in
+which each sample's forces, states and residuals stay in registers (the planner compiles it once per
+shape).
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from typing import NamedTuple
 import torch
 
 from quadsbs.dynamics.srbd import RigidBody
-from quadsbs.dynamics.srbd import rollout as rigid_body_rollout
 from quadsbs.dynamics.srbd import rollout_steps as rigid_body_rollout_steps
 from quadsbs.mpc.sampling.cost import TrackingCost
 from quadsbs.mpc.sampling.spline import ForceSpline
@@ -32,12 +33,13 @@ class RolloutBatch(NamedTuple):
 
 def contact_sequences(phases: torch.Tensor, step_frequencies: torch.Tensor, duty_factor: float, horizon: int,
                       dt: float) -> torch.Tensor:
-    """(K, horizon, 4) contact flags for K step frequencies (K,), all starting from the same leg phases (4,).
+    """(horizon, 4, K) contact flags for K step frequencies (K,), all starting from the same leg phases (4,);
+    samples last, as the kernel reads them.
 
     Each sample's stance time D_f / f_s and swing time (1 - D_f) / f_s follow from its own frequency.
     """
     steps = torch.arange(horizon, device=phases.device, dtype=phases.dtype) * dt
-    advanced = phases + steps[None, :, None] * step_frequencies[:, None, None]
+    advanced = phases[None, :, None] + steps[:, None, None] * step_frequencies[None, None, :]
     return torch.remainder(advanced, 1.0) < duty_factor
 
 
@@ -46,23 +48,31 @@ class RolloutKernel:
         self.body, self.spline, self.cost, self.horizon, self.dt = body, spline, cost, horizon, dt
 
     def contact(self, batch: RolloutBatch, frequencies: torch.Tensor) -> torch.Tensor:
-        """(K, N, 4) contact sequences of K step frequencies from the batch's leg phases."""
+        """(N, 4, K) contact sequences of K step frequencies from the batch's leg phases."""
         return contact_sequences(batch.phases, frequencies, batch.duty_factor, self.horizon, self.dt)
 
+    def step_residuals(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor):
+        """Per step, the weighted residuals (each (K,) or a scalar) of (K, D) parameters under ``contact``
+        (N, 4) or (N, 4, K): the state's against the reference and, with the force term on, the forces'."""
+        step_forces = list(self.spline.step_forces(params, contact))
+        steps = rigid_body_rollout_steps(self.body, batch.x0, step_forces, batch.feet, self.dt, batch.wrench)
+        for reference, legs, components in zip(batch.reference, step_forces, steps, strict=True):
+            yield [*self.cost.state_residuals(components, reference), *self.cost.force_residuals(legs)]
+
     def residuals(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> list[torch.Tensor]:
-        """Weighted residuals of (K, D) parameters under ``contact`` (N, 4) or (K, N, 4); no loop over samples."""
-        forces = self.spline.forces(params, contact)
-        states = rigid_body_rollout(self.body, batch.x0, forces, batch.feet, self.dt, batch.wrench)  # (N, 12, K)
-        return self.cost.residuals(states, batch.reference, forces, params)
+        """All weighted residuals, each (K,), of (K, D) parameters under ``contact`` (N, 4) or (N, 4, K)."""
+        k = params.shape[0]
+        terms = self.cost.knot_residuals(params)
+        for step in self.step_residuals(params, batch, contact):
+            terms.extend(step)
+        return [term.expand(k) for term in terms]
 
     def costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> torch.Tensor:
-        """(K,) costs of (K, D) parameters under ``contact`` (N, 4) or (K, N, 4): the sum of the squares of
-        :meth:`residuals`, added up step by step, so that no (N, 12, K) states are stored."""
-        forces = self.spline.forces(params, contact)
-        cost = self.cost.total(self.cost.input_residuals(forces, params))
-        steps = rigid_body_rollout_steps(self.body, batch.x0, forces, batch.feet, self.dt, batch.wrench)
-        for reference, components in zip(batch.reference, steps, strict=True):
-            cost = cost + self.cost.total(self.cost.state_residuals(components, reference))
+        """(K,) costs of (K, D) parameters under ``contact`` (N, 4) or (N, 4, K): the sum of the squares of
+        :meth:`residuals`, added up step by step as the rollout goes."""
+        cost = self.cost.total(self.cost.knot_residuals(params))
+        for step in self.step_residuals(params, batch, contact):
+            cost = cost + self.cost.total(step)
         return cost
 
     def score(self, params: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch) -> torch.Tensor:

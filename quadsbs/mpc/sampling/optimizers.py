@@ -1,6 +1,7 @@
 """Sampling optimizers: draw samples around a mean, update it from their costs, shift it between ticks.
 
-Every optimizer works on flat parameter tensors (K, D) and owns its state (the mean, and for CEM the
+Every optimizer works on flat parameter tensors (K, D), stored samples last ((D, K) in memory, the
+layout the rollout kernel reads contiguously), and owns its state (the mean, and for CEM the
 standard deviation), which is the warm start; ``shift`` moves it one control period on. Each has its
 config class here, the schema of its ``conf/controller/<name>.yaml``.
 """
@@ -95,7 +96,7 @@ class SamplingOptimizer(ABC):
 
     @abstractmethod
     def sample(self, noise: NoiseStream) -> torch.Tensor:
-        """(K, D) parameter samples; sample 0 is always the current mean."""
+        """(K, D) parameter samples, stored samples last; sample 0 is always the current mean."""
 
     @abstractmethod
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
@@ -111,10 +112,15 @@ class SamplingOptimizer(ABC):
         """Per-sample ``values`` (K, ...) weighted as in the last update (the chosen step frequency, say)."""
         return torch.tensordot(self._last_weights, values, dims=1)
 
+    def _around_mean(self, steps: torch.Tensor) -> torch.Tensor:
+        """(K, D) samples, stored samples last, of (D, K) ``steps`` from the mean; sample 0 is the mean."""
+        steps[:, 0] = 0.0
+        return (self._mean[:, None] + steps).T
+
     def _gaussian(self, noise: NoiseStream, std: torch.Tensor | float) -> torch.Tensor:
-        steps = noise.normal((self.num_samples, self.dim), self.scale.dtype) * (std * self.scale)
-        steps[0] = 0.0
-        return steps
+        """(K, D) samples of Gaussian steps with standard deviation ``std`` times the noise scale."""
+        steps = noise.normal((self.dim, self.num_samples), self.scale.dtype) * (std * self.scale)[:, None]
+        return self._around_mean(steps)
 
 
 class NaiveOptimizer(SamplingOptimizer):
@@ -130,19 +136,23 @@ class NaiveOptimizer(SamplingOptimizer):
     def sample(self, noise: NoiseStream) -> torch.Tensor:
         k, cfg, dtype = self.num_samples, self.cfg, self.scale.dtype
         small, large = k // 3, 2 * k // 3
-        gaussian = noise.normal((large, self.dim), dtype)
-        uniform = noise.uniform((k - large, self.dim), dtype)
-        steps = torch.cat([gaussian[:small] * cfg.naive_small_std, gaussian[small:] * cfg.naive_large_std,
-                           (2.0 * uniform - 1.0) * cfg.naive_uniform_range]) * self.scale
-        steps[0] = 0.0
-        return self._mean + steps
+        gaussian = noise.normal((self.dim, large), dtype)
+        uniform = noise.uniform((self.dim, k - large), dtype)
+        steps = torch.cat([gaussian[:, :small] * cfg.naive_small_std, gaussian[:, small:] * cfg.naive_large_std,
+                           (2.0 * uniform - 1.0) * cfg.naive_uniform_range], dim=1) * self.scale[:, None]
+        return self._around_mean(steps)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        return torch.nn.functional.one_hot(torch.argmin(costs), costs.shape[0]).to(costs.dtype)
+
+    def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
+        # What the one-hot weights give, without forming them.
         self._best = torch.argmin(costs)
-        return torch.nn.functional.one_hot(self._best, costs.shape[0]).to(costs.dtype)
+        self._mean = samples[self._best]
+        return self._mean
 
     def average(self, values: torch.Tensor) -> torch.Tensor:
-        return values[self._best]  # the one-hot product gives the same, at many times the cost
+        return values[self._best]
 
 
 class MPPIOptimizer(SamplingOptimizer):
@@ -151,7 +161,7 @@ class MPPIOptimizer(SamplingOptimizer):
     cfg: MPPIConfig
 
     def sample(self, noise: NoiseStream) -> torch.Tensor:
-        return self._mean + self._gaussian(noise, self.cfg.noise_std)
+        return self._gaussian(noise, self.cfg.noise_std)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(-(costs - costs.min()) / self.cfg.temperature, dim=0)
@@ -174,7 +184,7 @@ class CEMOptimizer(SamplingOptimizer):
         self.std.fill_(self.cfg.noise_std)
 
     def sample(self, noise: NoiseStream) -> torch.Tensor:
-        return self._mean + self._gaussian(noise, self.std)
+        return self._gaussian(noise, self.std)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
         self._elites = torch.topk(costs, self.cfg.num_elites, largest=False).indices

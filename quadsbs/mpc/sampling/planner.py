@@ -9,9 +9,10 @@ sequence is a poor start for another, so a single shared mean never let a new fr
 (docs/architecture.md). The chosen frequency is the best sample's. A stratum's samples share one
 contact sequence, so each stratum is rolled out as a fixed gait.
 
-Speed: with ``compile=true`` the draw, the kernel (chunk after chunk of samples, so that the working
-set stays in cache), the Gauss-Newton linearisation and the solution's forces are torch.compile'd;
-the optimizer updates and the warm start stay eager (a few small ops). The eager path runs the same code.
+Speed: with ``compile=true`` the draw, the kernel (one loop over the samples), the Gauss-Newton
+linearisation and the solution's forces are torch.compile'd; the optimizer updates and the warm start
+stay eager (a few small ops). The eager path runs the same code. Samples are stored samples last
+((D, K) in memory), so that the kernel reads each parameter's K values contiguously.
 """
 
 from __future__ import annotations
@@ -32,16 +33,21 @@ from quadsbs.mpc.sampling.noise import NoiseSource, NoiseStream
 from quadsbs.mpc.sampling.optimizers import OPTIMIZERS, SamplingOptimizer
 from quadsbs.mpc.sampling.spline import ForceSpline
 
-_CHUNK_ELEMENTS = 131072  # samples x horizon steps per kernel call, when controller.rollout_chunk is 0
 _MAX_ITERATIONS = 100  # with a time budget
 
 
+# Inductor fuses at most this many nodes into one kernel (its default, 64, cut the rollout into several
+# loops that passed every intermediate through memory).
+_MAX_FUSION_SIZE = 4096
+
+
 def _compiler(enabled: bool) -> Callable[[Callable], Callable]:
-    """torch.compile once per shape (K, chunk, N and the contact layout are fixed), with inductor's C++
-    wrapper so that the code between kernels is C++, not Python; or the function itself."""
+    """torch.compile once per shape (K, N and the contact layout are fixed), with inductor's C++ wrapper
+    so that the code between kernels is C++, not Python; or the function itself."""
     if not enabled:
         return lambda function: function
-    return lambda function: torch.compile(function, dynamic=False, options={"cpp_wrapper": True})
+    options = {"cpp_wrapper": True, "max_fusion_size": _MAX_FUSION_SIZE}
+    return lambda function: torch.compile(function, dynamic=False, options=options)
 
 
 class SamplingMPC(PredictiveController):
@@ -62,11 +68,6 @@ class SamplingMPC(PredictiveController):
         self.frequency_set = self._tensor(cfg.step_frequencies)
         self.step_frequency = self._tensor(cfg.nominal_step_frequency)  # theta_1 of the current solution
         self._current = 0  # index of the stratum whose mean is the current solution
-        # With strata each stratum is scored on its own (``score``), so chunks split a stratum.
-        scored = cfg.samples_per_stratum if cfg.strata > 1 else cfg.num_samples
-        chunk = cfg.rollout_chunk or max(_CHUNK_ELEMENTS // cfg.horizon, 1)
-        chunks = -(-scored // chunk)
-        self.chunk_size = -(-scored // chunks)  # equal chunks; the last one is padded
         compiled = _compiler(cfg.compile)
         self._sample, self._score = compiled(self.sample), compiled(self.kernel.score)
         self._solution_forces = compiled(self.solution_forces)
@@ -117,35 +118,19 @@ class SamplingMPC(PredictiveController):
         return frequencies
 
     def sample(self, key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """One iteration's samples (K, D), stratum after stratum, and with continuously sampled step
-        frequencies theirs (K,); else None (with strata, a sample's frequency is its stratum's)."""
+        """One iteration's samples (K, D), stratum after stratum, stored samples last, and with continuously
+        sampled step frequencies theirs (K,); else None (with strata, a sample's frequency is its stratum's)."""
         noise = NoiseStream(key)
-        samples = torch.cat([optimizer.sample(noise) for optimizer in self.optimizers])
+        samples = torch.cat([optimizer.sample(noise).T for optimizer in self.optimizers], dim=1).T
         continuous = self.cfg.gait_adaptation and len(self.optimizers) == 1
         return samples, self.sample_frequencies(noise) if continuous else None
-
-    def score_samples(self, samples: torch.Tensor, frequencies: torch.Tensor | None,
-                      batch: RolloutBatch) -> torch.Tensor:
-        """(K,) costs, scored in equal chunks of ``chunk_size`` samples (the last one topped up with the
-        first samples, so that one compiled shape serves every chunk)."""
-        k, size = samples.shape[0], self.chunk_size
-        costs = []
-        for start in range(0, k, size):
-            chunk = samples[start:start + size]
-            chunk_frequencies = None if frequencies is None else frequencies[start:start + size]
-            padding = size - chunk.shape[0]
-            if padding:
-                chunk = torch.cat([chunk, samples[:padding]])
-                if chunk_frequencies is not None:
-                    chunk_frequencies = torch.cat([chunk_frequencies, frequencies[:padding]])
-            costs.append(self._score(chunk, chunk_frequencies, batch))
-        return torch.cat(costs)[:k]
 
     def stratum_batches(self, batch: RolloutBatch) -> list[RolloutBatch] | None:
         """With strata, one batch per stratum whose contact sequence is that of its step frequency; else None."""
         if len(self.optimizers) == 1:
             return None
-        return [batch._replace(contact=contact) for contact in self.kernel.contact(batch, self.frequency_set)]
+        contacts = self.kernel.contact(batch, self.frequency_set).unbind(-1)
+        return [batch._replace(contact=contact) for contact in contacts]
 
     def score(self, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
               strata: list[RolloutBatch] | None) -> torch.Tensor:
@@ -154,8 +139,8 @@ class SamplingMPC(PredictiveController):
         scored as a fixed gait (the kernel's cheaper path) plus its frequency's cost, which gives the
         per-sample contact sequences' costs."""
         if strata is None:
-            return self.score_samples(samples, frequencies, batch)
-        costs = [self.score_samples(stratum_samples, None, stratum_batch)
+            return self._score(samples, frequencies, batch)
+        costs = [self._score(stratum_samples, None, stratum_batch)
                  for stratum_samples, stratum_batch in zip(samples.chunk(len(strata)), strata, strict=True)]
         frequency_costs = self.kernel.cost.frequency_cost(self.frequency_set)
         return (torch.stack(costs) + frequency_costs[:, None]).reshape(-1)
@@ -177,7 +162,7 @@ class SamplingMPC(PredictiveController):
         samples, frequencies = self._sample(self.noise.next_key())
         if candidates is not None:
             strata, count = candidates.shape[:2]
-            samples.view(strata, -1, samples.shape[1])[:, 1:1 + count] = candidates
+            samples.unflatten(0, (strata, -1))[:, 1:1 + count] = candidates
         costs = self.score(samples, frequencies, batch, stratum_batches)
         strata = len(self.optimizers)
         for optimizer, stratum_samples, stratum_costs in zip(

@@ -3,16 +3,19 @@
 Parameters of one sample: P knot values per force component and leg, (4, 3, P) flattened. Forces over
 the horizon are the natural cubic spline through the knots, plus m g / n_stance on the vertical of each
 stance leg; swing legs push nothing; then each force is made feasible (friction cone and normal force
-bounds). Tensors keep the samples as their last dimension.
+bounds). Forces are component tensors over the samples (K,).
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator
 
 import numpy as np
 import torch
 from scipy.interpolate import CubicSpline
 
 from quadsbs.constants import GRAVITY
+from quadsbs.dynamics.srbd import LegForces
 from quadsbs.mpc.sampling.config import SamplingConfig
 
 
@@ -75,14 +78,15 @@ def clip_to_friction_box(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, mu: 
 
 
 class ForceSpline:
-    """Knots (K, D = 4 * 3 * P) -> feasible world-frame forces (N, 4, 3, K) over the horizon."""
+    """Knots (K, D = 4 * 3 * P) -> feasible world-frame forces over the horizon, as component tensors (K,)."""
 
     def __init__(self, cfg: SamplingConfig, mass: float, device: torch.device, dtype: torch.dtype):
         n, p = cfg.horizon, cfg.num_knots
         self.horizon, self.num_knots, self.dim = n, p, 4 * 3 * p
         self.device, self.dtype = device, dtype
         span = (0.0, (n - 1) * cfg.dt)
-        self.matrix = self._tensor(spline_matrix(p, np.arange(n) * cfg.dt, span))  # (N, P)
+        # Python floats: constants that torch.compile bakes into the kernel.
+        self.step_weights = tuple(map(tuple, spline_matrix(p, np.arange(n) * cfg.dt, span).tolist()))  # (N, P)
         # The same spline read one control period later: the warm start of the next tick.
         self.shift_matrix = self._tensor(spline_matrix(p, knot_times(p, n, cfg.dt) + 1.0 / cfg.frequency, span))
         self.weight = mass * GRAVITY
@@ -97,20 +101,33 @@ class ForceSpline:
         scale = torch.tensor([horizontal_scale, horizontal_scale, 1.0], device=self.device, dtype=self.dtype)
         return scale[None, :, None].expand(4, 3, self.num_knots).reshape(-1)
 
-    def forces(self, params: torch.Tensor, contact: torch.Tensor) -> torch.Tensor:
-        """(N, 4, 3, K) feasible forces of (K, D) parameters; ``contact`` is (N, 4) or (K, N, 4)."""
+    def step_forces(self, params: torch.Tensor, contact: torch.Tensor) -> Iterator[LegForces]:
+        """Per step the four legs' feasible forces (x, y, z), each (K,), of (K, D) parameters; ``contact``
+        (N, 4) flags shared by all samples or (N, 4, K), one sequence per sample.
+
+        Every force is a sum of P knots times constants, so torch.compile computes it where the rollout
+        uses it and the (N, 4, 3, K) forces never exist in memory. The parameters should be stored
+        samples last (``params.T`` contiguous), so that each knot's K values are read contiguously.
+        """
         p = self.num_knots
-        knots = params.T.reshape(4 * 3, p, -1).transpose(0, 1).reshape(p, -1)  # (P, 4 * 3 * K)
-        # One matmul (N, P) @ (P, 4 * 3 * K): as P broadcast products for inductor to fuse, the reads of
-        # the knots are strided and the tick is slower (docs/architecture.md).
-        forces = (self.matrix @ knots).reshape(self.horizon, 4, 3, -1)
-        stance = contact.to(self.dtype)
-        stance = stance.permute(1, 2, 0) if stance.dim() == 3 else stance.unsqueeze(-1)  # (N, 4, K or 1)
-        share = self.weight / stance.sum(dim=1, keepdim=True).clamp_min(1.0)  # m g / n_stance
-        # On components, stacked once at the end: each stack between the steps was a pass over memory.
-        x, y, z = forces.unbind(2)
-        x, y, z = self._feasible(x, y, z + share * stance, self.mu, self.f_min, self.f_max)
-        return torch.stack([x * stance, y * stance, z * stance], dim=2)
+        rows = params.T.unbind(0)
+        knots = [rows[i * p:(i + 1) * p] for i in range(4 * 3)]  # per (leg, component), leg-major
+        for weights, stance_now in zip(self.step_weights, contact.to(self.dtype).unbind(0), strict=True):
+            stance = stance_now.unbind(0)  # 4 flags, or 4 x (K,)
+            share = self.weight / (stance[0] + stance[1] + stance[2] + stance[3]).clamp_min(1.0)  # m g / n_stance
+            legs = []
+            for leg in range(4):
+                x, y, z = (sum(w * knot for w, knot in zip(weights, knots[3 * leg + c], strict=True) if w != 0.0)
+                           for c in range(3))
+                x, y, z = self._feasible(x, y, z + share * stance[leg], self.mu, self.f_min, self.f_max)
+                legs.append((x * stance[leg], y * stance[leg], z * stance[leg]))
+            yield legs
+
+    def forces(self, params: torch.Tensor, contact: torch.Tensor) -> torch.Tensor:
+        """(N, 4, 3, K) feasible forces of (K, D) parameters (``step_forces`` stacked)."""
+        k = params.shape[0]
+        return torch.stack([torch.stack([torch.stack([c.expand(k) for c in leg]) for leg in legs])
+                            for legs in self.step_forces(params, contact)])
 
     def shift(self, params: torch.Tensor) -> torch.Tensor:
         """(D,) knots of the same forces one control period later (held at the end)."""
