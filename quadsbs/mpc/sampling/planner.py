@@ -121,7 +121,8 @@ class SamplingMPC(PredictiveController):
         """One iteration's samples (K, D), stratum after stratum, stored samples last, and with continuously
         sampled step frequencies theirs (K,); else None (with strata, a sample's frequency is its stratum's)."""
         noise = NoiseStream(key)
-        samples = torch.cat([optimizer.sample(noise).T for optimizer in self.optimizers], dim=1).T
+        strata = [optimizer.sample(noise).T for optimizer in self.optimizers]
+        samples = (strata[0] if len(strata) == 1 else torch.cat(strata, dim=1)).T
         continuous = self.cfg.gait_adaptation and len(self.optimizers) == 1
         return samples, self.sample_frequencies(noise) if continuous else None
 
