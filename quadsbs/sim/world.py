@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -13,6 +15,9 @@ from quadsbs.state import RobotState
 # MuJoCo's checks that reset the data when the state or acceleration diverges ("simulation is unstable").
 _INSTABILITY_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS: "position", mujoco.mjtWarning.mjWARN_BADQVEL: "velocity",
                          mujoco.mjtWarning.mjWARN_BADQACC: "acceleration"}
+_WARNING_KEYS = list(_INSTABILITY_WARNINGS)
+_WARNING_INDEX = np.array([int(w) for w in _WARNING_KEYS])
+_MAX_TILT = math.radians(60.0)  # roll or pitch that ends an episode
 
 
 class World:
@@ -64,6 +69,7 @@ class World:
         self.foot_bodies = np.array([m.body(name).id for name in cfg.feet])
         self._is_foot_geom = np.isin(m.geom_bodyid, self.foot_bodies)  # (ngeom,) mask
         self._foot_radius = float(m.geom_rbound[self._is_foot_geom].max())
+        self._min_height = 0.4 * robot.nominal_height  # lower ends an episode
         self.wrench = np.zeros(6)  # world-frame force and torque on the base, held until changed
         self.reset()
 
@@ -86,39 +92,42 @@ class World:
         mujoco.mj_forward(self.model, self.data)
 
     def state(self) -> RobotState:
-        d, b = self.data, self._base_qpos
-        quat = d.qpos[b + 3:b + 7].copy()
+        d, b, bv = self.data, self._base_qpos, self._base_qvel
+        qpos, qvel = d.qpos, d.qvel  # each attribute read builds a new view: read once
+        quat = qpos[b + 3:b + 7].copy()
         return RobotState(
-            base_position=d.qpos[b:b + 3].copy(),
-            base_quaternion=quat / np.linalg.norm(quat),
-            base_linear_velocity=d.qvel[self._base_qvel:self._base_qvel + 3].copy(),
-            base_angular_velocity=d.qvel[self._base_qvel + 3:self._base_qvel + 6].copy(),
-            joint_positions=d.qpos[self._qpos_index].copy(),
-            joint_velocities=d.qvel[self._qvel_index].copy(),
+            base_position=qpos[b:b + 3].copy(),
+            base_quaternion=quat / math.sqrt(quat.dot(quat)),  # what np.linalg.norm computes, without its checks
+            base_linear_velocity=qvel[bv:bv + 3].copy(),
+            base_angular_velocity=qvel[bv + 3:bv + 6].copy(),
+            joint_positions=qpos[self._qpos_index],
+            joint_velocities=qvel[self._qvel_index],
         )
 
     def step(self, torques: np.ndarray) -> None:
         """Apply joint torques (clipped to the motors' limits) and the current wrench for one step."""
         torques = np.asarray(torques, dtype=float)
-        if torques.shape != (12,) or not np.all(np.isfinite(torques)):
+        if torques.shape != (12,) or not np.isfinite(torques).all():
             raise ValueError(f"torques must be 12 finite values, got {torques!r}")
-        self.data.ctrl[self._actuator_index] = np.minimum(np.maximum(torques, self._ctrl_low), self._ctrl_high)
         d = self.data
+        d.ctrl[self._actuator_index] = np.minimum(np.maximum(torques, self._ctrl_low), self._ctrl_high)
         d.xfrc_applied[self.base_body] = self.wrench
-        time, counts = d.time, [d.warning[w].number for w in _INSTABILITY_WARNINGS]
+        time, counts = d.time, d.warning.number[_WARNING_INDEX]  # one read of all the counters
         mujoco.mj_step(self.model, d)
-        for (warning, what), count in zip(_INSTABILITY_WARNINGS.items(), counts, strict=True):
-            if d.warning[warning].number > count and self.instability is None:
-                self.instability = f"simulation unstable (MuJoCo reset it: bad {what}) at {time:.3f} s"
-                d.time = time + self.model.opt.timestep  # the reset zeroed the clock; the episode ends at this step
+        grown = d.warning.number[_WARNING_INDEX] > counts
+        if grown.any() and self.instability is None:
+            what = _INSTABILITY_WARNINGS[_WARNING_KEYS[int(np.argmax(grown))]]
+            self.instability = f"simulation unstable (MuJoCo reset it: bad {what}) at {time:.3f} s"
+            d.time = time + self.model.opt.timestep  # the reset zeroed the clock; the episode ends at this step
 
     def _ground_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Geoms touching the floor and the contact points, (n,) and (n, 3), read as arrays (no Python loop)."""
-        contact = self.data.contact
-        geom1, geom2 = contact.geom1, contact.geom2
-        on_floor = (geom1 == self._floor) | (geom2 == self._floor)
-        other = np.where(geom1 == self._floor, geom2, geom1)
-        return other[on_floor], contact.pos[on_floor]
+        """Geoms touching the floor (n,) and a mask of those contacts in ``data.contact`` (ncon,), read as arrays
+        (no Python loop)."""
+        geom = self.data.contact.geom  # (ncon, 2), read once: each read builds the contact list anew
+        first, second = geom[:, 0], geom[:, 1]
+        first_is_floor = first == self._floor
+        on_floor = first_is_floor | (second == self._floor)
+        return np.where(first_is_floor, second, first)[on_floor], on_floor
 
     def foot_contacts(self) -> np.ndarray:
         """(4,) whether each foot touches the ground."""
@@ -132,20 +141,22 @@ class World:
         if self.instability is not None:
             return self.instability
         d = self.data
-        geoms, points = self._ground_contacts()
+        geoms, on_floor = self._ground_contacts()
         others = ~self._is_foot_geom[geoms]
         if others.any():
             # A shank touching the ground right at its foot is the foot (go1's soft feet sink ~2 cm).
-            distance = np.linalg.norm(points[others, None, :] - d.xpos[self.foot_bodies][None], axis=2).min(axis=1)
+            points = d.contact.pos[on_floor][others]
+            distance = np.linalg.norm(points[:, None, :] - d.xpos[self.foot_bodies][None], axis=2).min(axis=1)
             away = geoms[others][distance >= 2 * self._foot_radius]
             if len(away):
                 return f"body '{self.model.body(self.model.geom_bodyid[away[0]]).name}' touched the ground"
         if not self._falls_on_pose:
             return None
-        height = d.qpos[self._base_qpos + 2]
-        if height < 0.4 * self.robot.nominal_height:
+        qpos, b = d.qpos, self._base_qpos
+        height = qpos[b + 2]
+        if height < self._min_height:
             return f"base height {height:.3f} m under 40 % of nominal"
-        roll, pitch, _ = euler_zyx(d.qpos[self._base_qpos + 3:self._base_qpos + 7])
-        if max(abs(roll), abs(pitch)) > np.deg2rad(60.0):
+        roll, pitch, _ = euler_zyx(qpos[b + 3:b + 7])
+        if max(abs(roll), abs(pitch)) > _MAX_TILT:
             return f"roll {np.rad2deg(roll):.0f} deg / pitch {np.rad2deg(pitch):.0f} deg beyond 60 deg"
         return None
