@@ -40,7 +40,7 @@ class LegController:
                                              state.joint_velocities)
         legs = self.kinematics.dynamics(q, v)
         lifted = self._previous_contact & ~contact
-        self.lift_off[lifted] = legs.foot_positions[lifted]
+        np.copyto(self.lift_off, legs.foot_positions, where=lifted[:, None])
         self._previous_contact = contact
         return legs
 
@@ -50,7 +50,7 @@ class LegController:
         xy = foothold_reference(base_position, yaw, self.robot.nominal_foot_positions[:, :2], stance_duration,
                                 velocity_reference[:2], average_velocity[:2], base_position[2],
                                 self.robot.config.capture_offset_max)
-        return np.column_stack([xy, self.lift_off[:, 2]])
+        return np.concatenate([xy, self.lift_off[:, 2:]], axis=1)
 
     def torques(self, legs: LegDynamics, contact: np.ndarray, forces: np.ndarray, targets: np.ndarray,
                 swing_progress: np.ndarray, swing_duration: float,
@@ -71,7 +71,7 @@ class LegController:
         qd = joint_velocities
         self._compensation = self.joint_damping * qd + self.joint_friction * np.tanh(qd / 0.05)
         torques = torques.reshape(-1) + self._compensation
-        fell_back = not np.all(np.isfinite(torques))
+        fell_back = not np.isfinite(torques).all()
         if fell_back:
             self.fallbacks += 1
             torques = stance_torques(legs.jacobians, safe_forces(contact, robot.weight)).reshape(-1)

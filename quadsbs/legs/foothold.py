@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from quadsbs.constants import GRAVITY
-from quadsbs.geometry import yaw_matrix
 
 
 def foothold_reference(base_position: np.ndarray, yaw: float, nominal_feet_body: np.ndarray,
@@ -19,11 +20,12 @@ def foothold_reference(base_position: np.ndarray, yaw: float, nominal_feet_body:
     velocities; ``velocity`` is a moving average, so the capture-point term reacts to pushes, not to
     the oscillation within a step. Both offsets are clipped so a bad estimate cannot throw a leg far.
     """
-    if not np.isfinite(stance_duration):  # a standing gait never steps
+    if not math.isfinite(stance_duration):  # a standing gait never steps
         stance_duration = 0.0
-    rotation = yaw_matrix(yaw)[:2, :2]
-    hips = base_position[None, :2] + nominal_feet_body @ rotation.T
-    step = np.clip(0.5 * stance_duration * velocity_reference, -max_step_offset, max_step_offset)
-    capture = np.clip(np.sqrt(max(com_height, 0.0) / GRAVITY) * (velocity - velocity_reference),
-                      -max_capture_offset, max_capture_offset)
+    c, s = np.cos(yaw), np.sin(yaw)
+    hips = base_position[None, :2] + nominal_feet_body @ np.array([[c, -s], [s, c]]).T
+    # np.clip is slower at 500 Hz than its minimum(maximum(...)).
+    step = np.minimum(np.maximum(0.5 * stance_duration * velocity_reference, -max_step_offset), max_step_offset)
+    capture = np.minimum(np.maximum(math.sqrt(max(com_height, 0.0) / GRAVITY) * (velocity - velocity_reference),
+                                    -max_capture_offset), max_capture_offset)
     return hips + step + capture

@@ -37,10 +37,13 @@ class LegKinematics:
         self.data = self.model.createData()
         joints = [self.model.joints[self.model.getJointId(n)] for n in robot.config.joints]
         self._v_index = np.array([j.idx_v for j in joints]).reshape(4, 3)
+        self._v_flat = self._v_index.ravel()
         self._q_index = np.array([j.idx_q for j in joints])
         self._neutral = pin.neutral(self.model)
         self._legs = np.arange(4)[:, None]
-        self._upper = np.triu(np.ones((self.model.nv, self.model.nv), dtype=bool))
+        # Each leg's 3 x 3 block of M, read from the upper triangle Pinocchio fills: row <= column.
+        rows, cols = self._v_index[:, :, None], self._v_index[:, None, :]
+        self._mass_rows, self._mass_cols = np.minimum(rows, cols), np.maximum(rows, cols)
         self._foot_frames = [self.model.getFrameId(n) for n in robot.config.feet]
 
     def configuration(self, base_position: np.ndarray, base_quaternion_wxyz: np.ndarray,
@@ -52,10 +55,10 @@ class LegKinematics:
         q[3:7] = base_quaternion_wxyz[[1, 2, 3, 0]]
         q[self._q_index] = joint_positions
         v = np.zeros(self.model.nv)
-        rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        rotation = pin.Quaternion(q[3:7]).toRotationMatrix()  # from its x, y, z, w coefficients
         v[:3] = rotation.T @ base_linear_velocity  # Pinocchio's free-flyer velocity is in the body frame
         v[3:6] = base_angular_velocity
-        v[self._v_index.ravel()] = joint_velocities
+        v[self._v_flat] = joint_velocities
         return q, v
 
     def foot_positions(self, q: np.ndarray) -> np.ndarray:
@@ -68,15 +71,14 @@ class LegKinematics:
         # accelerations Jdot v: one pass. Called at 500 Hz, so the per-leg reads below stay minimal.
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
-        frames = self._foot_frames
+        frames, placements = self._foot_frames, data.oMf
         full = np.array([pin.getFrameJacobian(model, data, f, _WORLD_ALIGNED)[:3] for f in frames])  # (4, 3, nv)
-        mass = np.where(self._upper, data.M, data.M.T)  # Pinocchio fills the upper triangle
         idx = self._v_index
         return LegDynamics(
-            foot_positions=np.array([data.oMf[f].translation for f in frames]),
+            foot_positions=np.array([placements[f].translation for f in frames]),
             foot_velocities=full @ v,  # the world-aligned linear Jacobian times v
             jacobians=full[self._legs, :, idx].transpose(0, 2, 1),  # each leg's own 3 joint columns
-            mass_matrices=mass[idx[:, :, None], idx[:, None, :]],
+            mass_matrices=data.M[self._mass_rows, self._mass_cols],
             nonlinear_torques=data.nle[idx],
             foot_bias_accelerations=np.array([
                 pin.getFrameClassicalAcceleration(model, data, f, _WORLD_ALIGNED).linear for f in frames]),
