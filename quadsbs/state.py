@@ -34,10 +34,11 @@ class RobotState:
         """This state as the controller uses it, or None for a bad sample: a non-finite value, or a quaternion
         whose norm is not within 10 % of 1 (a zero one, say); one off unit norm by more than 1e-9 is
         normalised. A field of the wrong shape raises ValueError naming it (it would broadcast silently)."""
-        for name, shape in STATE_SHAPES.items():
-            if np.shape(getattr(self, name)) != shape:
-                raise ValueError(f"RobotState.{name} must have shape {shape}, got {np.shape(getattr(self, name))}")
-        if not np.isfinite(np.concatenate([getattr(self, name) for name in STATE_SHAPES])).all():
+        values = [getattr(self, name) for name in STATE_SHAPES]
+        for (name, shape), value in zip(STATE_SHAPES.items(), values, strict=True):
+            if np.shape(value) != shape:
+                raise ValueError(f"RobotState.{name} must have shape {shape}, got {np.shape(value)}")
+        if not np.isfinite(np.concatenate(values)).all():
             return None
         norm = math.sqrt(sum(float(c) * float(c) for c in self.base_quaternion))  # math on floats: NumPy is slow
         if not 0.9 <= norm <= 1.1:

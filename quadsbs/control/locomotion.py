@@ -162,8 +162,8 @@ class LocomotionController:
         A field of ``state`` with the wrong shape raises ValueError naming it.
         """
         checked = state.checked()
-        if checked is None or not math.isfinite(time) or not all(
-                math.isfinite(v) for v in (command.vx, command.vy, command.yaw_rate)):
+        if checked is None or not (math.isfinite(time) and math.isfinite(command.vx) and math.isfinite(command.vy)
+                                   and math.isfinite(command.yaw_rate)):
             return self._reject()
         state = checked
         if self._last_time is not None and not 0.0 <= time - self._last_time <= RESYNC_GAP * self.scheduler.period:
