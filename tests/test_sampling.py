@@ -270,8 +270,9 @@ def test_a_time_budget_buys_more_iterations_and_none_runs_the_set_number(config,
     assert solution.iterations > 2 and solution.solve_time < 0.4
 
 
-def test_costs_added_up_step_by_step_are_the_sum_of_the_squared_residuals(config, robot_named):
-    """The kernel's costs (no stored states) and the residuals the Gauss-Newton step linearises are one cost."""
+def test_the_kernel_cost_and_its_residuals_are_the_cost_written_out_from_stored_states(config, robot_named):
+    """The kernel's costs (no stored states) and the residuals the Gauss-Newton step linearises are the
+    cost of the rolled-out (N, 12, K) states and (N, 4, 3, K) forces, written out by hand."""
     cfg = config("controller=naive", "controller.num_samples=64", "dtype=float64",
                  "controller.weights.force=[0.01,0.01,0.001]")  # the optional force term on too
     robot = robot_named("aliengo")

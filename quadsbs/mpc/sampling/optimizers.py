@@ -99,18 +99,13 @@ class SamplingOptimizer(ABC):
         """(K, D) parameter samples, stored samples last; sample 0 is always the current mean."""
 
     @abstractmethod
-    def weights(self, costs: torch.Tensor) -> torch.Tensor:
-        """(K,) non-negative weights summing to one: how much each sample counts in the new mean."""
-
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
-        """Set the new mean from the samples' costs and return it (the weights are kept for ``average``)."""
-        self._last_weights = self.weights(costs)
-        self._mean = self.average(samples)
-        return self._mean
+        """Set the new mean from the samples' costs and return it."""
 
+    @abstractmethod
     def average(self, values: torch.Tensor) -> torch.Tensor:
-        """Per-sample ``values`` (K, ...) weighted as in the last update (the chosen step frequency, say)."""
-        return torch.tensordot(self._last_weights, values, dims=1)
+        """Per-sample ``values`` (K, ...) combined as the last update combined the samples (the chosen step
+        frequency, say)."""
 
     def _around_mean(self, steps: torch.Tensor) -> torch.Tensor:
         """(K, D) samples, stored samples last, of (D, K) ``steps`` from the mean; sample 0 is the mean."""
@@ -121,6 +116,22 @@ class SamplingOptimizer(ABC):
         """(K, D) samples of Gaussian steps with standard deviation ``std`` times the noise scale."""
         steps = noise.normal((self.dim, self.num_samples), self.scale.dtype) * (std * self.scale)[:, None]
         return self._around_mean(steps)
+
+
+class WeightedOptimizer(SamplingOptimizer):
+    """An optimizer whose new mean is a weighted average of the samples."""
+
+    @abstractmethod
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        """(K,) non-negative weights summing to one: how much each sample counts in the new mean."""
+
+    def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
+        self._last_weights = self.weights(costs)
+        self._mean = self.average(samples)
+        return self._mean
+
+    def average(self, values: torch.Tensor) -> torch.Tensor:
+        return torch.tensordot(self._last_weights, values, dims=1)
 
 
 class NaiveOptimizer(SamplingOptimizer):
@@ -142,11 +153,7 @@ class NaiveOptimizer(SamplingOptimizer):
                            (2.0 * uniform - 1.0) * cfg.naive_uniform_range], dim=1) * self.scale[:, None]
         return self._around_mean(steps)
 
-    def weights(self, costs: torch.Tensor) -> torch.Tensor:
-        return torch.nn.functional.one_hot(torch.argmin(costs), costs.shape[0]).to(costs.dtype)
-
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
-        # What the one-hot weights give, without forming them.
         self._best = torch.argmin(costs)
         self._mean = samples[self._best]
         return self._mean
@@ -155,7 +162,7 @@ class NaiveOptimizer(SamplingOptimizer):
         return values[self._best]
 
 
-class MPPIOptimizer(SamplingOptimizer):
+class MPPIOptimizer(WeightedOptimizer):
     """The paper's Algorithm 4: exponential weights with temperature lambda and beta = the best cost."""
 
     cfg: MPPIConfig
@@ -167,7 +174,7 @@ class MPPIOptimizer(SamplingOptimizer):
         return torch.softmax(-(costs - costs.min()) / self.cfg.temperature, dim=0)
 
 
-class CEMOptimizer(SamplingOptimizer):
+class CEMOptimizer(WeightedOptimizer):
     """Cross-entropy method: mean and standard deviation of the elite samples, the deviation kept in bounds.
 
     The deviation adapts over a tick's iterations and restarts at ``noise_std`` every tick: carried

@@ -121,8 +121,8 @@ class SamplingMPC(PredictiveController):
         """One iteration's samples (K, D), stratum after stratum, stored samples last, and with continuously
         sampled step frequencies theirs (K,); else None (with strata, a sample's frequency is its stratum's)."""
         noise = NoiseStream(key)
-        strata = [optimizer.sample(noise).T for optimizer in self.optimizers]
-        samples = (strata[0] if len(strata) == 1 else torch.cat(strata, dim=1)).T
+        columns = [optimizer.sample(noise).T for optimizer in self.optimizers]  # (D, K_s) each
+        samples = (columns[0] if len(columns) == 1 else torch.cat(columns, dim=1)).T  # a cat of one is a copy
         continuous = self.cfg.gait_adaptation and len(self.optimizers) == 1
         return samples, self.sample_frequencies(noise) if continuous else None
 
