@@ -12,12 +12,14 @@ from quadsbs.robots.description import RobotModel
 from quadsbs.sim.disturbances import TERMINATIONS
 from quadsbs.state import RobotState
 
-# MuJoCo's checks that reset the data when the state or acceleration diverges ("simulation is unstable").
+# MuJoCo's checks that reset the data when the state or acceleration diverges ("simulation is unstable"): a
+# second signal only, since MuJoCo 4.1 integrates a NaN force into qpos without warning or resetting.
 _INSTABILITY_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS: "position", mujoco.mjtWarning.mjWARN_BADQVEL: "velocity",
                          mujoco.mjtWarning.mjWARN_BADQACC: "acceleration"}
 _WARNING_KEYS = list(_INSTABILITY_WARNINGS)
 _WARNING_INDEX = np.array([int(w) for w in _WARNING_KEYS])
 _MAX_TILT = math.radians(60.0)  # roll or pitch that ends an episode
+_DIVERGED = 1e10  # |qpos|, |qvel| or |qacc| beyond this (MuJoCo's own mjMAXVAL) or non-finite: unstable
 
 
 class World:
@@ -88,7 +90,7 @@ class World:
         lowest = (d.geom_xpos[self._is_foot_geom, 2] - self.model.geom_rbound[self._is_foot_geom]).min()
         d.qpos[self._base_qpos + 2] = -lowest
         self.wrench[:] = 0.0
-        self.instability: str | None = None  # why MuJoCo reset the simulation, once it has
+        self.instability: str | None = None  # why the simulation diverged, once it has
         mujoco.mj_forward(self.model, self.data)
 
     def state(self) -> RobotState:
@@ -114,11 +116,18 @@ class World:
         d.xfrc_applied[self.base_body] = self.wrench
         time, counts = d.time, d.warning.number[_WARNING_INDEX]  # one read of all the counters
         mujoco.mj_step(self.model, d)
+        if self.instability is not None:
+            return
         grown = d.warning.number[_WARNING_INDEX] > counts
-        if grown.any() and self.instability is None:
+        if grown.any():
             what = _INSTABILITY_WARNINGS[_WARNING_KEYS[int(np.argmax(grown))]]
             self.instability = f"simulation unstable (MuJoCo reset it: bad {what}) at {time:.3f} s"
             d.time = time + self.model.opt.timestep  # the reset zeroed the clock; the episode ends at this step
+            return
+        for what, values in (("position", d.qpos), ("velocity", d.qvel), ("acceleration", d.qacc)):
+            if not np.abs(values).max() < _DIVERGED:  # NaN compares false too
+                self.instability = f"simulation unstable (non-finite or huge {what}) at {time:.3f} s"
+                return
 
     def _ground_contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """Geoms touching the floor (n,) and a mask of those contacts in ``data.contact`` (ncon,), read as arrays
@@ -136,8 +145,8 @@ class World:
         return np.isin(self.foot_bodies, bodies)
 
     def termination(self) -> str | None:
-        """Why the episode must end now, or None: MuJoCo reset an unstable simulation, a non-foot body on the
-        ground, too low, or tipped over."""
+        """Why the episode must end now, or None: the simulation diverged (a non-finite or huge state, or MuJoCo
+        reset it), a non-foot body on the ground, too low, or tipped over."""
         if self.instability is not None:
             return self.instability
         d = self.data
