@@ -1,6 +1,7 @@
 """quadsbs installs and runs without the checkout: the wheel carries the configs, the console commands work."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -11,6 +12,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
+# The versions the wheel's dependencies install at: the lock, as the README's setup uses it, or the set
+# that scripts/check_latest.sh is checking.
+CONSTRAINTS = Path(os.environ.get("QUADSBS_CONSTRAINTS", ROOT / "requirements.lock"))
 
 
 def test_the_package_list_names_every_package():
@@ -34,7 +38,8 @@ def test_the_bench_command_runs():
 
 @pytest.mark.slow
 def test_a_wheel_installs_into_a_fresh_venv_and_runs_an_episode_outside_the_checkout(tmp_path):
-    """Build the wheel, install it (torch pinned first, as the README says) and run 1 s from elsewhere."""
+    """Build the wheel, install it (torch pinned first, the rest at the locked versions, as the README says)
+    and run 1 s from elsewhere."""
     if shutil.which("git") is None:
         pytest.skip("git is needed to copy the tracked files")
 
@@ -59,7 +64,7 @@ def test_a_wheel_installs_into_a_fresh_venv_and_runs_an_episode_outside_the_chec
     check(sys.executable, "-m", "venv", str(venv))
     pip = str(venv / "bin" / "pip")
     check(pip, "install", "--quiet", "torch==2.13.0")
-    check(pip, "install", "--quiet", str(wheel))
+    check(pip, "install", "--quiet", "--constraint", str(CONSTRAINTS), str(wheel))
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     location = check(str(venv / "bin" / "python"), "-c", "import quadsbs; print(quadsbs.__file__)", cwd=elsewhere)

@@ -41,12 +41,17 @@ _MAX_ITERATIONS = 100  # with a time budget
 _MAX_FUSION_SIZE = 4096
 
 
+def compile_options() -> dict[str, object]:
+    """Inductor's options: its C++ wrapper, so that the code between kernels is C++, not Python, and
+    fusion without the default size limit."""
+    return {"cpp_wrapper": True, "max_fusion_size": _MAX_FUSION_SIZE}
+
+
 def _compiler(enabled: bool) -> Callable[[Callable], Callable]:
-    """torch.compile once per shape (K, N and the contact layout are fixed), with inductor's C++ wrapper
-    so that the code between kernels is C++, not Python; or the function itself."""
+    """torch.compile once per shape (K, N and the contact layout are fixed), or the function itself."""
     if not enabled:
         return lambda function: function
-    options = {"cpp_wrapper": True, "max_fusion_size": _MAX_FUSION_SIZE}
+    options = compile_options()
     return lambda function: torch.compile(function, dynamic=False, options=options)
 
 
