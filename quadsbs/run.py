@@ -40,7 +40,11 @@ def summary(metrics: dict) -> str:
             f"  |vx error| {metrics['mean_abs_vx_error']:.3f} m/s, |vy error| {metrics['mean_abs_vy_error']:.3f} m/s, "
             f"mean height {metrics['mean_base_height']:.3f} m (nominal {metrics['nominal_height']:.3f})\n"
             f"  MPC {timing}; fallbacks {metrics['fallbacks']}"
-            + (f"\n  step frequency: {metrics['step_frequency']}" if "step_frequency" in metrics else ""))
+            + (f"\n  step frequency: {metrics['step_frequency']}" if "step_frequency" in metrics else "")
+            + (f"\n  compiled sampling kernels served after {metrics['compiled_after_s']:.1f} s "
+               f"({metrics['eager_ticks']} eager ticks before)" if metrics["compiled_after_s"] is not None
+               else f"\n  {metrics['eager_ticks']} eager ticks (the compiled kernels were not ready)"
+               if metrics["eager_ticks"] else ""))
 
 
 @hydra.main(config_path="pkg://quadsbs.conf", config_name="config", version_base=None)
@@ -56,7 +60,8 @@ def main(dict_cfg: DictConfig) -> None:
              robot.name, cfg.gait.name, cfg.controller.name, cfg.scenario.name,
              cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate, cfg.duration)
     result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration),
-                         video=out_dir / "episode.mp4" if cfg.render else None, viewer=cfg.viewer)
+                         video=out_dir / "episode.mp4" if cfg.render else None, viewer=cfg.viewer,
+                         wait_for_compile=cfg.wait_for_compile)
     if cfg.viewer:
         log.info("viewer: %d frames drawn", result.viewer_frames)
     metrics = episode_metrics(result, cfg, robot.nominal_height)

@@ -7,9 +7,9 @@ policy (``threads=0``) reads, every ``interval`` seconds, how much CPU time the 
 run on spent busy and subtracts this process's own; a core counts as taken once other processes used
 more than ``TAKEN`` of one. Linux only (``/proc/stat``); elsewhere torch keeps its own default.
 
-torch.compile'd code is compiled for one thread count (dynamo guards on it), so the automatic policy
-chooses among a few ``levels`` (every core, one fewer, one), which the controller's warm-up compiles
-in turn; a count never compiled would stall the first tick that used it.
+The automatic policy chooses among a few ``levels`` (every core, one fewer, one). The sampler's
+compiled kernels read OpenMP's thread count when they run (inductor's dynamic threads), so every level
+uses the same compiled code.
 """
 
 from __future__ import annotations
@@ -73,7 +73,6 @@ class ThreadPolicy:
                        else (threads or torch.get_num_threads(),))
         self.threads = self.levels[0]
         self._held: int | None = None  # a count :meth:`_holding` runs with
-        self._warmed: set[int] = set()  # levels :meth:`warm_up` has run at
         self.other_cores = 0.0  # other processes' load over the last interval, in cores
         self._last: tuple[float, float, float] | None = None  # (wall, busy, own CPU) seconds
         torch.set_num_threads(self.threads)
@@ -112,12 +111,9 @@ class ThreadPolicy:
         self._last = sample
 
     def warm_up(self, tick: Callable[[], object]) -> None:
-        """Run ``tick`` once at each level it has not run at before (torch.compile compiles there), at
-        least once, then :meth:`restart`."""
-        for level in [level for level in self.levels if level not in self._warmed] or [self.threads]:
-            with self._holding(level):
-                tick()
-            self._warmed.add(level)
+        """Run ``tick`` once at the current count, whatever :meth:`update` would say, then :meth:`restart`."""
+        with self._holding(self.threads):
+            tick()
         self.restart()
 
     @contextmanager

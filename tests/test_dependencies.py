@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from quadsbs.mpc.sampling.planner import compile_options
+from quadsbs.mpc.sampling.compiled import compile_options
 from quadsbs.robots.kinematics import LegKinematics
 from quadsbs.sim.world import World
 
@@ -83,4 +83,6 @@ def test_the_inductor_options_the_sampler_compiles_with_exist():
     from torch._inductor import config
 
     for key in compile_options():
-        assert hasattr(config, key), f"torch {torch.__version__}: inductor has no option {key!r}"
+        owner, _, name = key.rpartition(".")
+        assert hasattr(getattr(config, owner) if owner else config, name), (
+            f"torch {torch.__version__}: inductor has no option {key!r}")

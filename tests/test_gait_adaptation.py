@@ -68,7 +68,7 @@ class IndifferentMPC(SamplingMPC):
 
     def __init__(self, *args):
         super().__init__(*args)
-        self.kernel.costs = lambda params, batch, contact: torch.zeros(params.shape[0])
+        self.kernel.costs = lambda params, batch, contact, fused=True: torch.zeros(params.shape[0])
 
 
 def indifferent_problem(robot, cfg):
@@ -159,18 +159,20 @@ def test_bad_switch_and_budget_settings_are_refused(config):
 def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cost(config, robot_named, compile):
     """Each stratum is scored under its frequency's contact sequence as a fixed gait: the same costs as the
     per-sample contact sequences and frequency costs."""
-    from tests.test_sampling import make, problem
+    from tests.test_sampling import flat, make, problem
 
     cfg = config("controller=naive_adaptive", "controller.num_samples=300", f"controller.compile={compile}")
     robot = robot_named("aliengo")
     mpc = make(cfg, robot, seed=3)
     p = problem(robot, cfg)
     p.schedule = ContactSchedule(np.array([0.6, 0.1, 0.1, 0.6]), 1.3, 0.65)  # legs switch at different steps per f
+    mpc.compile_now(p)
+    assert (mpc.functions is mpc.eager) == (compile == "false")
     batch = mpc.batch(p)
     samples, frequencies = mpc.sample(mpc.noise.next_key())
     assert frequencies is None
     strata = mpc.stratum_batches(batch)
     assert [s.contact.shape for s in strata] == [(cfg.controller.horizon, 4)] * 3
     assert not all(torch.equal(strata[0].contact, s.contact) for s in strata[1:])
-    per_sample = mpc.kernel.score(samples, mpc.frequency_set.repeat_interleave(100), batch)
+    per_sample = mpc.kernel.score(flat(samples), mpc.frequency_set.repeat_interleave(100), batch)
     torch.testing.assert_close(mpc.score(samples, None, batch, strata), per_sample, rtol=1e-5, atol=1e-3)

@@ -83,13 +83,18 @@ def costs(mpc, params, batch):
     return mpc.kernel.costs(params, batch, batch.contact)
 
 
+def flat(samples: torch.Tensor) -> torch.Tensor:
+    """(K, D) samples, stratum after stratum, of the planner's (S, D, K_s)."""
+    return samples.transpose(1, 2).reshape(-1, samples.shape[1])
+
+
 def scored_in_one_iteration(mpc, batch, monkeypatch):
-    """The samples (and step frequencies) that one ``iterate`` scores; the scores are all zero."""
+    """The samples (K, D) (and step frequencies) that one ``iterate`` scores; the scores are all zero."""
     scored = {}
 
     def score(samples, frequencies, batch, strata):
-        scored.update(samples=samples.clone(), frequencies=None if frequencies is None else frequencies.clone())
-        return torch.zeros(samples.shape[0], dtype=samples.dtype)
+        scored.update(samples=flat(samples), frequencies=None if frequencies is None else frequencies.clone())
+        return torch.zeros(samples.shape[0] * samples.shape[2], dtype=samples.dtype)
 
     monkeypatch.setattr(mpc, "score", score)
     mpc.iterate(batch, mpc.stratum_batches(batch))
@@ -198,22 +203,27 @@ def test_cuda_matches_cpu_under_the_same_seed(config, robot_named):
     assert np.all(np.isfinite(gpu.solve(p).forces))
 
 
-def test_compiled_tick_gives_the_eager_samples_costs_and_forces(config, robot_named, monkeypatch):
-    """torch.compile of sampling + rollout + cost: same samples, costs and solution as eager for the same seed."""
-    overrides = ("controller=naive", "controller.num_samples=256")
+def test_compiled_functions_give_the_eager_samples_costs_and_forces_for_every_sample_count(config, robot_named):
+    """The ahead-of-time compiled draw, kernel and solution forces (one package for every sample count):
+    the eager samples, costs and solutions for the same seed, to float rounding."""
     robot = robot_named("aliengo")
-    compiled = make(config(*overrides, "controller.compile=true"), robot, seed=7)
-    eager = make(config(*overrides), robot, seed=7)
-    p = problem(robot, config(*overrides))
-    batch = compiled.batch(p)
-    samples, _ = scored_in_one_iteration(compiled, batch, monkeypatch)
-    torch.testing.assert_close(samples, scored_in_one_iteration(eager, batch, monkeypatch)[0])
-    eager.reset()
-    torch.testing.assert_close(compiled.score(samples, None, batch, None), eager.score(samples, None, batch, None),
-                               rtol=1e-4, atol=1e-3)
-    compiled.reset()
-    for _ in range(3):
-        np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)
+    for count in (256, 600):
+        overrides = ("controller=naive", f"controller.num_samples={count}")
+        compiled = make(config(*overrides, "controller.compile=true"), robot, seed=7)
+        eager = make(config(*overrides), robot, seed=7)
+        p = problem(robot, config(*overrides))
+        compiled.compile_now(p)
+        assert compiled.functions is not compiled.eager
+        key = compiled.noise.next_key()
+        samples, _ = compiled.sample(key)
+        assert samples.shape == (1, compiled.optimizer.dim, count)
+        torch.testing.assert_close(samples, eager.sample(key)[0])
+        batch = compiled.batch(p)
+        torch.testing.assert_close(compiled.score(samples, None, batch, None), eager.score(samples, None, batch, None),
+                                   rtol=1e-4, atol=1e-3)
+        compiled.reset()
+        for _ in range(3):
+            np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)
 
 
 def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_sampling(config, robot_named):
@@ -227,7 +237,8 @@ def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_
     p.state.angular_velocity[:] = [-0.7, 0.0, 0.0]
     batch = mpc.batch(p)
     mean = mpc.optimizer.mean.clone()
-    direction = mpc.gauss_newton.directions(mean[None], batch, batch.contact)[0]
+    hessian, gradient = mpc.gauss_newton.normal_equations(mean[None], batch, batch.contact)
+    direction = mpc.gauss_newton.candidates(mean[None], hessian, gradient)[0, 0] - mean  # step size 1
 
     def cost(params):
         return costs(mpc, params[None], batch).item()
@@ -278,7 +289,7 @@ def test_the_kernel_cost_and_its_residuals_are_the_cost_written_out_from_stored_
     robot = robot_named("aliengo")
     mpc = make(cfg, robot, dtype="float64", seed=4)
     batch = mpc.batch(problem(robot, cfg))
-    samples, _ = mpc.sample(mpc.noise.next_key())
+    samples = flat(mpc.sample(mpc.noise.next_key())[0])
     kernel = mpc.kernel
     assert kernel.cost.force_cost
     residuals = kernel.residuals(samples, batch, batch.contact)

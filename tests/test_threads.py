@@ -70,7 +70,7 @@ def test_automatic_policy_gives_a_core_to_a_busy_process_and_takes_it_back():
     assert policy.other_cores < loaded - 0.5
 
 
-def test_the_warm_up_runs_each_level_once_then_only_one_tick():
+def test_the_warm_up_runs_one_tick_at_the_current_level():
     policy = ThreadPolicy(0)
     if not policy.automatic:
         pytest.skip("no /proc/stat")
@@ -79,8 +79,5 @@ def test_the_warm_up_runs_each_level_once_then_only_one_tick():
     seen = []
     tick = lambda: seen.append((torch.get_num_threads(), policy.update()))  # noqa: E731
     policy.warm_up(tick)
-    assert seen == [(level, level) for level in policy.levels]  # each level held, whatever update would say
+    assert len(seen) == 1 and seen[0][0] == seen[0][1] in policy.levels  # held, whatever update would say
     assert torch.get_num_threads() == policy.threads
-    seen.clear()
-    policy.warm_up(tick)  # the next episode's warm-up: every level compiled already
-    assert seen == [(policy.threads, policy.threads)]

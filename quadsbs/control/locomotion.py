@@ -98,19 +98,17 @@ class LocomotionController:
         checked by the same config classes as the command line: a typo, a wrong type or an impossible
         value raises naming the field, an unknown name lists the configs there are.
 
-        ``warm_up`` runs (and forgets) one tick at the nominal stance, where a sampling controller with
-        ``controller.compile=true`` compiles (15-130 s, cached on disk afterwards), so that the first
-        :meth:`compute_torques` of your loop does not stall.
+        ``warm_up`` runs (and forgets) one tick at the nominal stance and, for a sampling controller with
+        ``controller.compile=true``, returns only once its compiled kernels serve (built by a helper
+        process the first time, loaded from the disk cache in milliseconds after), so that the first
+        :meth:`compute_torques` of your loop is already fast.
         """
         cfg = load_config([f"robot={robot}", f"controller={controller}", f"gait={gait}", *overrides],
                           {"sim_dt": sim_dt, **settings})
         built = cls.from_config(cfg, load_robot(cfg.robot))
         if warm_up:
-            compiles = getattr(cfg.controller, "compile", False)
-            if compiles:
-                log.info("warming up %s: its first solve compiles (15-130 s, cached on disk after)", controller)
             seconds = built.warm_up()
-            if compiles:
+            if getattr(cfg.controller, "compile", False):
                 log.info("warm-up took %.1f s", seconds)
         return built
 
@@ -141,11 +139,14 @@ class LocomotionController:
         self.mpc.start_episode(seed)
         self.last = ControlTick(step_frequency=self.gait.step_frequency)
 
-    def warm_up(self, state: RobotState | None = None, command: VelocityCommand | None = None) -> float:
-        """Run one tick and forget it; returns its wall time [s]. By default at the nominal stance, at rest.
+    def warm_up(self, state: RobotState | None = None, command: VelocityCommand | None = None,
+                wait: bool = True) -> float:
+        """Run one tick and forget it; returns the wall time [s]. By default at the nominal stance, at rest.
 
-        With ``controller.compile=true`` the first solve compiles (15-130 s); a robot does that before
-        it is switched on, so an episode calls this before its clock and its latency model start.
+        With ``controller.compile=true`` that tick starts the sampler's compile; ``wait`` returns only
+        once the compiled kernels serve (a robot does that before it is switched on, so an episode calls
+        this before its clock and its latency model start); without, the controller ticks eagerly until
+        they are ready and switches between two ticks.
         """
         start = perf_counter()
 
@@ -153,7 +154,9 @@ class LocomotionController:
             self.compute_torques(state or self.robot.nominal_state(), command or VelocityCommand(), 0.0)
             self.reset()
 
-        self.threads.warm_up(tick)  # once per thread count the policy may choose: compiled per count
+        self.threads.warm_up(tick)
+        if wait:
+            self.mpc.wait_until_compiled()
         return perf_counter() - start
 
     def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:

@@ -120,33 +120,49 @@ def step(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, contact: to
 
 
 LegForces = list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]  # (x, y, z) world force of each leg
+Wrench = tuple[list, list]  # (force x, y, z; moment about the world origin x, y, z), component tensors
 
 
-def rollout_steps(body: RigidBody, state: torch.Tensor, step_forces: Iterable[LegForces], feet: torch.Tensor,
-                  dt: float, wrench: torch.Tensor | None = None) -> Iterator[tuple[torch.Tensor, ...]]:
+def leg_wrenches(step_forces: Iterable[LegForces], feet: torch.Tensor) -> Iterator[Wrench]:
+    """Per step the total force and moment about the world origin of the four legs' forces, summed leg by
+    leg on components (what torch.compile fuses into the rollout loop); ``feet`` (4, 3), world."""
+    feet_components = [leg.unbind(0) for leg in feet.unbind(0)]
+    for legs in step_forces:
+        force, moment = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        for (rx, ry, rz), (x, y, z) in zip(feet_components, legs, strict=True):
+            force = [force[0] + x, force[1] + y, force[2] + z]
+            moment = [moment[0] + (ry * z - rz * y), moment[1] + (rz * x - rx * z), moment[2] + (rx * y - ry * x)]
+        yield force, moment
+
+
+def stacked_wrenches(forces: torch.Tensor, feet: torch.Tensor) -> Iterator[Wrench]:
+    """:func:`leg_wrenches` of (N, 4, 3, K) forces, as a few whole-tensor ops per step (the eager path's
+    arrangement: the same sums, in fewer and larger operations)."""
+    arms = feet[:, :, None]  # (4, 3, 1)
+    for step in forces.unbind(0):  # (4, 3, K)
+        yield list(step.sum(0).unbind(0)), list(torch.linalg.cross(arms.expand_as(step), step, dim=1).sum(0).unbind(0))
+
+
+def rollout_steps(body: RigidBody, state: torch.Tensor, step_wrenches: Iterable[Wrench], dt: float,
+                  wrench: torch.Tensor | None = None) -> Iterator[tuple[torch.Tensor, ...]]:
     """The 12 state components, each (K,), after each step of ``step``'s integrator.
 
     Everything is a component tensor over the samples (K,) (or a scalar that broadcasts): ``state`` (12,)
-    or (12, K); ``step_forces`` per step the four legs' world-frame forces (x, y, z), already zero in
-    swing; ``feet`` (4, 3), fixed over the horizon; ``wrench`` (6,) an external wrench held over the
+    or (12, K); ``step_wrenches`` per step the feet's total force and moment about the world origin
+    (:func:`leg_wrenches` or :func:`stacked_wrenches`); ``wrench`` (6,) an external wrench held over the
     horizon (world force at the CoM, torque about it) or None. With every operation over the same K
     samples, torch.compile makes the whole rollout one loop over samples with the horizon unrolled
     inside: no force or state is ever written to memory.
     """
-    feet_components = [leg.unbind(0) for leg in feet.unbind(0)]
     components = state.reshape(12, -1).unbind(0)
     external = _external(wrench)
-    for legs in step_forces:
-        force, moment = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]  # moment about the world origin
-        for (rx, ry, rz), (x, y, z) in zip(feet_components, legs, strict=True):
-            force = [force[0] + x, force[1] + y, force[2] + z]
-            moment = [moment[0] + (ry * z - rz * y), moment[1] + (rz * x - rx * z), moment[2] + (rx * y - ry * x)]
+    for force, moment in step_wrenches:
         components = _euler_step(body, components, force, moment, dt, external)
         yield components
 
 
 def leg_forces(forces: torch.Tensor) -> Iterator[LegForces]:
-    """Per step the legs' force components of (N, 4, 3, K) forces, as ``rollout_steps`` takes them."""
+    """Per step the legs' force components of (N, 4, 3, K) forces, as ``leg_wrenches`` takes them."""
     for step in forces.unbind(0):
         yield [tuple(leg.unbind(0)) for leg in step.unbind(0)]
 
@@ -155,4 +171,4 @@ def rollout(body: RigidBody, state: torch.Tensor, forces: torch.Tensor, feet: to
             wrench: torch.Tensor | None = None) -> torch.Tensor:
     """States (N, 12, K) after each of N steps of :func:`rollout_steps` under (N, 4, 3, K) forces."""
     return torch.stack([torch.stack(torch.broadcast_tensors(*components))
-                        for components in rollout_steps(body, state, leg_forces(forces), feet, dt, wrench)])
+                        for components in rollout_steps(body, state, stacked_wrenches(forces, feet), dt, wrench)])

@@ -73,7 +73,9 @@ class EpisodeResult:
     overruns: int = 0  # solves slower than the MPC period (with a latency model on)
     rejected_samples: int = 0  # controller calls with a bad state sample, answered with held forces
     time_resyncs: int = 0  # controller calls whose time went back or jumped ahead
-    warm_up_time: float = 0.0  # [s] the untimed first tick (torch.compile compiles there)
+    warm_up_time: float = 0.0  # [s] the untimed first tick (and, when waited for, the kernels' compile)
+    compiled_after: float | None = None  # [s] from the first tick until compiled kernels served, if they did
+    eager_ticks: int = 0  # sampling ticks solved eagerly while the compiled kernels were being built
     viewer_frames: int = 0  # frames the live viewer drew
 
 
@@ -87,14 +89,17 @@ def episode_file(out_dir: Path, controller: str, seed: int, suffix: str = ".json
 
 def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable[[float], None] | None = None,
                 controller: LocomotionController | None = None, video: Path | None = None,
-                viewer: bool = False) -> EpisodeResult:
+                viewer: bool = False, wait_for_compile: bool = True) -> EpisodeResult:
     """Simulate ``cfg.duration`` seconds (or until termination) and log it; ``video``: write an MP4 there.
 
     ``viewer``: show it live in MuJoCo's viewer, in real time, the command taken from its keyboard
     (``quadsbs.sim.viewer``); closing the window ends the episode.
 
     A ``controller`` built from the same config may be passed in to be reused (an evaluation does
-    that, so torch.compile compiles once): it is reset and reseeded with ``cfg.seed``.
+    that): it is reset and reseeded with ``cfg.seed``. ``wait_for_compile``: with a compiled sampling
+    controller, start the clock only once its compiled kernels serve; without, the first ticks run
+    eagerly while a helper process compiles (results then differ from a waiting run by float rounding,
+    which a closed loop amplifies).
     """
     import time as wall
 
@@ -110,7 +115,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     log = EpisodeLog(capacity=int(np.ceil(cfg.duration * cfg.controller.frequency)) + 2)
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
     fall_reason = None
-    warm_up_time = controller.warm_up(world.state(), command)
+    warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
     recorder = None
     if video is not None:
         from quadsbs.sim.video import VideoRecorder
@@ -169,4 +174,6 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, mpc_fallbacks=info.mpc_fallbacks,
                          torque_fallbacks=info.torque_fallbacks, wall_time=wall.perf_counter() - start,
                          overruns=info.overruns, warm_up_time=warm_up_time, rejected_samples=info.rejected_samples,
-                         time_resyncs=info.time_resyncs, viewer_frames=0 if live is None else live.frames)
+                         time_resyncs=info.time_resyncs, viewer_frames=0 if live is None else live.frames,
+                         compiled_after=getattr(controller.mpc, "compiled_after", None),
+                         eager_ticks=getattr(controller.mpc, "eager_ticks", 0))

@@ -92,6 +92,8 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "wall_time": result.wall_time,
         "real_time_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
         "warm_up_s": result.warm_up_time,
+        "compiled_after_s": result.compiled_after,  # from the first tick (None: never compiled in this run)
+        "eager_ticks": result.eager_ticks,
         "mean_cost": float(cost.mean()) if len(cost) else None,
         "mean_abs_vx_error": float(error[:, 0].mean()),
         "mean_abs_vy_error": float(error[:, 1].mean()),

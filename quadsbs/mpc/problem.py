@@ -113,6 +113,9 @@ class PredictiveController(ABC):
     def reseed(self, seed: int) -> None:  # noqa: B027 - deterministic controllers have no seed
         """Seed the controller's random numbers (sampling controllers)."""
 
+    def wait_until_compiled(self) -> None:  # noqa: B027 - only sampling controllers compile
+        """Return once compiled code serves the solves (after a first solve has started its compile)."""
+
     def start_episode(self, seed: int | None = None) -> None:
         """Forget warm starts, zero the fallback count and, given a ``seed``, reseed."""
         if seed is not None:

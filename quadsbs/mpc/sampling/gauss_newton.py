@@ -7,8 +7,6 @@ autograd); the friction projection is part of the rollout, so an active bound gi
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import torch
 
 from quadsbs.mpc.sampling.kernel import RolloutBatch, RolloutKernel
@@ -17,38 +15,32 @@ _PROBE = 1.0  # [N] finite-difference step: the knots are forces and the cost is
 
 
 class GaussNewtonCandidates:
-    def __init__(self, kernel: RolloutKernel, step_sizes: torch.Tensor, damping: float,
-                 compiled: Callable[[Callable], Callable]):
+    def __init__(self, kernel: RolloutKernel, step_sizes: torch.Tensor, damping: float):
         self.kernel, self.step_sizes, self.damping = kernel, step_sizes, damping
-        self._normal_equations = compiled(self.normal_equations)
 
     @property
     def count(self) -> int:
         """Candidates per stratum."""
         return self.step_sizes.shape[0]
 
-    def normal_equations(self, means: torch.Tensor, batch: RolloutBatch,
-                         contact: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def normal_equations(self, means: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor,
+                         fused: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         """(S, D, D) J^T J + lambda I and (S, D) J^T r of the residuals at each of S means (S, D);
-        ``contact`` (N, 4) or (N, 4, S), one per mean."""
+        ``contact`` (N, 4) or (N, 4, S), one per mean; ``fused`` as the kernel takes it."""
         s, d = means.shape
         h = _PROBE
         eye = torch.eye(d, dtype=means.dtype, device=means.device)
         probes = means[:, None, :] + torch.cat([means.new_zeros(1, d), h * eye])
         if contact.dim() == 3:
             contact = contact.repeat_interleave(d + 1, dim=-1)
-        terms = self.kernel.residuals(probes.reshape(-1, d), batch, contact)
+        terms = self.kernel.residuals(probes.reshape(-1, d), batch, contact, fused)
         r = torch.stack(terms).T.reshape(s, d + 1, -1)
         jacobian = (r[:, 1:] - r[:, :1]) / h  # (S, D, R): row i is d r / d knot i
         hessian = jacobian @ jacobian.transpose(1, 2) + self.damping * eye
         return hessian, (jacobian @ r[:, 0, :, None])[..., 0]
 
-    def directions(self, means: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> torch.Tensor:
-        """(S, D) Gauss-Newton steps -(J^T J + lambda I)^-1 J^T r from S means (S, D)."""
-        hessian, gradient = self._normal_equations(means, batch, contact)
-        return -torch.linalg.solve(hessian, gradient)  # eager: inductor's C++ wrapper has no solve
-
-    def candidates(self, means: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> torch.Tensor:
-        """(S, L, D) the means plus each of L step sizes times their Gauss-Newton direction."""
-        directions = self.directions(means, batch, contact)
+    def candidates(self, means: torch.Tensor, hessian: torch.Tensor, gradient: torch.Tensor) -> torch.Tensor:
+        """(S, L, D) the means (S, D) plus each of L step sizes times their Gauss-Newton direction
+        -(J^T J + lambda I)^-1 J^T r, from :meth:`normal_equations` (compiled, or not)."""
+        directions = -torch.linalg.solve(hessian, gradient)  # eager: a solve is no kernel to fuse
         return means[:, None] + self.step_sizes[None, :, None] * directions[:, None]

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import torch
 
-from quadsbs.dynamics.srbd import RigidBody
+from quadsbs.dynamics.srbd import RigidBody, leg_forces, leg_wrenches, stacked_wrenches
 from quadsbs.dynamics.srbd import rollout_steps as rigid_body_rollout_steps
 from quadsbs.mpc.sampling.cost import TrackingCost
 from quadsbs.mpc.sampling.spline import ForceSpline
@@ -51,33 +51,44 @@ class RolloutKernel:
         """(N, 4, K) contact sequences of K step frequencies from the batch's leg phases."""
         return contact_sequences(batch.phases, frequencies, batch.duty_factor, self.horizon, self.dt)
 
-    def step_residuals(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor):
+    def step_residuals(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor, fused: bool = True):
         """Per step, the weighted residuals (each (K,) or a scalar) of (K, D) parameters under ``contact``
-        (N, 4) or (N, 4, K): the state's against the reference and, with the force term on, the forces'."""
-        step_forces = list(self.spline.step_forces(params, contact))
-        steps = rigid_body_rollout_steps(self.body, batch.x0, step_forces, batch.feet, self.dt, batch.wrench)
+        (N, 4) or (N, 4, K): the state's against the reference and, with the force term on, the forces'.
+
+        ``fused``: every force as components summed leg by leg (one loop once compiled); else the eager
+        arrangement, the forces as whole (N, 4, 3, K) tensors (the same arithmetic in far fewer ops)."""
+        if fused:
+            step_forces = list(self.spline.step_forces(params, contact))
+            wrenches = leg_wrenches(step_forces, batch.feet)
+        else:
+            forces = self.spline.forces(params, contact)
+            step_forces, wrenches = list(leg_forces(forces)), stacked_wrenches(forces, batch.feet)
+        steps = rigid_body_rollout_steps(self.body, batch.x0, wrenches, self.dt, batch.wrench)
         for reference, legs, components in zip(batch.reference, step_forces, steps, strict=True):
             yield [*self.cost.state_residuals(components, reference), *self.cost.force_residuals(legs)]
 
-    def residuals(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> list[torch.Tensor]:
+    def residuals(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor,
+                  fused: bool = True) -> list[torch.Tensor]:
         """All weighted residuals, each (K,), of (K, D) parameters under ``contact`` (N, 4) or (N, 4, K)."""
         k = params.shape[0]
         terms = self.cost.knot_residuals(params)
-        for step in self.step_residuals(params, batch, contact):
+        for step in self.step_residuals(params, batch, contact, fused):
             terms.extend(step)
         return [term.expand(k) for term in terms]
 
-    def costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> torch.Tensor:
+    def costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor,
+              fused: bool = True) -> torch.Tensor:
         """(K,) costs of (K, D) parameters under ``contact`` (N, 4) or (N, 4, K): the sum of the squares of
         :meth:`residuals`, added up step by step as the rollout goes."""
         cost = self.cost.total(self.cost.knot_residuals(params))
-        for step in self.step_residuals(params, batch, contact):
+        for step in self.step_residuals(params, batch, contact, fused):
             cost = cost + self.cost.total(step)
         return cost
 
-    def score(self, params: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch) -> torch.Tensor:
+    def score(self, params: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
+              fused: bool = True) -> torch.Tensor:
         """(K,) costs; with ``frequencies`` (K,) each sample has its own contact sequence and frequency cost."""
         if frequencies is None:
-            return self.costs(params, batch, batch.contact)
-        costs = self.costs(params, batch, self.contact(batch, frequencies))
+            return self.costs(params, batch, batch.contact, fused)
+        costs = self.costs(params, batch, self.contact(batch, frequencies), fused)
         return costs + self.cost.frequency_cost(frequencies)

@@ -94,9 +94,20 @@ class SamplingOptimizer(ABC):
     def start_tick(self) -> None:  # noqa: B027 - optional hook, most optimizers need nothing here
         """Called before a tick's iterations; the mean carries over as the warm start."""
 
-    @abstractmethod
+    @property
+    def std(self) -> torch.Tensor | None:
+        """(D,) the standard deviation the draw uses in units of the noise scale, where it adapts; else None."""
+        return None
+
     def sample(self, noise: NoiseStream) -> torch.Tensor:
-        """(K, D) parameter samples, stored samples last; sample 0 is always the current mean."""
+        """(K, D) parameter samples around the current mean, stored samples last; sample 0 is the mean."""
+        return self.draw(noise, self.num_samples, self._mean, self.std).T
+
+    @abstractmethod
+    def draw(self, noise: NoiseStream, count: int, mean: torch.Tensor, std: torch.Tensor | None) -> torch.Tensor:
+        """(D, count) samples around ``mean`` (D,), column 0 the mean itself; ``std`` as :attr:`std` gives it.
+        A pure function of its arguments and the config (no optimizer state is read), so that it compiles
+        once for every count and every state."""
 
     @abstractmethod
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
@@ -107,15 +118,16 @@ class SamplingOptimizer(ABC):
         """Per-sample ``values`` (K, ...) combined as the last update combined the samples (the chosen step
         frequency, say)."""
 
-    def _around_mean(self, steps: torch.Tensor) -> torch.Tensor:
-        """(K, D) samples, stored samples last, of (D, K) ``steps`` from the mean; sample 0 is the mean."""
+    @staticmethod
+    def _around(mean: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
+        """(D, K) samples of (D, K) ``steps`` from ``mean``; sample 0 is the mean."""
         steps[:, 0] = 0.0
-        return (self._mean[:, None] + steps).T
+        return mean[:, None] + steps
 
-    def _gaussian(self, noise: NoiseStream, std: torch.Tensor | float) -> torch.Tensor:
-        """(K, D) samples of Gaussian steps with standard deviation ``std`` times the noise scale."""
-        steps = noise.normal((self.dim, self.num_samples), self.scale.dtype) * (std * self.scale)[:, None]
-        return self._around_mean(steps)
+    def _gaussian(self, noise: NoiseStream, count: int, mean: torch.Tensor, std: torch.Tensor | float) -> torch.Tensor:
+        """(D, count) samples of Gaussian steps with standard deviation ``std`` times the noise scale."""
+        steps = noise.normal((self.dim, count), self.scale.dtype) * (std * self.scale)[:, None]
+        return self._around(mean, steps)
 
 
 class WeightedOptimizer(SamplingOptimizer):
@@ -144,14 +156,14 @@ class NaiveOptimizer(SamplingOptimizer):
 
     cfg: NaiveConfig
 
-    def sample(self, noise: NoiseStream) -> torch.Tensor:
-        k, cfg, dtype = self.num_samples, self.cfg, self.scale.dtype
+    def draw(self, noise: NoiseStream, count: int, mean: torch.Tensor, std: torch.Tensor | None) -> torch.Tensor:
+        k, cfg, dtype = count, self.cfg, self.scale.dtype
         small, large = k // 3, 2 * k // 3
         gaussian = noise.normal((self.dim, large), dtype)
         uniform = noise.uniform((self.dim, k - large), dtype)
         steps = torch.cat([gaussian[:, :small] * cfg.naive_small_std, gaussian[:, small:] * cfg.naive_large_std,
                            (2.0 * uniform - 1.0) * cfg.naive_uniform_range], dim=1) * self.scale[:, None]
-        return self._around_mean(steps)
+        return self._around(mean, steps)
 
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
         self._best = torch.argmin(costs)
@@ -167,8 +179,8 @@ class MPPIOptimizer(WeightedOptimizer):
 
     cfg: MPPIConfig
 
-    def sample(self, noise: NoiseStream) -> torch.Tensor:
-        return self._gaussian(noise, self.cfg.noise_std)
+    def draw(self, noise: NoiseStream, count: int, mean: torch.Tensor, std: torch.Tensor | None) -> torch.Tensor:
+        return self._gaussian(noise, count, mean, self.cfg.noise_std)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(-(costs - costs.min()) / self.cfg.temperature, dim=0)
@@ -185,13 +197,17 @@ class CEMOptimizer(WeightedOptimizer):
 
     def __init__(self, cfg: CEMConfig, num_samples: int, scale: torch.Tensor):
         super().__init__(cfg, num_samples, scale)
-        self.std = torch.full_like(scale, cfg.noise_std)
+        self._std = torch.full_like(scale, cfg.noise_std)
+
+    @property
+    def std(self) -> torch.Tensor:
+        return self._std
 
     def start_tick(self) -> None:
-        self.std.fill_(self.cfg.noise_std)
+        self._std.fill_(self.cfg.noise_std)
 
-    def sample(self, noise: NoiseStream) -> torch.Tensor:
-        return self._gaussian(noise, self.std)
+    def draw(self, noise: NoiseStream, count: int, mean: torch.Tensor, std: torch.Tensor | None) -> torch.Tensor:
+        return self._gaussian(noise, count, mean, std)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
         self._elites = torch.topk(costs, self.cfg.num_elites, largest=False).indices
@@ -200,7 +216,7 @@ class CEMOptimizer(WeightedOptimizer):
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
         mean = super().update(samples, costs)
         elites = samples[self._elites]
-        self.std = (elites.std(dim=0) / self.scale).clamp(self.cfg.std_min, self.cfg.std_max)
+        self._std = (elites.std(dim=0) / self.scale).clamp(self.cfg.std_min, self.cfg.std_max)
         return mean
 
 

@@ -10,21 +10,27 @@ sequence is a poor start for another, so a single shared mean never let a new fr
 contact sequence, so each stratum is rolled out as a fixed gait.
 
 Speed: with ``compile=true`` the draw, the kernel (one loop over the samples), the Gauss-Newton
-linearisation and the solution's forces are torch.compile'd; the optimizer updates and the warm start
-stay eager (a few small ops). The eager path runs the same code. Samples are stored samples last
-((D, K) in memory), so that the kernel reads each parameter's K values contiguously.
+linearisation and the solution's forces are compiled ahead of time by a helper process
+(``compiled.py``), for every sample count and thread count at once; the solves run the same functions
+eagerly until the compiled ones are ready, then switch between two ticks. The optimizer updates and
+the warm start stay eager (a few small ops). Samples are stored samples last (each stratum's (D, K_s)
+contiguous), so that the kernel reads each parameter's K values contiguously.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
+from functools import partial
+from typing import NamedTuple
 
 import numpy as np
 import torch
 
 from quadsbs.dynamics.srbd import RigidBody
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, reference_states
+from quadsbs.mpc.sampling.compiled import BackgroundCompile, KernelSpec
 from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.mpc.sampling.cost import TrackingCost
 from quadsbs.mpc.sampling.gauss_newton import GaussNewtonCandidates
@@ -33,26 +39,19 @@ from quadsbs.mpc.sampling.noise import NoiseSource, NoiseStream
 from quadsbs.mpc.sampling.optimizers import OPTIMIZERS, SamplingOptimizer
 from quadsbs.mpc.sampling.spline import ForceSpline
 
+log = logging.getLogger(__name__)
+
 _MAX_ITERATIONS = 100  # with a time budget
+_EXAMPLE_SAMPLES = 97  # the sample count the functions are exported with: any count runs (a prime: no other size)
 
 
-# Inductor fuses at most this many nodes into one kernel (its default, 64, cut the rollout into several
-# loops that passed every intermediate through memory).
-_MAX_FUSION_SIZE = 4096
+class SamplerFunctions(NamedTuple):
+    """The tick's heavy functions, eager or compiled ahead of time (``compiled.py``); same arguments."""
 
-
-def compile_options() -> dict[str, object]:
-    """Inductor's options: its C++ wrapper, so that the code between kernels is C++, not Python, and
-    fusion without the default size limit."""
-    return {"cpp_wrapper": True, "max_fusion_size": _MAX_FUSION_SIZE}
-
-
-def _compiler(enabled: bool) -> Callable[[Callable], Callable]:
-    """torch.compile once per shape (K, N and the contact layout are fixed), or the function itself."""
-    if not enabled:
-        return lambda function: function
-    options = compile_options()
-    return lambda function: torch.compile(function, dynamic=False, options=options)
+    draw: Callable  # (key, like (K_s,), means (S, D), stds (S, D) | None, step frequency ()) -> samples, frequencies
+    score: Callable  # (params (D, K), frequencies (K,) | None, *batch tensors) -> (K,) costs
+    solution_forces: Callable  # (mean (D,), step frequency (), *batch tensors) -> (N, 4, 3)
+    normal_equations: Callable | None  # (means (S, D), contact, *batch tensors) -> (S, D, D), (S, D)
 
 
 class SamplingMPC(PredictiveController):
@@ -61,6 +60,7 @@ class SamplingMPC(PredictiveController):
     def __init__(self, cfg: SamplingConfig, mass: float, body_inertia: np.ndarray, device: str = "cpu",
                  dtype: str = "float32", seed: int = 0):
         super().__init__(cfg, mass)
+        self.body_inertia = np.asarray(body_inertia, dtype=float)
         self.device = torch.device(device)
         self.dtype = getattr(torch, dtype)
         self.spline = ForceSpline(cfg, mass, self.device, self.dtype)
@@ -73,12 +73,20 @@ class SamplingMPC(PredictiveController):
         self.frequency_set = self._tensor(cfg.step_frequencies)
         self.step_frequency = self._tensor(cfg.nominal_step_frequency)  # theta_1 of the current solution
         self._current = 0  # index of the stratum whose mean is the current solution
-        compiled = _compiler(cfg.compile)
-        self._sample, self._score = compiled(self.sample), compiled(self.kernel.score)
-        self._solution_forces = compiled(self.solution_forces)
+        # A tensor whose length is the samples per stratum: the draw reads its count from it, so that one
+        # compiled draw serves every count.
+        self._count = torch.empty(cfg.samples_per_stratum, device=self.device, dtype=self.dtype)
         self.gauss_newton = (GaussNewtonCandidates(self.kernel, self._tensor(cfg.gauss_newton_steps),
-                                                   cfg.gauss_newton_damping, compiled)
-                             if cfg.gauss_newton_steps else None)
+                                                   cfg.gauss_newton_damping) if cfg.gauss_newton_steps else None)
+        self.eager = SamplerFunctions(self.draw, partial(self._score_flat, fused=False), self._solution_forces_flat,
+                                      None if self.gauss_newton is None
+                                      else partial(self._normal_equations_flat, fused=False))
+        self.functions = self.eager  # until the compiled ones are loaded
+        self._background: BackgroundCompile | None = None
+        self._compile_start = 0.0
+        self.compiled_after: float | None = None  # [s] from the first tick until the compiled functions served
+        self.eager_ticks = 0  # ticks solved eagerly while the compiled functions were being built
+        self._switch_tick: float | None = None  # the last eager tick's time [s], to log the switch
 
     @classmethod
     def create(cls, cfg: SamplingConfig, mass: float, body_inertia: np.ndarray, device: str = "cpu",
@@ -104,32 +112,58 @@ class SamplingMPC(PredictiveController):
         self._current = 0
 
     def batch(self, problem: MPCProblem) -> RolloutBatch:
-        """The problem as tensors on this controller's device."""
+        """The problem as tensors on this controller's device; the wrench is there exactly when the
+        observer is on (zero until it has an estimate), so that the compiled functions see one layout."""
         cfg, schedule = self.cfg, problem.schedule
+        wrench = problem.external_wrench
+        if cfg.disturbance_observer and wrench is None:
+            wrench = np.zeros(6)
         return RolloutBatch(
             x0=self._tensor(problem.state.as_vector()), feet=self._tensor(problem.foot_positions),
             contact=torch.as_tensor(schedule.contact_sequence(cfg.horizon, cfg.dt), device=self.device),
             reference=self._tensor(reference_states(problem.reference, cfg.horizon, cfg.dt)),
             phases=self._tensor(schedule.phases) if cfg.gait_adaptation else None,
-            duty_factor=schedule.duty_factor,
-            wrench=None if problem.external_wrench is None else self._tensor(problem.external_wrench))
+            duty_factor=self._tensor(schedule.duty_factor),
+            wrench=None if wrench is None else self._tensor(wrench))
 
-    def sample_frequencies(self, noise: NoiseStream) -> torch.Tensor:
-        """(K,) step frequencies from the continuous range of the set (the mean, sample 0, and its
-        Gauss-Newton candidates keep the current frequency, the rest uniform)."""
+    @property
+    def continuous_frequencies(self) -> bool:
+        """Whether each sample draws its own step frequency from the set's range (one stratum)."""
+        return self.cfg.gait_adaptation and len(self.optimizers) == 1
+
+    def draw(self, key: torch.Tensor, like: torch.Tensor, means: torch.Tensor, stds: torch.Tensor | None,
+             step_frequency: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """One iteration's samples (S, D, K_s), each stratum's (D, K_s) contiguous (samples last), around
+        the strata's ``means`` (S, D) (``stds`` as the optimizers' ``std``), K_s = ``like``'s length; with
+        continuously sampled step frequencies theirs (K,) (the mean, sample 0, and its Gauss-Newton
+        candidates keep ``step_frequency``), else None. A pure function of its arguments."""
+        noise = NoiseStream(key)
+        count = like.shape[0]
+        columns = [optimizer.draw(noise, count, means[i], None if stds is None else stds[i])
+                   for i, optimizer in enumerate(self.optimizers)]
+        samples = columns[0][None] if len(columns) == 1 else torch.stack(columns)  # a stack of one is a copy
+        if not self.continuous_frequencies:
+            return samples, None
         low, high = self.frequency_set.min(), self.frequency_set.max()
-        frequencies = low + (high - low) * noise.uniform((self.cfg.num_samples,), self.dtype)
-        frequencies[:1 + len(self.cfg.gauss_newton_steps)] = self.step_frequency
-        return frequencies
+        frequencies = low + (high - low) * noise.uniform((count,), self.dtype)
+        frequencies[:1 + len(self.cfg.gauss_newton_steps)] = step_frequency
+        return samples, frequencies
 
     def sample(self, key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """One iteration's samples (K, D), stratum after stratum, stored samples last, and with continuously
-        sampled step frequencies theirs (K,); else None (with strata, a sample's frequency is its stratum's)."""
-        noise = NoiseStream(key)
-        columns = [optimizer.sample(noise).T for optimizer in self.optimizers]  # (D, K_s) each
-        samples = (columns[0] if len(columns) == 1 else torch.cat(columns, dim=1)).T  # a cat of one is a copy
-        continuous = self.cfg.gait_adaptation and len(self.optimizers) == 1
-        return samples, self.sample_frequencies(noise) if continuous else None
+        """:meth:`draw` around the optimizers' current state, by the functions in use."""
+        stds = [optimizer.std for optimizer in self.optimizers]
+        return self.functions.draw(key, self._count, torch.stack([optimizer.mean for optimizer in self.optimizers]),
+                                   None if stds[0] is None else torch.stack(stds), self.step_frequency)
+
+    def _score_flat(self, params: torch.Tensor, frequencies: torch.Tensor | None, *batch,
+                    fused: bool = True) -> torch.Tensor:
+        return self.kernel.score(params.T, frequencies, RolloutBatch(*batch), fused)
+
+    def _solution_forces_flat(self, mean: torch.Tensor, step_frequency: torch.Tensor, *batch) -> torch.Tensor:
+        return self.solution_forces(mean, RolloutBatch(*batch), step_frequency)
+
+    def _normal_equations_flat(self, means: torch.Tensor, contact: torch.Tensor, *batch, fused: bool = True):
+        return self.gauss_newton.normal_equations(means, RolloutBatch(*batch), contact, fused)
 
     def stratum_batches(self, batch: RolloutBatch) -> list[RolloutBatch] | None:
         """With strata, one batch per stratum whose contact sequence is that of its step frequency; else None."""
@@ -140,14 +174,15 @@ class SamplingMPC(PredictiveController):
 
     def score(self, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
               strata: list[RolloutBatch] | None) -> torch.Tensor:
-        """(K,) costs; ``frequencies`` as :meth:`sample` gives them, ``strata`` as :meth:`stratum_batches`.
-        A stratum's samples all share one step frequency, hence one contact sequence: each stratum is
-        scored as a fixed gait (the kernel's cheaper path) plus its frequency's cost, which gives the
-        per-sample contact sequences' costs."""
+        """(K,) costs of (S, D, K_s) ``samples``; ``frequencies`` as :meth:`draw` gives them, ``strata`` as
+        :meth:`stratum_batches`. A stratum's samples all share one step frequency, hence one contact
+        sequence: each stratum is scored as a fixed gait (the kernel's cheaper path) plus its frequency's
+        cost, which gives the per-sample contact sequences' costs."""
+        score = self.functions.score
         if strata is None:
-            return self._score(samples, frequencies, batch)
-        costs = [self._score(stratum_samples, None, stratum_batch)
-                 for stratum_samples, stratum_batch in zip(samples.chunk(len(strata)), strata, strict=True)]
+            return score(samples[0], frequencies, *batch)
+        costs = [score(stratum_samples, None, *stratum_batch)
+                 for stratum_samples, stratum_batch in zip(samples, strata, strict=True)]
         frequency_costs = self.kernel.cost.frequency_cost(self.frequency_set)
         return (torch.stack(costs) + frequency_costs[:, None]).reshape(-1)
 
@@ -158,22 +193,22 @@ class SamplingMPC(PredictiveController):
         if self.cfg.gait_adaptation:
             frequencies = self.frequency_set if len(self.optimizers) > 1 else self.step_frequency.reshape(1)
             contact = self.kernel.contact(batch, frequencies)
-        return self.gauss_newton.candidates(means, batch, contact)
+        hessian, gradient = self.functions.normal_equations(means, contact, *batch)
+        return self.gauss_newton.candidates(means, hessian, gradient)
 
     def iterate(self, batch: RolloutBatch, stratum_batches: list[RolloutBatch] | None) -> None:
         """One optimizer iteration: sample (with the Gauss-Newton candidates as samples 1..L of each
         stratum; sample 0 stays the mean), score, update every stratum, choose the step frequency.
         ``stratum_batches``: ``self.stratum_batches(batch)``, made once per tick."""
         candidates = None if self.gauss_newton is None else self.candidates(batch)
-        samples, frequencies = self._sample(self.noise.next_key())
+        samples, frequencies = self.sample(self.noise.next_key())
         if candidates is not None:
-            strata, count = candidates.shape[:2]
-            samples.unflatten(0, (strata, -1))[:, 1:1 + count] = candidates
+            samples[:, :, 1:1 + candidates.shape[1]] = candidates.transpose(1, 2)
         costs = self.score(samples, frequencies, batch, stratum_batches)
         strata = len(self.optimizers)
-        for optimizer, stratum_samples, stratum_costs in zip(
-                self.optimizers, samples.chunk(strata), costs.chunk(strata), strict=True):
-            optimizer.update(stratum_samples, stratum_costs)
+        for optimizer, stratum_samples, stratum_costs in zip(self.optimizers, samples, costs.chunk(strata),
+                                                             strict=True):
+            optimizer.update(stratum_samples.T, stratum_costs)
         if self.cfg.gait_adaptation:
             if strata > 1:
                 self._current = torch.argmin(costs) // self.cfg.samples_per_stratum  # stays a tensor: no sync
@@ -181,9 +216,9 @@ class SamplingMPC(PredictiveController):
             else:
                 self.step_frequency = self.optimizer.average(frequencies)
 
-    def solution_forces(self, mean: torch.Tensor, batch: RolloutBatch) -> torch.Tensor:
-        """(N, 4, 3) forces of the solution ``mean``, under the chosen step frequency's contacts."""
-        contact = self.kernel.contact(batch, self.step_frequency.reshape(1)) if self.cfg.gait_adaptation \
+    def solution_forces(self, mean: torch.Tensor, batch: RolloutBatch, step_frequency: torch.Tensor) -> torch.Tensor:
+        """(N, 4, 3) forces of the solution ``mean``, under ``step_frequency``'s contacts (with gait adaptation)."""
+        contact = self.kernel.contact(batch, step_frequency.reshape(1)) if self.cfg.gait_adaptation \
             else batch.contact
         return self.spline.forces(mean[None], contact)[..., 0]
 
@@ -203,9 +238,86 @@ class SamplingMPC(PredictiveController):
         elapsed = time.perf_counter() - start
         return elapsed * (done + 1) / done <= 1e-3 * self.cfg.time_budget_ms
 
+    def exported_functions(self) -> dict[str, Callable]:
+        """The functions the helper compiles, by name, with the arguments of :class:`SamplerFunctions`."""
+        functions = {"draw": self.draw, "score": self._score_flat, "solution_forces": self._solution_forces_flat}
+        if self.gauss_newton is not None:
+            functions["normal_equations"] = self._normal_equations_flat
+        return functions
+
+    def kernel_spec(self, batch: RolloutBatch) -> KernelSpec:
+        """This controller's recipe for the helper: config, model and example arguments of each function
+        at ``_EXAMPLE_SAMPLES`` samples (the count is a dynamic dimension), on the CPU."""
+        batch = RolloutBatch(*(None if v is None else v.cpu() for v in batch))
+        k, d, strata = _EXAMPLE_SAMPLES, self.optimizers[0].dim, len(self.optimizers)
+        means = torch.zeros(strata, d, dtype=self.dtype)
+        stds = None if self.optimizers[0].std is None else torch.ones(strata, d, dtype=self.dtype)
+        frequency = self.step_frequency.cpu()
+        frequencies = torch.full((k,), float(frequency), dtype=self.dtype) if self.continuous_frequencies else None
+        key, like = torch.zeros((), dtype=torch.int64), torch.empty(k, dtype=self.dtype)
+        examples = {"draw": (key, like, means, stds, frequency),
+                    "score": (torch.zeros(d, k, dtype=self.dtype), frequencies, *batch),
+                    "solution_forces": (means[0], frequency, *batch)}
+        if self.gauss_newton is not None:
+            contact = batch.contact
+            if self.cfg.gait_adaptation:
+                frequencies = self.frequency_set.cpu() if strata > 1 else frequency.reshape(1)
+                contact = self.kernel.contact(batch, frequencies)
+            examples["normal_equations"] = (means, contact, *batch)
+        return KernelSpec(self.cfg, self.mass, self.body_inertia, str(self.device),
+                          str(self.dtype).removeprefix("torch."), examples)
+
+    def _use_compiled(self, functions: dict[str, Callable]) -> None:
+        self.functions = SamplerFunctions(functions["draw"], functions["score"], functions["solution_forces"],
+                                          functions.get("normal_equations"))
+
+    def _check_compiled(self, batch: RolloutBatch) -> None:
+        """Start the compile at the first tick; switch to the compiled functions between two ticks once
+        they are there."""
+        if self._background is None:
+            self._background = BackgroundCompile(self.kernel_spec(batch))
+            self._compile_start = time.perf_counter()
+        functions = self._background.poll()
+        if functions is not None:
+            self._use_compiled(functions)
+            self.compiled_after = time.perf_counter() - self._compile_start
+
+    def wait_until_compiled(self) -> None:
+        """Block until the compiled functions serve (after a first tick has started their compile)."""
+        if self._background is not None and self.functions is self.eager:
+            functions = self._background.wait()
+            if functions is not None:
+                self._use_compiled(functions)
+                self.compiled_after = time.perf_counter() - self._compile_start
+
+    def compile_now(self, problem: MPCProblem) -> None:
+        """Compile (or load from the cache) for ``problem``'s layout and use the compiled functions."""
+        if self.cfg.compile and self._background is None:
+            self._check_compiled(self.batch(problem))
+        self.wait_until_compiled()
+
     def _solve(self, problem: MPCProblem) -> MPCSolution:
-        start = time.perf_counter()
         batch = self.batch(problem)
+        eager = self.functions is self.eager
+        if self.cfg.compile and eager:
+            self._check_compiled(batch)
+            if self.functions is not self.eager:
+                log.info("compiled sampling kernels in use %.1f s after the first tick (%d eager ticks, the last "
+                         "%.1f ms)", self.compiled_after, self.eager_ticks, 1e3 * (self._switch_tick or 0.0))
+        try:
+            solution = self._solve_with(batch)
+        except Exception:
+            if self.functions is self.eager:
+                raise
+            log.exception("a compiled sampling function failed: back to the eager ones")
+            self.functions, self._background.failed = self.eager, True
+            solution = self._solve_with(batch)
+        if self.cfg.compile and self.functions is self.eager:
+            self.eager_ticks += 1
+        return solution
+
+    def _solve_with(self, batch: RolloutBatch) -> MPCSolution:
+        start = time.perf_counter()
         stratum_batches = self.stratum_batches(batch)
         for optimizer in self.optimizers:
             optimizer.start_tick()
@@ -213,9 +325,11 @@ class SamplingMPC(PredictiveController):
         while self._iterations_fit(done, start):
             self.iterate(batch, stratum_batches)
             done += 1
-        plan = self._solution_forces(self._current_mean(), batch).cpu().numpy().astype(float)
+        plan = self.functions.solution_forces(self._current_mean(), self.step_frequency, *batch)
+        plan = plan.cpu().numpy().astype(float)
         step_frequency = float(self.step_frequency) if self.cfg.gait_adaptation else None
         for optimizer in self.optimizers:
             optimizer.shift(self.spline.shift)
+        self._switch_tick = time.perf_counter() - start
         return MPCSolution(forces=plan[0].copy(), solve_time=0.0, status="ok", force_plan=plan,
                            step_frequency=step_frequency, iterations=done)

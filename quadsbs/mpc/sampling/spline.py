@@ -87,6 +87,7 @@ class ForceSpline:
         span = (0.0, (n - 1) * cfg.dt)
         # Python floats: constants that torch.compile bakes into the kernel.
         self.step_weights = tuple(map(tuple, spline_matrix(p, np.arange(n) * cfg.dt, span).tolist()))  # (N, P)
+        self._step_weights = self._tensor(self.step_weights)
         # The same spline read one control period later: the warm start of the next tick.
         self.shift_matrix = self._tensor(spline_matrix(p, knot_times(p, n, cfg.dt) + 1.0 / cfg.frequency, span))
         self.weight = mass * GRAVITY
@@ -124,10 +125,18 @@ class ForceSpline:
             yield legs
 
     def forces(self, params: torch.Tensor, contact: torch.Tensor) -> torch.Tensor:
-        """(N, 4, 3, K) feasible forces of (K, D) parameters (``step_forces`` stacked)."""
-        k = params.shape[0]
-        return torch.stack([torch.stack([torch.stack([c.expand(k) for c in leg]) for leg in legs])
-                            for legs in self.step_forces(params, contact)])
+        """(N, 4, 3, K) feasible forces of (K, D) parameters: :meth:`step_forces`' arithmetic on whole
+        tensors (one product for the spline, the projection over every leg and step at once), the eager
+        path's arrangement."""
+        p, k = self.num_knots, params.shape[0]
+        knots = params.T.reshape(4, 3, p, k)
+        raw = torch.einsum("np,lcpk->nlck", self._step_weights, knots)  # (N, 4, 3, K)
+        stance = contact.to(self.dtype)
+        stance = stance if stance.dim() == 3 else stance[..., None]  # (N, 4, K) or (N, 4, 1)
+        share = self.weight / stance.sum(dim=1, keepdim=True).clamp_min(1.0)  # m g / n_stance
+        x, y, z = self._feasible(raw[:, :, 0], raw[:, :, 1], raw[:, :, 2] + share * stance, self.mu, self.f_min,
+                                 self.f_max)
+        return torch.stack([x * stance, y * stance, z * stance], dim=2)
 
     def shift(self, params: torch.Tensor) -> torch.Tensor:
         """(D,) knots of the same forces one control period later (held at the end)."""

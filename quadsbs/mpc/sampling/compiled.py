@@ -1,0 +1,233 @@
+"""The sampler's heavy functions compiled ahead of time, by a helper process while the eager ones serve.
+
+``torch.export`` traces each function (the draw, the rollout kernel, the solution's forces, the
+Gauss-Newton normal equations) once, with the sample count as a dynamic dimension, and AOTInductor
+compiles it into a package (``.pt2``, a shared library) that loads in milliseconds. Inductor's dynamic
+threads keep one library for every thread count. The packages are cached on disk under a key of what
+shapes the code (the controller's config less the sample count and the loop settings, mass, inertia,
+device, dtype, torch's version and this package's source), so a new sample count, a second run, a
+sweep's next job and an evaluation worker all load the same files.
+
+A helper process, not a thread, compiles: tracing and code generation are Python that would hold the
+interpreter lock for tens of milliseconds at a time and stall every eager tick meanwhile.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fcntl
+import hashlib
+import json
+import logging
+import os
+import pickle
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import torch
+
+log = logging.getLogger(__name__)
+
+# Inductor fuses at most this many nodes into one kernel (its default, 64, cut the rollout into several
+# loops that passed every intermediate through memory).
+_MAX_FUSION_SIZE = 4096
+_LOOP_SETTINGS = ("num_samples", "compile", "iterations", "time_budget_ms", "latency")  # not in the graphs
+_SOURCES = ("mpc/sampling", "dynamics", "geometry.py", "constants.py")  # the code the graphs are traced from
+_HELPER = "from quadsbs.mpc.sampling.compiled import main; main()"  # the helper process's program
+DONE = "done.json"  # written last: a folder with it holds every package
+
+
+def compile_options() -> dict[str, object]:
+    """Inductor's options: fusion without the default size limit, and OpenMP's thread count read at run
+    time, so that one library serves every thread count the thread policy picks."""
+    return {"max_fusion_size": _MAX_FUSION_SIZE, "cpp.dynamic_threads": True}
+
+
+def cache_root() -> Path:
+    """Where packages are kept: ``$QUADSBS_KERNEL_CACHE``, else ``~/.cache/quadsbs/kernels``."""
+    return Path(os.environ.get("QUADSBS_KERNEL_CACHE", Path.home() / ".cache" / "quadsbs" / "kernels"))
+
+
+def _source_digest() -> str:
+    root = Path(__file__).resolve().parents[2]
+    digest = hashlib.sha256()
+    for name in _SOURCES:
+        path = root / name
+        for file in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
+            digest.update(file.read_bytes())
+    return digest.hexdigest()
+
+
+class KernelSpec(NamedTuple):
+    """What a helper process needs to rebuild the planner and export its functions."""
+
+    cfg: Any  # the SamplingConfig subclass instance
+    mass: float
+    body_inertia: Any  # (3, 3) numpy
+    device: str
+    dtype: str
+    examples: dict[str, tuple]  # function name -> example arguments (CPU tensors, moved to ``device``)
+
+    def key(self) -> str:
+        settings = {k: v for k, v in dataclasses.asdict(self.cfg).items() if k not in _LOOP_SETTINGS}
+        text = json.dumps([type(self.cfg).__name__, settings, self.mass, self.body_inertia.tolist(), self.device,
+                           self.dtype, torch.__version__, _source_digest(), sorted(self.examples)], sort_keys=True,
+                          default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+class _Exported(torch.nn.Module):
+    """A function as the module ``torch.export`` takes."""
+
+    def __init__(self, function: Callable):
+        super().__init__()
+        self.function = function
+
+    def forward(self, *args):
+        return self.function(*args)
+
+
+def _dynamic_shapes(name: str, examples: tuple) -> tuple | None:
+    """The sample count K as one dynamic dimension of every argument that has it."""
+    count = torch.export.Dim.AUTO  # export works out what the code assumes about K and checks it at run time
+
+    def shapes(value, k: int):
+        if isinstance(value, torch.Tensor):
+            return {dim: count for dim, size in enumerate(value.shape) if size == k} or None
+        if isinstance(value, tuple | list):
+            return type(value)(shapes(v, k) for v in value)
+        return None
+
+    if name == "draw":
+        return shapes(examples, examples[1].shape[0])
+    if name == "score":
+        return shapes(examples, examples[0].shape[1])
+    return None
+
+
+def build_packages(spec: KernelSpec, folder: Path) -> None:
+    """Export and compile every function of ``spec`` into ``folder`` (in this process)."""
+    from quadsbs.mpc.sampling.planner import SamplingMPC
+
+    cfg = dataclasses.replace(spec.cfg, compile=False)
+    mpc = SamplingMPC(cfg, spec.mass, spec.body_inertia, device=spec.device, dtype=spec.dtype)
+    device = torch.device(spec.device)
+    timings = {}
+    for name, examples in spec.examples.items():
+        start = time.perf_counter()
+        args = torch.utils._pytree.tree_map(lambda v: v.to(device) if isinstance(v, torch.Tensor) else v, examples)
+        dynamic = _dynamic_shapes(name, args)
+        program = torch.export.export(_Exported(mpc.exported_functions()[name]), args,
+                                      dynamic_shapes=None if dynamic is None else {"args": dynamic}, strict=False)
+        traced = time.perf_counter()
+        torch._inductor.aoti_compile_and_package(program, package_path=str(folder / f"{name}.pt2"),
+                                                 inductor_configs=compile_options())
+        timings[name] = {"export_s": traced - start, "compile_s": time.perf_counter() - traced,
+                         "nodes": len(program.graph.nodes)}
+        log.info("compiled %s: export %.1f s, AOTInductor %.1f s, %d nodes", name, traced - start,
+                 timings[name]["compile_s"], timings[name]["nodes"])
+    (folder / DONE).write_text(json.dumps({"timings": timings, "torch": torch.__version__}, indent=1))
+
+
+def ensure_packages(spec: KernelSpec) -> Path:
+    """The cached package folder of ``spec``, compiled here first if missing (waiting for another process
+    that is compiling the same key)."""
+    root = cache_root()
+    root.mkdir(parents=True, exist_ok=True)
+    final = root / spec.key()
+    with open(root / f"{final.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (final / DONE).is_file():
+            partial = root / f"{final.name}.partial"
+            partial.mkdir(exist_ok=True)
+            build_packages(spec, partial)
+            partial.rename(final)  # atomic: a reader sees all of the packages or none
+    return final
+
+
+def load_packages(folder: Path) -> dict[str, Callable]:
+    """The compiled functions in ``folder``, by name."""
+    from torch._inductor import aoti_load_package
+
+    return {path.stem: _contiguous_arguments(aoti_load_package(str(path))) for path in sorted(folder.glob("*.pt2"))}
+
+
+def _contiguous_arguments(function: Callable) -> Callable:
+    """A compiled function reads its tensors with the strides of the examples it was exported with
+    (contiguous); views (a sample row, one stratum's contacts) are copied first."""
+
+    def call(*args):
+        return function(*(a.contiguous() if isinstance(a, torch.Tensor) else a for a in args))
+
+    return call
+
+
+class BackgroundCompile:
+    """The packages of one spec: loaded at once when cached, else compiled by a helper process, which
+    :meth:`poll` watches; the caller keeps its eager functions until :meth:`poll` returns the compiled ones.
+
+    The helper outlives this process if it has to (a short run's successor finds the packages).
+    """
+
+    def __init__(self, spec: KernelSpec):
+        self.spec, self.key = spec, spec.key()
+        self.folder = cache_root() / self.key
+        self.started = time.perf_counter()
+        self.helper: subprocess.Popen | None = None
+        self.failed = False
+        if not (self.folder / DONE).is_file():
+            self._start_helper()
+
+    def _start_helper(self) -> None:
+        root = cache_root()
+        root.mkdir(parents=True, exist_ok=True)
+        request = root / f"{self.key}.request.pkl"
+        with open(request, "wb") as file:
+            pickle.dump(self.spec, file)
+        self.log_path = root / f"{self.key}.log"
+        environment = {**os.environ, "OMP_NUM_THREADS": "1"}  # leave the other core to the eager ticks
+        with open(self.log_path, "w") as output:
+            self.helper = subprocess.Popen([sys.executable, "-c", _HELPER, str(request)],
+                                           stdout=output, stderr=subprocess.STDOUT, env=environment)
+        log.info("compiling the sampling kernels ahead of time in a helper process (pid %d, log %s); "
+                 "eager ticks meanwhile", self.helper.pid, self.log_path)
+
+    def poll(self) -> dict[str, Callable] | None:
+        """The compiled functions once the packages are there (None before, and for good after a failure)."""
+        if self.failed:
+            return None
+        if (self.folder / DONE).is_file():
+            return load_packages(self.folder)
+        if self.helper is not None and self.helper.poll() not in (None, 0):
+            self.failed = True
+            log.warning("the kernel compile failed (exit %s; see %s): the sampler stays eager",
+                        self.helper.returncode, self.log_path)
+        return None
+
+    def wait(self, report_every: float = 15.0) -> dict[str, Callable] | None:
+        """Block until the packages are there (or the helper failed), saying how far the helper is."""
+        last = time.perf_counter()
+        while self.helper is not None and self.helper.poll() is None:
+            time.sleep(0.1)
+            if time.perf_counter() - last >= report_every:
+                last = time.perf_counter()
+                done = [line.split(" compiled ")[1].split(":")[0] for line in self.log_path.read_text().splitlines()
+                        if " compiled " in line]
+                log.info("  compiling the sampling kernels: %.0f s, done: %s", last - self.started,
+                         ", ".join(done) or "none yet")
+        return self.poll()
+
+
+def main() -> None:
+    """The helper process: ``python -c "$_HELPER" REQUEST.pkl``."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    with open(sys.argv[1], "rb") as file:
+        spec = pickle.load(file)
+    start = time.perf_counter()
+    folder = ensure_packages(spec)
+    log.info("packages ready in %s after %.1f s", folder, time.perf_counter() - start)
+
