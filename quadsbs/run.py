@@ -22,6 +22,7 @@ from quadsbs.config import register_configs, to_config
 from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.experiments.plots import plot_episode
+from quadsbs.experiments.progress import process_age
 from quadsbs.files import write_json, write_npz
 from quadsbs.robots.description import load_robot
 from quadsbs.sim.disturbances import push_interval
@@ -59,7 +60,11 @@ def main(dict_cfg: DictConfig) -> None:
     log.info("%s | %s gait | %s | %s | command vx=%.2f vy=%.2f yaw_rate=%.2f | %.1f s",
              robot.name, cfg.gait.name, cfg.controller.name, cfg.scenario.name,
              cfg.command.vx, cfg.command.vy, cfg.command.yaw_rate, cfg.duration)
-    result = run_episode(cfg, robot, progress=lambda t: log.info("  t = %.1f / %.1f s", t, cfg.duration),
+    def progress(t: float) -> None:
+        age = process_age()
+        log.info("  t = %.1f / %.1f s%s", t, cfg.duration, "" if age is None else f" ({age:.1f} s since start)")
+
+    result = run_episode(cfg, robot, progress=progress,
                          video=out_dir / "episode.mp4" if cfg.render else None, viewer=cfg.viewer,
                          wait_for_compile=cfg.wait_for_compile)
     if cfg.viewer:

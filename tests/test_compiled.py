@@ -1,23 +1,40 @@
 """The sampler starts eager and switches to the ahead-of-time compiled functions when a helper process has
-built them; the switch changes the solutions by float rounding only."""
+built them; the switch changes the solutions by float rounding only, and one package serves every
+sample count."""
 
 import time
 
 import numpy as np
+import pytest
+import torch
 
-from quadsbs.mpc.sampling import compiled as compiled_module
+from quadsbs.mpc.sampling.compiled import DONE
 from tests.test_sampling import make, problem
 
 # A short horizon and two knots: small graphs, so that the helper's compile takes about a minute.
-_SMALL = ("controller=naive", "controller.num_samples=200", "controller.horizon=3", "controller.num_knots=2")
+_SMALL = ("controller=naive", "controller.horizon=3", "controller.num_knots=2")
+
+
+@pytest.fixture(scope="module")
+def kernel_cache(tmp_path_factory):
+    """An empty kernel cache for this module: its first test must compile, the next ones load."""
+    folder = tmp_path_factory.mktemp("kernels")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("QUADSBS_KERNEL_CACHE", str(folder))
+        yield folder
+
+
+def _pair(config, robot, count: int, seed: int):
+    """A compiling controller and its eager twin, of ``count`` samples."""
+    overrides = (*_SMALL, f"controller.num_samples={count}")
+    return make(config(*overrides, "controller.compile=true"), robot, seed=seed), make(config(*overrides), robot,
+                                                                                         seed=seed)
 
 
 def test_ticks_run_eager_until_the_helper_is_done_then_compiled_with_the_same_solutions(config, robot_named,
-                                                                                      tmp_path, monkeypatch):
-    monkeypatch.setenv("QUADSBS_KERNEL_CACHE", str(tmp_path))  # an empty cache: the helper must compile
+                                                                                      kernel_cache):
     robot = robot_named("aliengo")
-    fast = make(config(*_SMALL, "controller.compile=true"), robot, seed=2)
-    reference = make(config(*_SMALL), robot, seed=2)
+    fast, reference = _pair(config, robot, 200, seed=2)
     p = problem(robot, config(*_SMALL))
     start, ticks = time.perf_counter(), 0
     while fast.functions is fast.eager:
@@ -32,8 +49,26 @@ def test_ticks_run_eager_until_the_helper_is_done_then_compiled_with_the_same_so
     assert 0 < fast.compiled_after < time.perf_counter() - start
     for _ in range(5):
         np.testing.assert_allclose(fast.solve(p).forces, reference.solve(p).forces, rtol=1e-4, atol=1e-3)
-    # A second controller of another sample count loads the same package at its first tick.
-    other = make(config(*_SMALL[:1], "controller.num_samples=500", *_SMALL[2:], "controller.compile=true"), robot)
-    other.solve(p)
-    assert other.functions is not other.eager and other.eager_ticks == 0
-    assert len(list(tmp_path.glob(f"*/{compiled_module.DONE}"))) == 1
+    assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1
+
+
+@pytest.mark.parametrize("count", [97, 600])
+def test_one_package_gives_the_eager_samples_costs_and_forces_for_every_sample_count(config, robot_named,
+                                                                                    kernel_cache, count):
+    robot = robot_named("aliengo")
+    compiled, eager = _pair(config, robot, count, seed=7)
+    p = problem(robot, config(*_SMALL))
+    compiled.solve(p)  # the first tick finds the package and switches at once
+    assert compiled.functions is not compiled.eager and compiled.eager_ticks == 0
+    assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1  # no new compile for a new count
+    eager.solve(p)
+    key = compiled.noise.next_key()
+    torch.testing.assert_close(eager.noise.next_key(), key)  # both counters on, as one draw moves them
+    samples, _ = compiled.sample(key)
+    assert samples.shape == (1, compiled.optimizer.dim, count)
+    torch.testing.assert_close(samples, eager.sample(key)[0])
+    batch = compiled.batch(p)
+    torch.testing.assert_close(compiled.score(samples, None, batch, None), eager.score(samples, None, batch, None),
+                               rtol=1e-4, atol=1e-3)
+    for _ in range(3):
+        np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)

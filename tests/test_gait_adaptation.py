@@ -161,11 +161,12 @@ def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cos
     per-sample contact sequences and frequency costs."""
     from tests.test_sampling import flat, make, problem
 
-    cfg = config("controller=naive_adaptive", "controller.num_samples=300", f"controller.compile={compile}")
+    cfg = config("controller=naive_adaptive", "controller.num_samples=300", f"controller.compile={compile}",
+                 "controller.horizon=6")  # a short horizon: a compile of about a minute
     robot = robot_named("aliengo")
     mpc = make(cfg, robot, seed=3)
     p = problem(robot, cfg)
-    p.schedule = ContactSchedule(np.array([0.6, 0.1, 0.1, 0.6]), 1.3, 0.65)  # legs switch at different steps per f
+    p.schedule = ContactSchedule(np.array([0.62, 0.12, 0.12, 0.62]), 1.3, 0.65)  # legs switch at different steps per f
     mpc.compile_now(p)
     assert (mpc.functions is mpc.eager) == (compile == "false")
     batch = mpc.batch(p)

@@ -203,29 +203,6 @@ def test_cuda_matches_cpu_under_the_same_seed(config, robot_named):
     assert np.all(np.isfinite(gpu.solve(p).forces))
 
 
-def test_compiled_functions_give_the_eager_samples_costs_and_forces_for_every_sample_count(config, robot_named):
-    """The ahead-of-time compiled draw, kernel and solution forces (one package for every sample count):
-    the eager samples, costs and solutions for the same seed, to float rounding."""
-    robot = robot_named("aliengo")
-    for count in (256, 600):
-        overrides = ("controller=naive", f"controller.num_samples={count}")
-        compiled = make(config(*overrides, "controller.compile=true"), robot, seed=7)
-        eager = make(config(*overrides), robot, seed=7)
-        p = problem(robot, config(*overrides))
-        compiled.compile_now(p)
-        assert compiled.functions is not compiled.eager
-        key = compiled.noise.next_key()
-        samples, _ = compiled.sample(key)
-        assert samples.shape == (1, compiled.optimizer.dim, count)
-        torch.testing.assert_close(samples, eager.sample(key)[0])
-        batch = compiled.batch(p)
-        torch.testing.assert_close(compiled.score(samples, None, batch, None), eager.score(samples, None, batch, None),
-                                   rtol=1e-4, atol=1e-3)
-        compiled.reset()
-        for _ in range(3):
-            np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)
-
-
 def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_sampling(config, robot_named):
     """On a pushed state, one Gauss-Newton step (37 rollouts) does better than 10 naive iterations of 500."""
     cfg = config("controller=naive", "controller.num_samples=500", "dtype=float64",

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import sys
+import time
 from collections.abc import Iterator
 
 from tqdm import tqdm
@@ -27,3 +29,13 @@ def progress_bar(total: int, done: int = 0, description: str = "", unit: str = "
             return
         with logging_redirect_tqdm(loggers=[logging.getLogger()]):
             yield bar
+
+
+def process_age() -> float | None:
+    """Seconds since this process started (Linux: ``/proc/self/stat``), so that a log can say how long a
+    user waited, imports included; None elsewhere."""
+    try:
+        started = int(open("/proc/self/stat").read().rsplit(")", 1)[1].split()[19])  # field 22, in clock ticks
+    except (OSError, IndexError, ValueError):
+        return None
+    return time.clock_gettime(time.CLOCK_BOOTTIME) - started / os.sysconf("SC_CLK_TCK")
