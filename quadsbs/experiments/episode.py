@@ -116,8 +116,6 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
     fall_reason = None
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
-    if progress is not None:
-        progress(0.0)  # the first tick has returned
     recorder = None
     if video is not None:
         from quadsbs.sim.video import VideoRecorder
@@ -130,6 +128,8 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         live = LiveViewer(world.model, world.data, command, world.base_body)
     start = wall.perf_counter()
     try:
+        if progress is not None:
+            progress(0.0)  # the first tick has returned
         for step in range(steps):
             t = step * cfg.sim_dt
             if live is not None:
