@@ -1,9 +1,9 @@
 """Controller-tick benchmark: ``python -m quadsbs.bench [--samples 1000 10000 50000] [--devices cpu cuda]
 [--threads T] [--load]``.
 
-Each sampling case runs eager and with ``controller.compile=true`` (torch.compile of the sampling,
-rollout and cost), with the ratio; the compiled path's first ticks, which compile (one per thread count the
-thread policy may choose), are reported apart.
+Each sampling case runs eager and with ``controller.compile=true`` (the ahead-of-time compiled draw,
+kernel and solution forces), with the ratio; the first tick (eager) and the time until the compiled
+functions serve (a compile, or a load from the kernel cache) are reported apart.
 
 One tick is one whole ``solve``: sampling, splines, feasibility, rollout, cost, update and the copy of
 the forces back to the host (or, for the convex MPC, building and solving the QP). The problem is a

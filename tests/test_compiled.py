@@ -58,9 +58,11 @@ def test_one_package_gives_the_eager_samples_costs_and_forces_for_every_sample_c
     robot = robot_named("aliengo")
     compiled, eager = _pair(config, robot, count, seed=7)
     p = problem(robot, config(*_SMALL))
-    compiled.solve(p)  # the first tick finds the package and switches at once
-    assert compiled.functions is not compiled.eager and compiled.eager_ticks == 0
+    start = time.perf_counter()
+    compiled.compile_now(p)  # finds the package and loads it
+    assert compiled.functions is not compiled.eager and time.perf_counter() - start < 30
     assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1  # no new compile for a new count
+    compiled.solve(p)
     eager.solve(p)
     key = compiled.noise.next_key()
     torch.testing.assert_close(eager.noise.next_key(), key)  # both counters on, as one draw moves them

@@ -23,6 +23,7 @@ import os
 import pickle
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -167,28 +168,48 @@ def _contiguous_arguments(function: Callable) -> Callable:
 
 
 class BackgroundCompile:
-    """The packages of one spec: loaded at once when cached, else compiled by a helper process, which
-    :meth:`poll` watches; the caller keeps its eager functions until :meth:`poll` returns the compiled ones.
+    """The packages of one spec, for a caller that keeps its eager functions until :meth:`poll` returns
+    the compiled ones: compiled by a helper process unless the cache has them (or another process is
+    compiling them: its lock is held), then loaded by a thread, since a first load in a process can spend
+    seconds compiling inductor's instruction-set probes (a C++ compiler in a subprocess: the interpreter
+    lock stays free for the ticks).
 
     The helper outlives this process if it has to (a short run's successor finds the packages).
     """
 
     def __init__(self, spec: KernelSpec):
         self.spec, self.key = spec, spec.key()
-        self.folder = cache_root() / self.key
+        root = cache_root()
+        root.mkdir(parents=True, exist_ok=True)
+        self.folder, self.log_path = root / self.key, root / f"{self.key}.log"
+        self.lock_path = root / f"{self.key}.lock"
+        self._waiting_for_other = False  # told the log that another process compiles
         self.started = time.perf_counter()
         self.helper: subprocess.Popen | None = None
         self.failed = False
-        if not (self.folder / DONE).is_file():
+        self._loader: threading.Thread | None = None
+        self._loaded: dict[str, Callable] | None = None
+        if not (self.folder / DONE).is_file() and not self._compiling_elsewhere():
             self._start_helper()
 
+    def _compiling_elsewhere(self) -> bool:
+        """Whether another process holds the lock of this key (it compiles the same packages)."""
+        with open(self.lock_path, "w") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if not self._waiting_for_other:
+                    log.info("another process is compiling these sampling kernels (%s); eager ticks meanwhile",
+                             self.log_path)
+                    self._waiting_for_other = True
+                return True
+            fcntl.flock(lock, fcntl.LOCK_UN)
+        return False
+
     def _start_helper(self) -> None:
-        root = cache_root()
-        root.mkdir(parents=True, exist_ok=True)
-        request = root / f"{self.key}.request.pkl"
+        request = self.folder.with_name(f"{self.key}.request.pkl")
         with open(request, "wb") as file:
             pickle.dump(self.spec, file)
-        self.log_path = root / f"{self.key}.log"
         environment = {**os.environ, "OMP_NUM_THREADS": "1"}  # leave the other core to the eager ticks
         with open(self.log_path, "w") as output:
             self.helper = subprocess.Popen([sys.executable, "-c", _HELPER, str(request)],
@@ -196,30 +217,43 @@ class BackgroundCompile:
         log.info("compiling the sampling kernels ahead of time in a helper process (pid %d, log %s); "
                  "eager ticks meanwhile", self.helper.pid, self.log_path)
 
+    def _load(self) -> None:
+        try:
+            self._loaded = load_packages(self.folder)
+        except Exception:
+            log.exception("loading the compiled sampling kernels from %s failed: the sampler stays eager", self.folder)
+            self.failed = True
+
     def poll(self) -> dict[str, Callable] | None:
-        """The compiled functions once the packages are there (None before, and for good after a failure)."""
+        """The compiled functions once the packages are there and loaded (None before, and for good after a
+        failure)."""
         if self.failed:
             return None
-        if (self.folder / DONE).is_file():
-            return load_packages(self.folder)
-        if self.helper is not None and self.helper.poll() not in (None, 0):
-            self.failed = True
-            log.warning("the kernel compile failed (exit %s; see %s): the sampler stays eager",
-                        self.helper.returncode, self.log_path)
-        return None
+        if self._loader is None:
+            if (self.folder / DONE).is_file():
+                self._loader = threading.Thread(target=self._load, name="kernel-loader", daemon=True)
+                self._loader.start()
+            elif self.helper is not None and self.helper.poll() not in (None, 0):
+                self.failed = True
+                log.warning("the kernel compile failed (exit %s; see %s): the sampler stays eager",
+                            self.helper.returncode, self.log_path)
+            elif self.helper is None and not self._compiling_elsewhere():
+                self._start_helper()  # the other process stopped without the packages: compile them here
+            return None
+        return None if self._loader.is_alive() else self._loaded
 
     def wait(self, report_every: float = 15.0) -> dict[str, Callable] | None:
-        """Block until the packages are there (or the helper failed), saying how far the helper is."""
+        """Block until the packages are loaded (or the compile failed), saying how far the helper is."""
         last = time.perf_counter()
-        while self.helper is not None and self.helper.poll() is None:
+        while (functions := self.poll()) is None and not self.failed:
             time.sleep(0.1)
             if time.perf_counter() - last >= report_every:
                 last = time.perf_counter()
-                done = [line.split(" compiled ")[1].split(":")[0] for line in self.log_path.read_text().splitlines()
-                        if " compiled " in line]
+                text = self.log_path.read_text() if self.log_path.is_file() else ""
+                done = [line.split(" compiled ")[1].split(":")[0] for line in text.splitlines() if " compiled " in line]
                 log.info("  compiling the sampling kernels: %.0f s, done: %s", last - self.started,
                          ", ".join(done) or "none yet")
-        return self.poll()
+        return functions
 
 
 def main() -> None:

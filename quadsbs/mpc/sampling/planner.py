@@ -86,7 +86,7 @@ class SamplingMPC(PredictiveController):
         self._compile_start = 0.0
         self.compiled_after: float | None = None  # [s] from the first tick until the compiled functions served
         self.eager_ticks = 0  # ticks solved eagerly while the compiled functions were being built
-        self._switch_tick: float | None = None  # the last eager tick's time [s], to log the switch
+        self._last_tick = 0.0  # [s] the last solve's time, for the switch's log line
 
     @classmethod
     def create(cls, cfg: SamplingConfig, mass: float, body_inertia: np.ndarray, device: str = "cpu",
@@ -289,6 +289,7 @@ class SamplingMPC(PredictiveController):
             if functions is not None:
                 self._use_compiled(functions)
                 self.compiled_after = time.perf_counter() - self._compile_start
+                log.info("compiled sampling kernels ready %.1f s after the first tick", self.compiled_after)
 
     def compile_now(self, problem: MPCProblem) -> None:
         """Compile (or load from the cache) for ``problem``'s layout and use the compiled functions."""
@@ -298,12 +299,10 @@ class SamplingMPC(PredictiveController):
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         batch = self.batch(problem)
-        eager = self.functions is self.eager
+        eager, eager_tick, switched = self.functions is self.eager, self._last_tick, False
         if self.cfg.compile and eager:
             self._check_compiled(batch)
-            if self.functions is not self.eager:
-                log.info("compiled sampling kernels in use %.1f s after the first tick (%d eager ticks, the last "
-                         "%.1f ms)", self.compiled_after, self.eager_ticks, 1e3 * (self._switch_tick or 0.0))
+            switched = self.functions is not self.eager
         try:
             solution = self._solve_with(batch)
         except Exception:
@@ -314,6 +313,10 @@ class SamplingMPC(PredictiveController):
             solution = self._solve_with(batch)
         if self.cfg.compile and self.functions is self.eager:
             self.eager_ticks += 1
+        elif switched:
+            log.info("compiled sampling kernels in use %.1f s after the first tick; %s", self.compiled_after,
+                     f"tick {1e3 * eager_tick:.1f} -> {1e3 * self._last_tick:.1f} ms" if self.eager_ticks
+                     else f"loaded from the cache, first tick {1e3 * self._last_tick:.1f} ms")
         return solution
 
     def _solve_with(self, batch: RolloutBatch) -> MPCSolution:
@@ -330,6 +333,6 @@ class SamplingMPC(PredictiveController):
         step_frequency = float(self.step_frequency) if self.cfg.gait_adaptation else None
         for optimizer in self.optimizers:
             optimizer.shift(self.spline.shift)
-        self._switch_tick = time.perf_counter() - start
+        self._last_tick = time.perf_counter() - start
         return MPCSolution(forces=plan[0].copy(), solve_time=0.0, status="ok", force_plan=plan,
                            step_frequency=step_frequency, iterations=done)
