@@ -37,7 +37,9 @@ def main() -> None:
     args = parser.parse_args()
     policy = ThreadPolicy(args.threads)
     cases = [build(case) for case in (args.first, args.second)]
-    policy.warm_up(lambda: [mpc.solve(problems[-1]) for mpc, problems in cases])  # compiles per thread count
+    policy.warm_up(lambda: [mpc.solve(problems[-1]) for mpc, problems in cases])  # starts the compiles
+    for mpc, _ in cases:
+        mpc.wait_until_compiled()
     times: list[list[float]] = [[], []]
     for i in range(args.warmup + args.ticks):
         for which, (mpc, problems) in enumerate(cases):

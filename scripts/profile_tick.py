@@ -1,9 +1,9 @@
 """Where a sampling tick's time goes: ``python scripts/profile_tick.py [--controller naive] [--samples 10000]``.
 
-Times each part of one ``solve`` on the benchmark's problem, as the planner runs it (compiled with
-``controller.compile``): the draw, the kernel (forces, rollout and cost in one loop over the samples),
-the optimizer update and the solution's forces copied to the host; then the whole tick. Prints a table
-and writes JSON.
+Times each part of one ``solve`` on the benchmark's problem, as the planner runs it (compiled ahead of
+time with ``controller.compile``, waiting for the compile): the draw, the kernel (forces, rollout and
+cost in one loop over the samples), the optimizer update and the solution's forces copied to the host;
+then the whole tick. Prints a table and writes JSON.
 """
 
 from __future__ import annotations
@@ -43,15 +43,17 @@ def main() -> None:
     mpc, problems = build_case(args.controller, "cpu", args.samples, args.horizon)
     for i in range(20):
         mpc.solve(problems[i % len(problems)])
+    mpc.compile_now(problems[0])
     batch = mpc.batch(problems[0])
-    samples, frequencies = mpc._sample(mpc.noise.next_key())
+    samples, frequencies = mpc.sample(mpc.noise.next_key())
     costs = mpc.score(samples, frequencies, batch, None)
     optimizer = mpc.optimizers[0]
+    forces = mpc.functions.solution_forces
     parts = {
-        "draw": lambda: mpc._sample(mpc.noise.next_key()),
+        "draw": lambda: mpc.sample(mpc.noise.next_key()),
         "kernel (forces, rollout, cost)": lambda: mpc.score(samples, frequencies, batch, None),
-        "optimizer update": lambda: optimizer.update(samples, costs),
-        "solution forces to host": lambda: mpc._solution_forces(mpc._current_mean(), batch).cpu().numpy(),
+        "optimizer update": lambda: optimizer.update(samples[0].T, costs),
+        "solution forces to host": lambda: forces(mpc._current_mean(), mpc.step_frequency, *batch).cpu().numpy(),
         "whole tick (solve)": lambda: mpc.solve(problems[0]),
     }
     rows = {name: median_ms(function, args.repeats) for name, function in parts.items()}
