@@ -120,7 +120,6 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     policy.warm_up(lambda: mpc.solve(problems[-1]))  # eager; a compiled controller starts its compile there
     first_tick = time.perf_counter() - start
     mpc.wait_until_compiled()
-    compiled_after = time.perf_counter() - start
     times, thread_counts = [], {}
     for i in range(warmup + ticks):
         if cuda:
@@ -137,7 +136,7 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     return {
         "controller": controller, "device": device, "num_samples": samples if controller != "convex_mpc" else None,
         "horizon": horizon, "path": "compiled" if compiled else "eager", "first_tick_s": first_tick,
-        "compiled_after_s": compiled_after if compiled else None,
+        "compiled_after_s": mpc.compiled_after,
         "ticks": ticks, "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
         "max_ms": float(ms.max()), "peak_memory_mb": peak / 2**20,
         "memory_kind": "CUDA allocated" if cuda else "process max RSS", "fallbacks": mpc.fallbacks,

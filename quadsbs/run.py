@@ -42,10 +42,17 @@ def summary(metrics: dict) -> str:
             f"mean height {metrics['mean_base_height']:.3f} m (nominal {metrics['nominal_height']:.3f})\n"
             f"  MPC {timing}; fallbacks {metrics['fallbacks']}"
             + (f"\n  step frequency: {metrics['step_frequency']}" if "step_frequency" in metrics else "")
-            + (f"\n  compiled sampling kernels served after {metrics['compiled_after_s']:.1f} s "
-               f"({metrics['eager_ticks']} eager ticks before)" if metrics["compiled_after_s"] is not None
-               else f"\n  {metrics['eager_ticks']} eager ticks (the compiled kernels were not ready)"
-               if metrics["eager_ticks"] else ""))
+            + _compile_summary(metrics))
+
+
+def _compile_summary(metrics: dict) -> str:
+    """When compiled sampling kernels took over, or that they never did."""
+    if metrics["compiled_after_s"] is not None:
+        return (f"\n  compiled sampling kernels served after {metrics['compiled_after_s']:.1f} s "
+                f"({metrics['eager_ticks']} eager ticks before)")
+    if metrics["eager_ticks"]:
+        return f"\n  {metrics['eager_ticks']} eager ticks (the compiled kernels were not ready)"
+    return ""
 
 
 @hydra.main(config_path="pkg://quadsbs.conf", config_name="config", version_base=None)

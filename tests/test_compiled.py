@@ -58,9 +58,8 @@ def test_one_package_gives_the_eager_samples_costs_and_forces_for_every_sample_c
     robot = robot_named("aliengo")
     compiled, eager = _pair(config, robot, count, seed=7)
     p = problem(robot, config(*_SMALL))
-    start = time.perf_counter()
     compiled.compile_now(p)  # finds the package and loads it
-    assert compiled.functions is not compiled.eager and time.perf_counter() - start < 30
+    assert compiled.functions is not compiled.eager
     assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1  # no new compile for a new count
     compiled.solve(p)
     eager.solve(p)

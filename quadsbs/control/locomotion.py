@@ -100,7 +100,7 @@ class LocomotionController:
 
         ``warm_up`` runs (and forgets) one tick at the nominal stance and, for a sampling controller with
         ``controller.compile=true``, returns only once its compiled kernels serve (built by a helper
-        process the first time, loaded from the disk cache in milliseconds after), so that the first
+        process the first time, loaded from the disk cache in seconds after), so that the first
         :meth:`compute_torques` of your loop is already fast.
         """
         cfg = load_config([f"robot={robot}", f"controller={controller}", f"gait={gait}", *overrides],

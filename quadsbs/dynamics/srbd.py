@@ -53,11 +53,14 @@ def rotation_matrix(euler: torch.Tensor) -> torch.Tensor:
     return torch.stack(rows, dim=-1).reshape(*euler.shape[:-1], 3, 3)
 
 
-def contact_wrench(forces: torch.Tensor, contact: torch.Tensor,
-                   feet: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Total force and moment about the world origin, (..., 3) each, of the active foot forces."""
-    active = forces * contact.unsqueeze(-1)
-    return active.sum(dim=-2), torch.linalg.cross(feet.expand_as(active), active, dim=-1).sum(dim=-2)
+def contact_wrench(forces: torch.Tensor, contact: torch.Tensor | None, feet: torch.Tensor,
+                   legs_dim: int = -2) -> tuple[torch.Tensor, torch.Tensor]:
+    """Total force and moment about the world origin of the active foot forces (..., 4, 3) under
+    ``contact`` (..., 4): (..., 3) each. Samples last, (N, 4, 3, K) forces already zero in swing: ``contact``
+    None, ``legs_dim`` 1 and ``feet`` (4, 3, 1), giving (N, 3, K)."""
+    active = forces if contact is None else forces * contact.unsqueeze(-1)
+    return active.sum(dim=legs_dim), torch.linalg.cross(feet.expand_as(active), active, dim=legs_dim + 1).sum(
+        dim=legs_dim)
 
 
 def _to_body(cos, sin, x, y, z):
@@ -136,11 +139,11 @@ def leg_wrenches(step_forces: Iterable[LegForces], feet: torch.Tensor) -> Iterat
 
 
 def stacked_wrenches(forces: torch.Tensor, feet: torch.Tensor) -> Iterator[Wrench]:
-    """:func:`leg_wrenches` of (N, 4, 3, K) forces, as a few whole-tensor ops per step (the eager path's
-    arrangement: the same sums, in fewer and larger operations)."""
-    arms = feet[:, :, None]  # (4, 3, 1)
-    for step in forces.unbind(0):  # (4, 3, K)
-        yield list(step.sum(0).unbind(0)), list(torch.linalg.cross(arms.expand_as(step), step, dim=1).sum(0).unbind(0))
+    """:func:`leg_wrenches` of (N, 4, 3, K) forces: :func:`contact_wrench` over the whole horizon at once
+    (the eager path's arrangement: the same sums in two operations)."""
+    force, moment = contact_wrench(forces, None, feet[:, :, None], legs_dim=1)  # (N, 3, K) each
+    for step_force, step_moment in zip(force, moment, strict=True):
+        yield list(step_force.unbind(0)), list(step_moment.unbind(0))
 
 
 def rollout_steps(body: RigidBody, state: torch.Tensor, step_wrenches: Iterable[Wrench], dt: float,

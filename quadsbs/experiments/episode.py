@@ -177,5 +177,4 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                          torque_fallbacks=info.torque_fallbacks, wall_time=wall.perf_counter() - start,
                          overruns=info.overruns, warm_up_time=warm_up_time, rejected_samples=info.rejected_samples,
                          time_resyncs=info.time_resyncs, viewer_frames=0 if live is None else live.frames,
-                         compiled_after=getattr(controller.mpc, "compiled_after", None),
-                         eager_ticks=getattr(controller.mpc, "eager_ticks", 0))
+                         compiled_after=controller.mpc.compiled_after, eager_ticks=controller.mpc.eager_ticks)

@@ -95,6 +95,8 @@ class PredictiveController(ABC):
         self.cfg = cfg
         self.mass = mass
         self.fallbacks = 0
+        self.compiled_after: float | None = None  # [s] from the first solve until compiled code served
+        self.eager_ticks = 0  # solves run eagerly while compiled code was being built
 
     @classmethod
     def create(cls, cfg: PredictiveConfig, mass: float, body_inertia: np.ndarray, device: str = "cpu",

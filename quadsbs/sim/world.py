@@ -19,7 +19,7 @@ _INSTABILITY_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS: "position", mujoco.mj
 _WARNING_KEYS = list(_INSTABILITY_WARNINGS)
 _WARNING_INDEX = np.array([int(w) for w in _WARNING_KEYS])
 _MAX_TILT = math.radians(60.0)  # roll or pitch that ends an episode
-_DIVERGED = 1e10  # |qpos|, |qvel| or |qacc| beyond this (MuJoCo's own mjMAXVAL) or non-finite: unstable
+_DIVERGED = 1e10  # a norm of qpos, qvel or qacc beyond this (MuJoCo's own mjMAXVAL) or non-finite: unstable
 
 
 class World:
@@ -125,7 +125,7 @@ class World:
             d.time = time + self.model.opt.timestep  # the reset zeroed the clock; the episode ends at this step
             return
         for what, values in (("position", d.qpos), ("velocity", d.qvel), ("acceleration", d.qacc)):
-            if not np.abs(values).max() < _DIVERGED:  # NaN compares false too
+            if not values.dot(values) < _DIVERGED ** 2:  # NaN compares false too; a dot allocates nothing
                 self.instability = f"simulation unstable (non-finite or huge {what}) at {time:.3f} s"
                 return
 

@@ -2,14 +2,14 @@
 
 ``torch.export`` traces each function (the draw, the rollout kernel, the solution's forces, the
 Gauss-Newton normal equations) once, with the sample count as a dynamic dimension, and AOTInductor
-compiles it into a package (``.pt2``, a shared library) that loads in milliseconds. Inductor's dynamic
+compiles it into a package (``.pt2``, a shared library) that later processes load in seconds. Inductor's dynamic
 threads keep one library for every thread count. The packages are cached on disk under a key of what
 shapes the code (the controller's config less the sample count and the loop settings, mass, inertia,
 device, dtype, torch's version and this package's source), so a new sample count, a second run, a
 sweep's next job and an evaluation worker all load the same files.
 
 A helper process, not a thread, compiles: tracing and code generation are Python that would hold the
-interpreter lock for tens of milliseconds at a time and stall every eager tick meanwhile.
+interpreter lock and stall every eager tick meanwhile (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -71,6 +71,7 @@ class KernelSpec(NamedTuple):
     body_inertia: Any  # (3, 3) numpy
     device: str
     dtype: str
+    count: int  # the sample count of the examples: every dimension of that size is exported dynamic
     examples: dict[str, tuple]  # function name -> example arguments (CPU tensors, moved to ``device``)
 
     def key(self) -> str:
@@ -92,22 +93,24 @@ class _Exported(torch.nn.Module):
         return self.function(*args)
 
 
-def _dynamic_shapes(name: str, examples: tuple) -> tuple | None:
-    """The sample count K as one dynamic dimension of every argument that has it."""
-    count = torch.export.Dim.AUTO  # export works out what the code assumes about K and checks it at run time
+def _dynamic_shapes(examples: tuple, count: int):
+    """The sample count as one dynamic dimension of every argument that has it (None where none has)."""
 
-    def shapes(value, k: int):
+    def shapes(value):
         if isinstance(value, torch.Tensor):
-            return {dim: count for dim, size in enumerate(value.shape) if size == k} or None
-        if isinstance(value, tuple | list):
-            return type(value)(shapes(v, k) for v in value)
+            # Dim.AUTO: export works out what the code assumes about the count and checks it at run time.
+            return {dim: torch.export.Dim.AUTO for dim, size in enumerate(value.shape) if size == count} or None
         return None
 
-    if name == "draw":
-        return shapes(examples, examples[1].shape[0])
-    if name == "score":
-        return shapes(examples, examples[0].shape[1])
-    return None
+    found = tuple(shapes(value) for value in examples)
+    return {"args": found} if any(found) else None
+
+
+def _paths(key: str) -> tuple[Path, Path, Path]:
+    """The package folder of ``key``, the folder it is built in, and the lock of whoever builds it."""
+    root = cache_root()
+    root.mkdir(parents=True, exist_ok=True)
+    return root / key, root / f"{key}.partial", root / f"{key}.lock"
 
 
 def build_packages(spec: KernelSpec, folder: Path) -> None:
@@ -118,12 +121,12 @@ def build_packages(spec: KernelSpec, folder: Path) -> None:
     mpc = SamplingMPC(cfg, spec.mass, spec.body_inertia, device=spec.device, dtype=spec.dtype)
     device = torch.device(spec.device)
     timings = {}
+    functions = mpc.sampler_functions(fused=True)._asdict()
     for name, examples in spec.examples.items():
         start = time.perf_counter()
-        args = torch.utils._pytree.tree_map(lambda v: v.to(device) if isinstance(v, torch.Tensor) else v, examples)
-        dynamic = _dynamic_shapes(name, args)
-        program = torch.export.export(_Exported(mpc.exported_functions()[name]), args,
-                                      dynamic_shapes=None if dynamic is None else {"args": dynamic}, strict=False)
+        args = tuple(v.to(device) if isinstance(v, torch.Tensor) else v for v in examples)
+        program = torch.export.export(_Exported(functions[name]), args,
+                                      dynamic_shapes=_dynamic_shapes(args, spec.count), strict=False)
         traced = time.perf_counter()
         torch._inductor.aoti_compile_and_package(program, package_path=str(folder / f"{name}.pt2"),
                                                  inductor_configs=compile_options())
@@ -137,13 +140,10 @@ def build_packages(spec: KernelSpec, folder: Path) -> None:
 def ensure_packages(spec: KernelSpec) -> Path:
     """The cached package folder of ``spec``, compiled here first if missing (waiting for another process
     that is compiling the same key)."""
-    root = cache_root()
-    root.mkdir(parents=True, exist_ok=True)
-    final = root / spec.key()
-    with open(root / f"{final.name}.lock", "w") as lock:
+    final, partial, lock_path = _paths(spec.key())
+    with open(lock_path, "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (final / DONE).is_file():
-            partial = root / f"{final.name}.partial"
             partial.mkdir(exist_ok=True)
             build_packages(spec, partial)
             partial.rename(final)  # atomic: a reader sees all of the packages or none
@@ -179,10 +179,8 @@ class BackgroundCompile:
 
     def __init__(self, spec: KernelSpec):
         self.spec, self.key = spec, spec.key()
-        root = cache_root()
-        root.mkdir(parents=True, exist_ok=True)
-        self.folder, self.log_path = root / self.key, root / f"{self.key}.log"
-        self.lock_path = root / f"{self.key}.lock"
+        self.folder, self.partial, self.lock_path = _paths(self.key)
+        self.log_path = self.folder.with_name(f"{self.key}.log")
         self._waiting_for_other = False  # told the log that another process compiles
         self.started = time.perf_counter()
         self.helper: subprocess.Popen | None = None
@@ -249,8 +247,7 @@ class BackgroundCompile:
             time.sleep(0.1)
             if time.perf_counter() - last >= report_every:
                 last = time.perf_counter()
-                text = self.log_path.read_text() if self.log_path.is_file() else ""
-                done = [line.split(" compiled ")[1].split(":")[0] for line in text.splitlines() if " compiled " in line]
+                done = sorted(path.stem for path in self.partial.glob("*.pt2"))
                 log.info("  compiling the sampling kernels: %.0f s, done: %s", last - self.started,
                          ", ".join(done) or "none yet")
         return functions

@@ -54,6 +54,11 @@ class SamplerFunctions(NamedTuple):
     normal_equations: Callable | None  # (means (S, D), contact, *batch tensors) -> (S, D, D), (S, D)
 
 
+def _stack(tensors: list[torch.Tensor]) -> torch.Tensor:
+    """(S, ...) of S tensors; one as a view (a stack of one is a copy, on every tick)."""
+    return tensors[0][None] if len(tensors) == 1 else torch.stack(tensors)
+
+
 class SamplingMPC(PredictiveController):
     cfg: SamplingConfig
 
@@ -78,14 +83,9 @@ class SamplingMPC(PredictiveController):
         self._count = torch.empty(cfg.samples_per_stratum, device=self.device, dtype=self.dtype)
         self.gauss_newton = (GaussNewtonCandidates(self.kernel, self._tensor(cfg.gauss_newton_steps),
                                                    cfg.gauss_newton_damping) if cfg.gauss_newton_steps else None)
-        self.eager = SamplerFunctions(self.draw, partial(self._score_flat, fused=False), self._solution_forces_flat,
-                                      None if self.gauss_newton is None
-                                      else partial(self._normal_equations_flat, fused=False))
+        self.eager = self.sampler_functions(fused=False)
         self.functions = self.eager  # until the compiled ones are loaded
         self._background: BackgroundCompile | None = None
-        self._compile_start = 0.0
-        self.compiled_after: float | None = None  # [s] from the first tick until the compiled functions served
-        self.eager_ticks = 0  # ticks solved eagerly while the compiled functions were being built
         self._last_tick = 0.0  # [s] the last solve's time, for the switch's log line
 
     @classmethod
@@ -141,7 +141,7 @@ class SamplingMPC(PredictiveController):
         count = like.shape[0]
         columns = [optimizer.draw(noise, count, means[i], None if stds is None else stds[i])
                    for i, optimizer in enumerate(self.optimizers)]
-        samples = columns[0][None] if len(columns) == 1 else torch.stack(columns)  # a stack of one is a copy
+        samples = _stack(columns)
         if not self.continuous_frequencies:
             return samples, None
         low, high = self.frequency_set.min(), self.frequency_set.max()
@@ -152,8 +152,8 @@ class SamplingMPC(PredictiveController):
     def sample(self, key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """:meth:`draw` around the optimizers' current state, by the functions in use."""
         stds = [optimizer.std for optimizer in self.optimizers]
-        return self.functions.draw(key, self._count, torch.stack([optimizer.mean for optimizer in self.optimizers]),
-                                   None if stds[0] is None else torch.stack(stds), self.step_frequency)
+        return self.functions.draw(key, self._count, self.means, None if stds[0] is None else _stack(stds),
+                                   self.step_frequency)
 
     def _score_flat(self, params: torch.Tensor, frequencies: torch.Tensor | None, *batch,
                     fused: bool = True) -> torch.Tensor:
@@ -186,14 +186,18 @@ class SamplingMPC(PredictiveController):
         frequency_costs = self.kernel.cost.frequency_cost(self.frequency_set)
         return (torch.stack(costs) + frequency_costs[:, None]).reshape(-1)
 
+    def _candidate_contact(self, batch: RolloutBatch) -> torch.Tensor:
+        """The contacts the Gauss-Newton linearisation uses: (N, 4), or with gait adaptation (N, 4, S), each
+        stratum's mean under its own frequency's."""
+        if not self.cfg.gait_adaptation:
+            return batch.contact
+        frequencies = self.frequency_set if len(self.optimizers) > 1 else self.step_frequency.reshape(1)
+        return self.kernel.contact(batch, frequencies)
+
     def candidates(self, batch: RolloutBatch) -> torch.Tensor:
         """(S, L, D) Gauss-Newton candidates of each stratum's mean, each under its stratum's contacts."""
-        means = torch.stack([optimizer.mean for optimizer in self.optimizers])
-        contact = batch.contact
-        if self.cfg.gait_adaptation:
-            frequencies = self.frequency_set if len(self.optimizers) > 1 else self.step_frequency.reshape(1)
-            contact = self.kernel.contact(batch, frequencies)
-        hessian, gradient = self.functions.normal_equations(means, contact, *batch)
+        means = self.means
+        hessian, gradient = self.functions.normal_equations(means, self._candidate_contact(batch), *batch)
         return self.gauss_newton.candidates(means, hessian, gradient)
 
     def iterate(self, batch: RolloutBatch, stratum_batches: list[RolloutBatch] | None) -> None:
@@ -222,10 +226,13 @@ class SamplingMPC(PredictiveController):
             else batch.contact
         return self.spline.forces(mean[None], contact)[..., 0]
 
+    @property
+    def means(self) -> torch.Tensor:
+        """(S, D) every stratum's mean."""
+        return _stack([optimizer.mean for optimizer in self.optimizers])
+
     def _current_mean(self) -> torch.Tensor:
-        if len(self.optimizers) == 1:
-            return self.optimizers[0].mean
-        return torch.stack([optimizer.mean for optimizer in self.optimizers])[self._current]
+        return self.means[self._current]
 
     def _iterations_fit(self, done: int, start: float) -> bool:
         """Whether one more iteration is expected to end within the time budget (the mean so far)."""
@@ -238,16 +245,17 @@ class SamplingMPC(PredictiveController):
         elapsed = time.perf_counter() - start
         return elapsed * (done + 1) / done <= 1e-3 * self.cfg.time_budget_ms
 
-    def exported_functions(self) -> dict[str, Callable]:
-        """The functions the helper compiles, by name, with the arguments of :class:`SamplerFunctions`."""
-        functions = {"draw": self.draw, "score": self._score_flat, "solution_forces": self._solution_forces_flat}
-        if self.gauss_newton is not None:
-            functions["normal_equations"] = self._normal_equations_flat
-        return functions
+    def sampler_functions(self, fused: bool) -> SamplerFunctions:
+        """This planner's functions: ``fused`` as the helper compiles them (one loop over the samples), else
+        as the eager path runs them (forces as whole tensors)."""
+        normal_equations = None if self.gauss_newton is None else partial(self._normal_equations_flat, fused=fused)
+        return SamplerFunctions(self.draw, partial(self._score_flat, fused=fused), self._solution_forces_flat,
+                                normal_equations)
 
     def kernel_spec(self, batch: RolloutBatch) -> KernelSpec:
         """This controller's recipe for the helper: config, model and example arguments of each function
         at ``_EXAMPLE_SAMPLES`` samples (the count is a dynamic dimension), on the CPU."""
+        contact = self._candidate_contact(batch).cpu()
         batch = RolloutBatch(*(None if v is None else v.cpu() for v in batch))
         k, d, strata = _EXAMPLE_SAMPLES, self.optimizers[0].dim, len(self.optimizers)
         means = torch.zeros(strata, d, dtype=self.dtype)
@@ -259,36 +267,28 @@ class SamplingMPC(PredictiveController):
                     "score": (torch.zeros(d, k, dtype=self.dtype), frequencies, *batch),
                     "solution_forces": (means[0], frequency, *batch)}
         if self.gauss_newton is not None:
-            contact = batch.contact
-            if self.cfg.gait_adaptation:
-                frequencies = self.frequency_set.cpu() if strata > 1 else frequency.reshape(1)
-                contact = self.kernel.contact(batch, frequencies)
             examples["normal_equations"] = (means, contact, *batch)
         return KernelSpec(self.cfg, self.mass, self.body_inertia, str(self.device),
-                          str(self.dtype).removeprefix("torch."), examples)
+                          str(self.dtype).removeprefix("torch."), k, examples)
 
-    def _use_compiled(self, functions: dict[str, Callable]) -> None:
-        self.functions = SamplerFunctions(functions["draw"], functions["score"], functions["solution_forces"],
-                                          functions.get("normal_equations"))
+    def _adopt(self, functions: dict[str, Callable] | None) -> None:
+        """Serve the next solves with the compiled ``functions`` (by name), once there are some."""
+        if functions is not None:
+            self.functions = SamplerFunctions(**{name: functions.get(name) for name in SamplerFunctions._fields})
+            self.compiled_after = time.perf_counter() - self._background.started
 
     def _check_compiled(self, batch: RolloutBatch) -> None:
         """Start the compile at the first tick; switch to the compiled functions between two ticks once
         they are there."""
         if self._background is None:
             self._background = BackgroundCompile(self.kernel_spec(batch))
-            self._compile_start = time.perf_counter()
-        functions = self._background.poll()
-        if functions is not None:
-            self._use_compiled(functions)
-            self.compiled_after = time.perf_counter() - self._compile_start
+        self._adopt(self._background.poll())
 
     def wait_until_compiled(self) -> None:
         """Block until the compiled functions serve (after a first tick has started their compile)."""
         if self._background is not None and self.functions is self.eager:
-            functions = self._background.wait()
-            if functions is not None:
-                self._use_compiled(functions)
-                self.compiled_after = time.perf_counter() - self._compile_start
+            self._adopt(self._background.wait())
+            if self.functions is not self.eager:
                 log.info("compiled sampling kernels ready %.1f s after the first tick", self.compiled_after)
 
     def compile_now(self, problem: MPCProblem) -> None:
@@ -299,8 +299,8 @@ class SamplingMPC(PredictiveController):
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         batch = self.batch(problem)
-        eager, eager_tick, switched = self.functions is self.eager, self._last_tick, False
-        if self.cfg.compile and eager:
+        eager_tick, switched = self._last_tick, False
+        if self.cfg.compile and self.functions is self.eager:
             self._check_compiled(batch)
             switched = self.functions is not self.eager
         try:
