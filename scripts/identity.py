@@ -1,0 +1,75 @@
+"""Behaviour before and after a restructuring, bit for bit: ``python scripts/identity.py record base.npz``,
+then, after the change, ``python scripts/identity.py compare base.npz``.
+
+Runs a few short closed-loop episodes (the eager sampling path: the compiled one switches in at a time
+that depends on the machine) under random wrenches, and keeps every time series and every metric that
+is not a wall-clock time. ``compare`` reruns them and lists every array that differs in any bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+CASES = ("convex_mpc", "mppi", "naive_adaptive", "naive_adaptive_gn_observer")
+_CLOCK = ("time", "wall", "real_time", "mpc_time", "compiled", "warm_up", "overrun")  # machine-dependent
+
+
+def run_cases(duration: float) -> dict[str, np.ndarray]:
+    from quadsbs.config import load_config
+    from quadsbs.experiments.episode import run_episode
+    from quadsbs.experiments.metrics import episode_metrics
+    from quadsbs.robots.description import load_robot
+
+    arrays = {}
+    for controller in CASES:
+        overrides = [f"controller={controller}", "scenario=random_wrench_5", f"duration={duration}", "seed=3"]
+        if controller != "convex_mpc":
+            overrides.append("controller.compile=false")
+        cfg = load_config(overrides)
+        robot = load_robot(cfg.robot)
+        result = run_episode(cfg, robot)
+        for name, values in result.log.arrays().items():
+            if name != "mpc_time":
+                arrays[f"{controller}/{name}"] = values
+        for name, value in _flatten(episode_metrics(result, cfg, robot.nominal_height)).items():
+            if not any(word in name for word in _CLOCK):
+                arrays[f"{controller}/metrics/{name}"] = np.asarray(value, dtype=object if value is None else None)
+        print(f"{controller}: {len(result.log)} ticks, fell: {result.fall_reason}", flush=True)
+    return arrays
+
+
+def _flatten(metrics: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in metrics.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("mode", choices=("record", "compare"))
+    parser.add_argument("path", type=Path)
+    parser.add_argument("--duration", type=float, default=2.0)
+    args = parser.parse_args()
+    arrays = run_cases(args.duration)
+    if args.mode == "record":
+        np.savez(args.path, **arrays)
+        print(f"wrote {len(arrays)} arrays to {args.path}")
+        return
+    reference = np.load(args.path, allow_pickle=True)
+    differ = [name for name in sorted(set(reference.files) | set(arrays))
+              if name not in reference.files or name not in arrays
+              or not np.array_equal(reference[name], arrays[name], equal_nan=reference[name].dtype.kind in "fc")]
+    print(f"{len(arrays)} arrays, {len(differ)} differ" + "".join(f"\n  {name}" for name in differ))
+    sys.exit(1 if differ else 0)
+
+
+if __name__ == "__main__":
+    main()
