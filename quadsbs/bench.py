@@ -1,7 +1,7 @@
 """Controller-tick benchmark: ``python -m quadsbs.bench [--samples 1000 10000 50000] [--devices cpu cuda]
 [--threads T] [--load]``.
 
-Each sampling case runs eager and with ``controller.compile=true`` (the ahead-of-time compiled draw,
+Each sampling case runs eager and with ``controller.solve.compile=true`` (the ahead-of-time compiled draw,
 kernel and solution forces), with the ratio; the first tick (eager) and the time until the compiled
 functions serve (a compile, or a load from the kernel cache) are reported apart.
 
@@ -96,10 +96,11 @@ def build_case(controller: str, device: str, samples: int, horizon: int, compile
 
     overrides = [f"controller={controller}", f"controller.horizon={horizon}", f"device={device}"]
     if controller != "convex_mpc":
-        overrides += [f"controller.num_samples={samples}", f"controller.compile={str(compiled).lower()}"]
+        overrides += [f"controller.num_samples={samples}", f"controller.solve.compile={str(compiled).lower()}"]
     cfg = load_config(overrides)
     robot = load_robot(cfg.robot)
-    mpc = make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia), device=device,
+    inertia = robot.inertia(cfg.controller.model.inertia)
+    mpc = make_predictive_controller(cfg.controller, robot.mass, inertia, device=device,
                                      dtype=cfg.dtype, seed=0)
     rng = np.random.default_rng(0)
     return mpc, [_problem(robot, cfg, rng) for _ in range(16)]

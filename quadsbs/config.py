@@ -10,7 +10,10 @@ config is turned into objects by :func:`to_config`.
 from __future__ import annotations
 
 import dataclasses
+import logging
+import re
 import typing
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
@@ -73,12 +76,12 @@ class Config:
         entry = controller_entry(self.controller.name)
         require(type(self.controller) is entry.config, "controller.name",
                 f"names {entry.config.__name__}, not this {type(self.controller).__name__}", self.controller.name)
-        period = 1.0 / self.controller.frequency
+        period = 1.0 / self.controller.solve.frequency
         require(finite(self.duration) and self.duration >= period, "duration",
                 f"must be finite and at least one MPC period ({period:g} s)", self.duration)
-        ratio = 1.0 / (self.controller.frequency * self.sim_dt)
-        require(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "controller.frequency",
-                f"must divide the simulation rate 1/sim_dt = {1 / self.sim_dt:g} Hz", self.controller.frequency)
+        ratio = 1.0 / (self.controller.solve.frequency * self.sim_dt)
+        require(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "controller.solve.frequency",
+                f"must divide the simulation rate 1/sim_dt = {1 / self.sim_dt:g} Hz", self.controller.solve.frequency)
 
 
 @dataclass
@@ -104,21 +107,43 @@ class EvaluationConfig(Config):
         require(self.workers > 0, "workers", "must be positive", self.workers)
 
 
+def _merged_schema(name: str, classes: list[type]) -> type:
+    """A dataclass with every field of ``classes`` (the first one's default where two share a name); a
+    field that is a dataclass in each of them is merged the same way."""
+    fields, seen = [], {}
+    for cls in classes:
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            seen.setdefault(f.name, []).append((hints[f.name], f))
+    for key, found in seen.items():
+        kinds = [kind for kind, _ in found]
+        if all(dataclasses.is_dataclass(kind) for kind in kinds) and len(set(kinds)) > 1:
+            merged = _merged_schema(f"{name}_{key}", list(dict.fromkeys(kinds)))
+            fields.append((key, merged, dataclasses.field(default_factory=merged)))
+            continue
+        kind, first = found[0]
+        default = (dataclasses.field(default=first.default) if first.default is not dataclasses.MISSING
+                   else dataclasses.field(default_factory=first.default_factory))
+        fields.append((key, kind, default))
+    return dataclasses.make_dataclass(name, fields)
+
+
 @cache
 def any_controller_schema() -> type:
-    """A dataclass with every setting of every registered controller (the first one's default where two
-    share a name): an evaluation's stand-in controller, so that its command line may carry the keys of any
-    of its controllers (``controller.frequency_switch`` of a sampling one beside a convex MPC, say)."""
-    fields, seen = [], set()
-    for entry in CONTROLLERS.values():
-        hints = typing.get_type_hints(entry.config)
-        for f in dataclasses.fields(entry.config):
-            if f.name not in seen:
-                seen.add(f.name)
-                default = (dataclasses.field(default=f.default) if f.default is not dataclasses.MISSING
-                           else dataclasses.field(default_factory=f.default_factory))
-                fields.append((f.name, hints[f.name], default))
-    return dataclasses.make_dataclass("AnyControllerConfig", fields)
+    """A dataclass with every setting of every registered controller, nested groups merged: an
+    evaluation's stand-in controller, so that its command line may carry the keys of any of its
+    controllers (``controller.gait_adaptation.switch`` of a sampling one beside a convex MPC, say)."""
+    return _merged_schema("AnyControllerConfig", [entry.config for entry in CONTROLLERS.values()])
+
+
+def has_setting(schema: type, key: str) -> bool:
+    """Whether the dataclass ``schema`` has the dotted setting ``key`` (``gait_adaptation.switch``)."""
+    head, _, rest = key.partition(".")
+    fields = {f.name: f for f in dataclasses.fields(schema)}
+    if head not in fields:
+        return False
+    kind = typing.get_type_hints(schema)[head]
+    return not rest or (dataclasses.is_dataclass(kind) and has_setting(kind, rest))
 
 
 def register_configs() -> None:
@@ -144,6 +169,49 @@ def to_config(cfg: DictConfig | Config) -> Config:
     return obj
 
 
+# The flat controller keys of quadsbs 0.x and where they live now; still read, with a warning, for one release.
+RENAMED_KEYS = {
+    **{key: f"solve.{key}" for key in ("frequency", "latency", "iterations", "time_budget_ms", "compile")},
+    **{key: f"model.{key}" for key in ("inertia", "friction_coefficient", "force_min", "force_max_ratio",
+                                       "friction_model")},
+    **{key: f"spline.{key}" for key in ("num_knots", "horizontal_scale", "knot_weight")},
+    **{key: f"optimizer.{key}" for key in ("noise_std", "temperature", "num_elites", "std_min", "std_max")},
+    **{f"naive_{key}": f"optimizer.{key}" for key in ("small_std", "large_std", "uniform_range")},
+    "disturbance_observer": "observer.enabled",
+    "step_frequencies": "gait_adaptation.frequencies",
+    "nominal_step_frequency": "gait_adaptation.nominal",
+    "frequency_weight": "gait_adaptation.weight",
+    "frequency_sampling": "gait_adaptation.sampling",
+    "frequency_switch": "gait_adaptation.switch",
+    "gauss_newton_steps": "gauss_newton.steps",
+    "gauss_newton_damping": "gauss_newton.damping",
+}
+_OLD_OVERRIDE = re.compile(r"^(?P<prefix>[+~]{0,2}controller\.)(?P<key>\w+)(?P<rest>=.*)?$")
+
+
+def upgrade_override(override: str) -> str:
+    """``override`` with a renamed controller key (``controller.frequency_switch=immediate``) written as
+    its new one (``controller.gait_adaptation.switch=immediate``), with a deprecation warning."""
+    match = _OLD_OVERRIDE.match(override)
+    if match is None:
+        return override
+    key, rest = match["key"], match["rest"] or ""
+    if key == "gait_adaptation" and rest.lower() in ("=true", "=false"):  # was a switch, now a group
+        new = "gait_adaptation.enabled"
+    elif key in RENAMED_KEYS:
+        new = RENAMED_KEYS[key]
+    else:
+        return override
+    warnings.warn(f"controller.{key} is now controller.{new} (the old name goes in the next release)",
+                  DeprecationWarning, stacklevel=2)
+    logging.getLogger("quadsbs").warning("controller.%s is deprecated: use controller.%s", key, new)
+    return f"{match['prefix']}{new}{rest}"
+
+
+def _upgrade_setting(key: str, value: Any) -> str:
+    return upgrade_override(f"{key}={value}" if isinstance(value, bool) else key).partition("=")[0]
+
+
 GROUPS = ("robot", "gait", "controller", "scenario")
 
 
@@ -157,6 +225,8 @@ def load_config(overrides: list[str] | None = None, settings: Mapping[str, Any] 
     from hydra.core.global_hydra import GlobalHydra
 
     register_configs()
+    overrides = [upgrade_override(o) for o in overrides or []]
+    settings = {_upgrade_setting(key, value): value for key, value in (settings or {}).items()}
     if GlobalHydra.instance().is_initialized():  # inside a Hydra app (quadsbs.evaluate): its search path
         composed = compose(config_name="config", overrides=list(overrides or []))
     else:

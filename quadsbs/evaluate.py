@@ -31,7 +31,15 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import MissingConfigException
 from omegaconf import DictConfig, OmegaConf
 
-from quadsbs.config import Config, EvaluationConfig, load_config, register_configs, to_config
+from quadsbs.config import (
+    Config,
+    EvaluationConfig,
+    has_setting,
+    load_config,
+    register_configs,
+    to_config,
+    upgrade_override,
+)
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.experiments.episode import episode_file, run_episode
 from quadsbs.experiments.metrics import episode_metrics, wilson_interval
@@ -102,8 +110,8 @@ def controller_configs(evaluation: EvaluationConfig, overrides: list[str]) -> di
             schema = type(load_config([f"controller={name}"]).controller)
         except MissingConfigException as error:  # its message lists the controller configs there are
             raise ConfigError(f"controllers: {error}") from None
-        settings = {f.name for f in dataclasses.fields(schema)}
-        mine = [o.input_line for o in controller_overrides if o.key_or_group.split(".")[1] in settings]
+        mine = [o.input_line for o in controller_overrides
+                if has_setting(schema, o.key_or_group.removeprefix("controller."))]
         used.update(mine)
         configs[name] = Config(**{**shared, "controller": load_config([f"controller={name}", *mine]).controller})
     unused = [o.input_line for o in controller_overrides if o.input_line not in used]
@@ -364,7 +372,7 @@ def _successes(rows: dict[tuple[str, int], EpisodeRow]) -> str:
 
 
 @hydra.main(config_path="pkg://quadsbs.conf", config_name="evaluate", version_base=None)
-def main(dict_cfg: DictConfig) -> None:
+def hydra_main(dict_cfg: DictConfig) -> None:
     try:
         evaluation = to_config(dict_cfg)
         assert isinstance(evaluation, EvaluationConfig)
@@ -376,6 +384,12 @@ def main(dict_cfg: DictConfig) -> None:
         sys.exit(2)
     log.info("\n%s", summary_markdown(summary))
     log.info("outputs in %s", out_dir)
+
+
+def main() -> None:
+    """The command (``python -m``, the console script): renamed controller keys upgraded, then Hydra."""
+    sys.argv[1:] = [upgrade_override(argument) for argument in sys.argv[1:]]
+    hydra_main()
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from quadsbs.config import register_configs, to_config
+from quadsbs.config import register_configs, to_config, upgrade_override
 from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.experiments.plots import plot_episode
@@ -56,7 +56,7 @@ def _compile_summary(metrics: dict) -> str:
 
 
 @hydra.main(config_path="pkg://quadsbs.conf", config_name="config", version_base=None)
-def main(dict_cfg: DictConfig) -> None:
+def hydra_main(dict_cfg: DictConfig) -> None:
     try:
         cfg = to_config(dict_cfg)
     except ConfigError as error:
@@ -80,12 +80,19 @@ def main(dict_cfg: DictConfig) -> None:
     write_npz(out_dir / "timeseries.npz", **result.log.arrays())
     write_json(out_dir / "metrics.json", metrics)
     if cfg.plots:
-        adaptive = " + gait adaptation" if cfg.controller.adapts_gait else ""
+        adaptation = cfg.controller.step_frequency_adaptation
+        adaptive = "" if adaptation is None else " + gait adaptation"
         title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}{adaptive}"
-        nominal_frequency = cfg.controller.nominal_step_frequency if cfg.controller.adapts_gait else None
+        nominal_frequency = None if adaptation is None else adaptation.nominal
         plot_episode(result.log, out_dir, title, robot.nominal_height, push_interval(cfg.scenario), nominal_frequency)
     log.info(summary(metrics))
     log.info("outputs in %s", out_dir)
+
+
+def main() -> None:
+    """The command (``python -m``, the console script): renamed controller keys upgraded, then Hydra."""
+    sys.argv[1:] = [upgrade_override(argument) for argument in sys.argv[1:]]
+    hydra_main()
 
 
 if __name__ == "__main__":

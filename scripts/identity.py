@@ -28,7 +28,7 @@ def run_cases(duration: float) -> dict[str, np.ndarray]:
     for controller in CASES:
         overrides = [f"controller={controller}", "scenario=random_wrench_5", f"duration={duration}", "seed=3"]
         if controller != "convex_mpc":
-            overrides.append("controller.compile=false")
+            overrides.append("controller.solve.compile=false")
         cfg = load_config(overrides)
         robot = load_robot(cfg.robot)
         result = run_episode(cfg, robot)

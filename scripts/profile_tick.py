@@ -1,7 +1,7 @@
 """Where a sampling tick's time goes: ``python scripts/profile_tick.py [--controller naive] [--samples 10000]``.
 
 Times each part of one ``solve`` on the benchmark's problem, as the planner runs it (compiled ahead of
-time with ``controller.compile``, waiting for the compile): the draw, the kernel (forces, rollout and
+time with ``controller.solve.compile``, waiting for the compile): the draw, the kernel (forces, rollout and
 cost in one loop over the samples), the optimizer update and the solution's forces copied to the host;
 then the whole tick. Prints a table and writes JSON.
 """
@@ -46,19 +46,20 @@ def main() -> None:
     mpc.compile_now(problems[0])
     batch = mpc.batch(problems[0])
     samples, frequencies = mpc.sample(mpc.noise.next_key())
+    strata = mpc.strata
     costs = mpc.score(samples, frequencies, batch, None)
-    optimizer = mpc.optimizers[0]
+    optimizer = mpc.optimizer
     forces = mpc.functions.solution_forces
     parts = {
         "draw": lambda: mpc.sample(mpc.noise.next_key()),
         "kernel (forces, rollout, cost)": lambda: mpc.score(samples, frequencies, batch, None),
         "optimizer update": lambda: optimizer.update(samples[0].T, costs),
-        "solution forces to host": lambda: forces(mpc._current_mean(), mpc.step_frequency, *batch).cpu().numpy(),
+        "solution forces to host": lambda: forces(strata.current_mean(), strata.step_frequency, *batch).cpu().numpy(),
         "whole tick (solve)": lambda: mpc.solve(problems[0]),
     }
     rows = {name: median_ms(function, args.repeats) for name, function in parts.items()}
     print(f"{args.controller}, K = {args.samples:,}, N = {args.horizon}, {torch.get_num_threads()} threads, "
-          f"compile={mpc.cfg.compile}, median of {args.repeats}")
+          f"compile={mpc.cfg.solve.compile}, median of {args.repeats}")
     for name, ms in rows.items():
         print(f"  {name:<38} {ms:7.3f} ms")
     write_json(args.out, {"machine": machine(), "controller": args.controller, "num_samples": args.samples,

@@ -23,9 +23,9 @@ def config():
         # Tests run the eager path (the reference) unless they ask for torch.compile: compiling a new
         # shape costs about 30 s.
         cfg = load_config(list(overrides))
-        if isinstance(cfg.controller, SamplingConfig) and not any(o.startswith("controller.compile=")
+        if isinstance(cfg.controller, SamplingConfig) and not any(o.startswith("controller.solve.compile=")
                                                                   for o in overrides):
-            cfg = load_config([*overrides, "controller.compile=false"])
+            cfg = load_config([*overrides, "controller.solve.compile=false"])
         return cfg
 
     return make

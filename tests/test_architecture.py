@@ -78,3 +78,39 @@ def test_the_public_api():
         assert getattr(quadsbs, name).__name__ == name
     with pytest.raises(AttributeError):
         quadsbs.no_such_name  # noqa: B018
+
+
+def test_the_planner_has_one_path_whatever_the_gait_adaptation():
+    """Gait adaptation is one component (``gait_adaptation.py``): the planner never asks for it."""
+    tree = ast.parse((PACKAGE / "mpc" / "sampling" / "planner.py").read_text())
+    tests = [ast.unparse(node.test) for node in ast.walk(tree) if isinstance(node, ast.If | ast.IfExp | ast.While)]
+    branches = [test for test in tests if any(word in test for word in ("gait", "frequenc", "strata", "optimizers"))]
+    assert not branches, branches
+
+
+def test_no_import_circle():
+    """Module-level imports, those for type checking included, form no cycle (a module may still import
+    inside a function)."""
+    names = {module_name(path): path for path in MODULES}
+
+    def imports(path: Path) -> set[str]:
+        body = ast.parse(path.read_text()).body
+        statements = body + [n for guard in body if isinstance(guard, ast.If) for n in guard.body]
+        found = {n.module for n in statements if isinstance(n, ast.ImportFrom)}
+        found |= {a.name for n in statements if isinstance(n, ast.Import) for a in n.names}
+        return found & names.keys()
+
+    graph = {name: imports(path) for name, path in names.items()}
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+
+    def visit(name: str, path: list[str]) -> None:
+        state[name] = 1
+        for imported in sorted(graph[name]):
+            assert state.get(imported) != 1, f"import circle: {' -> '.join([*path, name, imported])}"
+            if imported not in state:
+                visit(imported, [*path, name])
+        state[name] = 2
+
+    for name in sorted(graph):
+        if name not in state:
+            visit(name, [])

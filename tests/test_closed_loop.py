@@ -103,7 +103,7 @@ def test_gauss_newton_candidates_carry_naive_sampling_through_a_lateral_push(con
 
 
 def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_named):
-    from quadsbs.mpc.config import PredictiveConfig
+    from quadsbs.mpc.config import PredictiveConfig, SolveConfig
     from quadsbs.mpc.problem import MPCSolution, PredictiveController
 
     class CountingMPC(PredictiveController):
@@ -122,7 +122,7 @@ def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_n
 
     robot = robot_named("aliengo")
     cfg = config("gait=stand")
-    mpc = CountingMPC(PredictiveConfig(name="counting", latency="15"), robot.mass)
+    mpc = CountingMPC(PredictiveConfig(name="counting", solve=SolveConfig(latency="15")), robot.mass)
     controller = LocomotionController(robot, cfg.gait, mpc, torque_period=0.002)
     state = World(robot).state()
     seen = []
@@ -139,10 +139,10 @@ def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_n
 def test_latency_setting_is_checked(config):
     from quadsbs.validation import ConfigError
 
-    assert config("controller.latency=measured").controller.latency == "measured"
-    assert config("controller.latency=4.5").controller.latency == "4.5"
-    with pytest.raises(ConfigError, match="controller.latency"):
-        config("controller.latency=soon")
+    assert config("controller.solve.latency=measured").controller.solve.latency == "measured"
+    assert config("controller.solve.latency=4.5").controller.solve.latency == "4.5"
+    with pytest.raises(ConfigError, match="controller.solve.latency"):
+        config("controller.solve.latency=soon")
 
 
 def test_render_writes_an_mp4_of_the_episode(tmp_path):

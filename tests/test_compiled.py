@@ -12,7 +12,7 @@ from quadsbs.mpc.sampling.compiled import DONE
 from tests.test_sampling import make, problem
 
 # A short horizon and two knots: small graphs, so that the helper's compile takes about a minute.
-_SMALL = ("controller=naive", "controller.horizon=3", "controller.num_knots=2")
+_SMALL = ("controller=naive", "controller.horizon=3", "controller.spline.num_knots=2")
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +27,7 @@ def kernel_cache(tmp_path_factory):
 def _pair(config, robot, count: int, seed: int):
     """A compiling controller and its eager twin, of ``count`` samples."""
     overrides = (*_SMALL, f"controller.num_samples={count}")
-    return make(config(*overrides, "controller.compile=true"), robot, seed=seed), make(config(*overrides), robot,
+    return make(config(*overrides, "controller.solve.compile=true"), robot, seed=seed), make(config(*overrides), robot,
                                                                                          seed=seed)
 
 

@@ -1,3 +1,4 @@
+import dataclasses
 import subprocess
 import sys
 
@@ -15,7 +16,7 @@ from quadsbs.validation import ConfigError
     ("gait.duty_factor=1.5", "gait.duty_factor"),
     ("gait.duty_factor=0", "gait.duty_factor"),
     ("controller.dt=0", "controller.dt"),
-    ("controller.frequency=333", "controller.frequency"),
+    ("controller.solve.frequency=333", "controller.solve.frequency"),
     ("duration=-1", "duration"),
     ("threads=-1", "threads"),
 ])
@@ -38,21 +39,24 @@ REFUSED = {
                        "scenario.random_wrench_axes=[1,1,nan,1,1,1]", "scenario.random_wrench_axes=[1,1]",
                        "scenario=random_wrench_paper scenario.random_wrench_hold_max=1.0",
                        "scenario.random_torque_frame=trunk", "scenario.termination=tilt"],
-    "PredictiveConfig": ["controller.dt=inf", "controller.frequency=inf", "controller.latency=inf",
-                         "controller.latency=nan", "controller.force_min=nan", "controller.weights.position=[inf,0,0]",
+    "PredictiveConfig": ["controller.dt=inf", "controller.solve.frequency=inf", "controller.solve.latency=inf",
+                         "controller.solve.latency=nan", "controller.model.force_min=nan",
+                         "controller.weights.position=[inf,0,0]",
                          "controller.observer.time_constant=inf"],
     "ConvexMPCConfig": ["controller.qp_solver=nosuchsolver", "controller.osqp.eps_abs=nan",
                         "controller.osqp.eps_rel=-1e-4", "controller.osqp.eps_rel=0 controller.osqp.eps_abs=0",
                         "controller.osqp.max_iter=0", "controller.osqp.check_termination=0",
                         "controller.osqp.scaling=-1"],
     "SamplingConfig": ["controller=naive controller.horizon=1",
-                       "controller=naive controller.horizon=4 controller.num_knots=5",
-                       "controller=naive_adaptive controller.step_frequencies=[1.3,inf]",
-                       "controller=naive_adaptive controller.step_frequencies=[1.3,20.0]",
-                       "controller=naive controller.knot_weight=inf"],
-    "optimizers": ["controller=naive controller.naive_large_std=inf", "controller=mppi controller.temperature=inf",
-                   "controller=mppi controller.noise_std=nan", "controller=cem controller.std_max=inf",
-                   "controller=cem controller.std_min=6.0"],  # above std_max
+                       "controller=naive controller.horizon=4 controller.spline.num_knots=5",
+                       "controller=naive_adaptive controller.gait_adaptation.frequencies=[1.3,inf]",
+                       "controller=naive_adaptive controller.gait_adaptation.frequencies=[1.3,20.0]",
+                       "controller=naive controller.spline.knot_weight=inf"],
+    "optimizers": ["controller=naive controller.optimizer.large_std=inf",
+                   "controller=mppi controller.optimizer.temperature=inf",
+                   "controller=mppi controller.optimizer.noise_std=nan",
+                   "controller=cem controller.optimizer.std_max=inf",
+                   "controller=cem controller.optimizer.std_min=6.0"],  # above std_max
 }
 
 
@@ -71,8 +75,8 @@ def test_meaningful_edge_values_are_accepted(config):
 
 
 def test_a_force_floor_above_the_force_ceiling_is_refused_when_the_mass_is_known(config, robot_named):
-    cfg = config("controller.force_min=2000")  # above force_max_ratio x m g for aliengo
-    with pytest.raises(ConfigError, match="controller.force_min"):
+    cfg = config("controller.model.force_min=2000")  # above force_max_ratio x m g for aliengo
+    with pytest.raises(ConfigError, match="controller.model.force_min"):
         LocomotionController.from_config(cfg, robot_named("aliengo"))
 
 
@@ -83,10 +87,10 @@ def test_cuda_without_cuda_is_refused(config):
 
 
 def test_a_key_of_another_controller_is_unknown(config):
-    with pytest.raises(ConfigCompositionException, match="controller.temperature") as error:
-        config("controller=naive", "controller.temperature=2.0")  # an MPPI setting
-    assert "not in 'NaiveConfig'" in str(error.value.__cause__)
-    assert config("controller=mppi", "controller.temperature=2.0").controller.temperature == 2.0
+    with pytest.raises(ConfigCompositionException, match="controller.optimizer.temperature") as error:
+        config("controller=naive", "controller.optimizer.temperature=2.0")  # an MPPI setting
+    assert "not in 'NaiveOptimizerConfig'" in str(error.value.__cause__)
+    assert config("controller=mppi", "controller.optimizer.temperature=2.0").controller.optimizer.temperature == 2.0
 
 
 def test_typos_and_wrong_types_fail_loudly(config):
@@ -111,3 +115,15 @@ def test_defaults_compose(config):
     assert (cfg.robot.name, cfg.gait.name, cfg.controller.name, cfg.scenario.name) == (
         "aliengo", "trot", "convex_mpc", "flat")
     assert cfg.controller.horizon == 12 and cfg.controller.dt == pytest.approx(0.02)
+
+
+def test_a_renamed_key_still_works_for_one_release_and_says_its_new_name(config):
+    with pytest.warns(DeprecationWarning, match="controller.gait_adaptation.switch"):
+        cfg = config("controller=naive", "controller.frequency_switch=immediate", "controller.gait_adaptation=true")
+    assert cfg.controller.gait_adaptation.switch == "immediate" and cfg.controller.gait_adaptation.enabled
+
+
+def test_controller_settings_nest_by_component(config):
+    """Each component's settings are a group of their own, so that no controller's top level grows long."""
+    for name in ("naive", "naive_adaptive_gn_observer", "mppi", "cem", "convex_mpc"):
+        assert len(dataclasses.fields(config(f"controller={name}").controller)) <= 12, name

@@ -48,7 +48,7 @@ def test_forces_respect_the_friction_pyramid_and_swing_legs_push_nothing(mpc_and
     solution = mpc.solve(standing_problem(robot, velocity=(0.0, 0.6, 0.0), schedule=gait.schedule()))
     assert not solution.fallback, solution.status
     plan = solution.force_plan
-    mu = cfg.controller.friction_coefficient
+    mu = cfg.controller.model.friction_coefficient
     tol = 1e-3 * robot.mass * GRAVITY
     assert np.all(np.abs(plan[..., 0]) <= mu * plan[..., 2] + tol)
     assert np.all(np.abs(plan[..., 1]) <= mu * plan[..., 2] + tol)
@@ -75,7 +75,7 @@ def test_non_finite_state_falls_back_to_sharing_the_weight(mpc_and_robot):
 
 def test_infeasible_qp_falls_back(config, robot_named):
     robot = robot_named("aliengo")
-    cfg = config("controller.force_min=100", "controller.force_max_ratio=0.1")  # f_min > f_max
+    cfg = config("controller.model.force_min=100", "controller.model.force_max_ratio=0.1")  # f_min > f_max
     mpc = ConvexMPC(cfg.controller, robot.mass, robot.lumped_inertia)
     solution = mpc.solve(standing_problem(robot))
     assert solution.fallback and np.all(np.isfinite(solution.forces))
@@ -88,7 +88,7 @@ def test_the_inscribed_pyramid_keeps_every_force_inside_the_friction_cone(config
     gait.advance(0.2)
     outside = {}
     for model in ("pyramid", "inscribed_pyramid"):
-        cfg = config(f"controller.friction_model={model}")
+        cfg = config(f"controller.model.friction_model={model}")
         mpc = ConvexMPC(cfg.controller, robot.mass, robot.lumped_inertia)
         problem = standing_problem(robot, velocity=(0.5, 0.6, 0.0), schedule=gait.schedule())
         problem.external_wrench = np.array([60.0, 60.0, 0.0, 0.0, 0.0, 0.0])  # pushes the forces to the edges
@@ -96,7 +96,7 @@ def test_the_inscribed_pyramid_keeps_every_force_inside_the_friction_cone(config
         stance = plan[np.linalg.norm(plan, axis=-1) > 1e-3]  # [N]: swing legs and solver zeros out
         radius = np.linalg.norm(stance[:, :2], axis=1)
         tol = 1e-3 * robot.mass * GRAVITY  # the solver meets the pyramid to its tolerance
-        outside[model] = np.mean(radius > cfg.controller.friction_coefficient * stance[:, 2] + tol)
+        outside[model] = np.mean(radius > cfg.controller.model.friction_coefficient * stance[:, 2] + tol)
     assert outside["pyramid"] > 0 and outside["inscribed_pyramid"] == 0
 
 
@@ -127,11 +127,12 @@ def reference_plan(mpc, problem, **settings):
     hessian = 2.0 * (su.T @ (q_diag[:, None] * su) + np.diag(np.tile(mpc.force_weights, n * 4)[active]))
     gradient = 2.0 * su.T @ (q_diag * (sx @ x0 - x_ref.reshape(-1)))
     n_forces = int(active.sum()) // 3
-    mu = cfg.friction_coefficient * PYRAMIDS[cfg.friction_model]
+    mu = cfg.model.friction_coefficient * PYRAMIDS[cfg.model.friction_model]
     pyramid = np.array([[1.0, 0.0, -mu], [-1.0, 0.0, -mu], [0.0, 1.0, -mu], [0.0, -1.0, -mu]])
-    f_max = cfg.force_max_ratio * mpc.mass * GRAVITY
+    f_max = cfg.model.force_max_ratio * mpc.mass * GRAVITY
     qp = qpsolvers.Problem(sp.csc_matrix(hessian), gradient, sp.block_diag([pyramid] * n_forces, format="csc"),
-                           np.zeros(4 * n_forces), lb=np.tile([-mu * f_max, -mu * f_max, cfg.force_min], n_forces),
+                           np.zeros(4 * n_forces),
+                           lb=np.tile([-mu * f_max, -mu * f_max, cfg.model.force_min], n_forces),
                            ub=np.tile([mu * f_max, mu * f_max, f_max], n_forces))
     result = qpsolvers.solve_problem(qp, solver="osqp", verbose=False, **settings)
     assert result.found
@@ -224,7 +225,7 @@ def test_the_persistent_osqp_workspace_solves_the_qp_a_fresh_solve_does(config, 
     one workspace of the sparse QP, updated and warm-started, against a fresh tight solve of the condensed
     QP as first written; a swing leg's forces are exactly zero."""
     robot = robot_named("aliengo")
-    settings = [f"controller.friction_model={friction_model}", f"controller.horizon={horizon}"]
+    settings = [f"controller.model.friction_model={friction_model}", f"controller.horizon={horizon}"]
     tight = config(*settings, "controller.osqp.eps_abs=1e-7", "controller.osqp.eps_rel=1e-7",
                    "controller.osqp.max_iter=20000").controller
     # the default tolerance; independent random problems can take more iterations than consecutive ticks

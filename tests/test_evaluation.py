@@ -191,13 +191,13 @@ def test_the_command_line_takes_a_setting_only_some_listed_controllers_have(tmp_
     """The evaluation's stand-in controller holds every controller's keys, so Hydra composes them; each
     listed controller then takes the ones it has."""
     run = subprocess.run([sys.executable, "-m", "quadsbs.evaluate", "controllers=[convex_mpc,naive]",
-                          "controller.num_samples=64", "controller.compile=false",
-                          "controller.frequency_switch=immediate", "episodes=1", "duration=0.1", "plots=false",
+                          "controller.num_samples=64", "controller.solve.compile=false",
+                          "controller.gait_adaptation.switch=immediate", "episodes=1", "duration=0.1", "plots=false",
                           f"hydra.run.dir={tmp_path}"],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     naive = (tmp_path / "configs" / "naive.yaml").read_text()
-    assert "num_samples: 64" in naive and "frequency_switch: immediate" in naive
+    assert "num_samples: 64" in naive and "switch: immediate" in naive
     assert "num_samples" not in (tmp_path / "configs" / "convex_mpc.yaml").read_text()
 
 
@@ -223,8 +223,8 @@ def test_controller_overrides_apply_to_every_controller_of_an_evaluation(tmp_pat
     configs = controller_configs(evaluation, ["controller.num_samples=64"])
     assert configs["naive"].controller.num_samples == 64 and not hasattr(configs["convex_mpc"].controller,
                                                                           "num_samples")
-    with pytest.raises(ConfigError, match="controller.temperature: none of the controllers"):
-        controller_configs(evaluation, ["controller.temperature=2.0"])
+    with pytest.raises(ConfigError, match="controller.optimizer.temperature: none of the controllers"):
+        controller_configs(evaluation, ["controller.optimizer.temperature=2.0"])
 
 
 def test_summary_averages_the_step_frequency_share_only_over_adaptive_episodes():

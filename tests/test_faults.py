@@ -60,7 +60,7 @@ def test_one_bad_sample_is_refused_counted_and_forgotten(config, robot_named, na
     # Time that goes back restarts the clock there; the true time then jumps ahead and restarts it again.
     assert (info.rejected_samples, info.time_resyncs) == ((1, 0) if rejected else (0, 2))
     assert info.mpc_fallbacks == before.mpc_fallbacks and info.torque_fallbacks == before.torque_fallbacks
-    assert solves_after >= 0.95 * AFTER * cfg.controller.frequency  # the MPC kept solving, none fell back
+    assert solves_after >= 0.95 * AFTER * cfg.controller.solve.frequency  # the MPC kept solving, none fell back
     assert np.all(np.isfinite(controller.reference.average_velocity)) and np.all(np.isfinite(controller.gait.phases))
 
 

@@ -9,6 +9,7 @@ from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.problem import MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.sampling import SamplingMPC
 from quadsbs.mpc.sampling.kernel import contact_sequences
+from quadsbs.mpc.sampling.optimizers import NaiveOptimizer
 from quadsbs.schedule import ContactSchedule, contact_sequence
 from quadsbs.sim.world import World
 from quadsbs.validation import ConfigError
@@ -81,24 +82,25 @@ def indifferent_problem(robot, cfg):
 
 def test_regulariser_makes_the_nominal_frequency_win_when_all_else_is_equal(config, robot_named):
     # Nominal last in the set: with the regulariser off, the tie would go to the first stratum (2.4 Hz).
-    cfg = config("controller=naive", "controller.gait_adaptation=true", "controller.num_samples=64",
-                 "controller.step_frequencies=[2.4,2.0,1.3]")
+    cfg = config("controller=naive", "controller.gait_adaptation.enabled=true", "controller.num_samples=64",
+                 "controller.gait_adaptation.frequencies=[2.4,2.0,1.3]")
     robot = robot_named("aliengo")
 
-    mpc = IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia)
-    mpc.step_frequency = torch.tensor(2.4)
+    mpc = IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia, NaiveOptimizer)
+    mpc.strata.step_frequency = torch.tensor(2.4)
     assert mpc.solve(indifferent_problem(robot, cfg)).step_frequency == pytest.approx(1.3)
 
 
 @pytest.mark.parametrize("value", ["[]", "[0.0,1.3]", "[2.0,2.4]", "[-1.0,1.3]"])
 def test_bad_frequency_sets_are_refused(config, value):
-    with pytest.raises(ConfigError, match="controller.step_frequencies"):
-        config("controller=naive", "controller.gait_adaptation=true", f"controller.step_frequencies={value}")
+    with pytest.raises(ConfigError, match="controller.gait_adaptation.frequencies"):
+        config("controller=naive", "controller.gait_adaptation.enabled=true",
+               f"controller.gait_adaptation.frequencies={value}")
 
 
 def test_gait_adaptation_needs_a_sampling_controller(config):
     with pytest.raises(ConfigCompositionException, match="controller.gait_adaptation"):
-        config("controller=convex_mpc", "controller.gait_adaptation=true")
+        config("controller=convex_mpc", "controller.gait_adaptation.enabled=true")
 
 
 def test_schedule_stance_and_swing_times_follow_the_frequency(config):
@@ -111,11 +113,11 @@ def test_schedule_stance_and_swing_times_follow_the_frequency(config):
 
 def test_regulariser_off_lets_the_tie_go_elsewhere(config, robot_named):
     """The control case of the test above: without rho the nominal frequency does not win by itself."""
-    cfg = config("controller=naive", "controller.gait_adaptation=true", "controller.num_samples=64",
-                 "controller.step_frequencies=[2.4,2.0,1.3]", "controller.frequency_weight=0")
+    cfg = config("controller=naive", "controller.gait_adaptation.enabled=true", "controller.num_samples=64",
+                 "controller.gait_adaptation.frequencies=[2.4,2.0,1.3]", "controller.gait_adaptation.weight=0")
     robot = robot_named("aliengo")
 
-    mpc = IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia)
+    mpc = IndifferentMPC(cfg.controller, robot.mass, robot.composite_inertia, NaiveOptimizer)
     assert mpc.solve(indifferent_problem(robot, cfg)).step_frequency != 1.3
 
 
@@ -133,7 +135,7 @@ def test_step_frequency_summary_times_the_return_to_nominal():
 
 
 def test_an_immediate_switch_retimes_the_swing_in_progress_without_a_phase_jump(config, robot_named):
-    cfg = config("controller=naive_adaptive", "controller.frequency_switch=immediate")
+    cfg = config("controller=naive_adaptive", "controller.gait_adaptation.switch=immediate")
     robot = robot_named("aliengo")
     controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass, first=16, cfg=cfg.controller))
     state = World(robot).state()
@@ -149,10 +151,11 @@ def test_an_immediate_switch_retimes_the_swing_in_progress_without_a_phase_jump(
 
 
 def test_bad_switch_and_budget_settings_are_refused(config):
-    with pytest.raises(ConfigError, match="controller.frequency_switch"):
-        config("controller=naive", "controller.frequency_switch=sometimes")
-    with pytest.raises(ConfigError, match="controller.time_budget_ms"):
-        config("controller=naive", "controller.time_budget_ms=-1")
+    with pytest.raises(ConfigCompositionException, match="controller.gait_adaptation.switch") as error:
+        config("controller=naive", "controller.gait_adaptation.switch=sometimes")
+    assert "expected one of [full_stance, immediate]" in str(error.value.__cause__)
+    with pytest.raises(ConfigError, match="controller.solve.time_budget_ms"):
+        config("controller=naive", "controller.solve.time_budget_ms=-1")
 
 
 @pytest.mark.parametrize("compile", ["false", "true"])
@@ -161,7 +164,7 @@ def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cos
     per-sample contact sequences and frequency costs."""
     from tests.test_sampling import flat, make, problem
 
-    cfg = config("controller=naive_adaptive", "controller.num_samples=300", f"controller.compile={compile}",
+    cfg = config("controller=naive_adaptive", "controller.num_samples=300", f"controller.solve.compile={compile}",
                  "controller.horizon=6")  # a short horizon: a compile of about a minute
     robot = robot_named("aliengo")
     mpc = make(cfg, robot, seed=3)
@@ -172,8 +175,8 @@ def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cos
     batch = mpc.batch(p)
     samples, frequencies = mpc.sample(mpc.noise.next_key())
     assert frequencies is None
-    strata = mpc.stratum_batches(batch)
+    strata = mpc.strata.stratum_batches(batch)
     assert [s.contact.shape for s in strata] == [(cfg.controller.horizon, 4)] * 3
     assert not all(torch.equal(strata[0].contact, s.contact) for s in strata[1:])
-    per_sample = mpc.kernel.score(flat(samples), mpc.frequency_set.repeat_interleave(100), batch)
+    per_sample = mpc.kernel.score(flat(samples), mpc.strata.frequency_set.repeat_interleave(100), batch)
     torch.testing.assert_close(mpc.score(samples, None, batch, strata), per_sample, rtol=1e-5, atol=1e-3)

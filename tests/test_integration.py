@@ -18,7 +18,7 @@ SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 def test_create_builds_from_names_and_settings():
     controller = LocomotionController.create(robot="go2", controller="naive", sim_dt=0.001, warm_up=False,
                                              overrides=["controller.horizon=10"],
-                                             **{"controller.num_samples": 300, "controller.compile": False})
+                                             **{"controller.num_samples": 300, "controller.solve.compile": False})
     assert controller.robot.name == "go2"
     assert controller.mpc.cfg.num_samples == 300 and controller.mpc.cfg.horizon == 10
     assert controller.scheduler.torque_period == 0.001
@@ -31,8 +31,8 @@ def test_create_builds_from_names_and_settings():
     ({"controller.num_smples": 1}, "controller.num_smples"),  # typo
     ({"controller.num_samples": "many"}, "controller.num_samples"),  # wrong type
     ({"controller.horizon": 0}, "controller.horizon"),  # impossible
-    ({"controller.temperature": 1.0}, "controller.temperature"),  # another controller's key
-    ({"sim_dt": 0.003}, "controller.frequency"),  # the MPC rate must divide the plant's
+    ({"controller.optimizer.temperature": 1.0}, "controller.optimizer.temperature"),  # another controller's key
+    ({"sim_dt": 0.003}, "controller.solve.frequency"),  # the MPC rate must divide the plant's
     ({"scenario": "lateral_push"}, "scenario"),  # a group is chosen by an override, not set
 ])
 def test_create_refuses_bad_settings_naming_the_field(settings, field):

@@ -7,7 +7,8 @@ import torch
 
 from quadsbs.dynamics.srbd import RigidBody, step
 from quadsbs.experiments.episode import run_episode
-from quadsbs.mpc.observer import ObserverConfig, WrenchObserver
+from quadsbs.mpc.config import ObserverConfig
+from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import RigidBodyState
 from quadsbs.validation import ConfigError
 from tests.test_convex_mpc import mpc_and_robot, standing_problem  # noqa: F401 - the fixture
@@ -39,7 +40,7 @@ def test_on_the_rigid_body_model_the_estimate_converges_to_the_applied_wrench():
 
 
 def test_in_closed_loop_a_push_is_estimated_within_10_percent_in_0_3_s_and_flat_ground_stays_bounded(config):
-    cfg = config("controller=convex_mpc", "controller.disturbance_observer=true", "scenario=lateral_push",
+    cfg = config("controller=convex_mpc", "controller.observer.enabled=true", "scenario=lateral_push",
                  "scenario.wrench_start=0.5", "scenario.wrench_duration=2.0", "duration=1.2")
     result = run_episode(cfg)
     assert result.fall_reason is None
@@ -86,4 +87,4 @@ def test_the_sampling_mpc_rolls_out_under_the_estimated_wrench(config, robot_nam
                                                  ("controller.observer.max_force=-1", "max_force")])
 def test_bad_observer_settings_are_refused(config, override, field):
     with pytest.raises(ConfigError, match=f"controller.observer.{field}"):
-        config("controller.disturbance_observer=true", override)
+        config("controller.observer.enabled=true", override)

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import torch
+from hydra.errors import ConfigCompositionException
 
 from quadsbs.dynamics.srbd import rollout
 from quadsbs.gait import GaitSchedule
@@ -76,7 +77,8 @@ def problem(robot, cfg):
 
 
 def make(cfg, robot, **settings):
-    return make_predictive_controller(cfg.controller, robot.mass, robot.inertia(cfg.controller.inertia), **settings)
+    c = cfg.controller
+    return make_predictive_controller(c, robot.mass, robot.inertia(c.model.inertia), **settings)
 
 
 def costs(mpc, params, batch):
@@ -88,6 +90,12 @@ def flat(samples: torch.Tensor) -> torch.Tensor:
     return samples.transpose(1, 2).reshape(-1, samples.shape[1])
 
 
+def test_a_choice_outside_its_set_lists_the_valid_ones(config):
+    with pytest.raises(ConfigCompositionException, match="controller.model.friction_model") as error:
+        config("controller=mppi", "controller.model.friction_model=pyramid")
+    assert "expected one of [cone, box]" in str(error.value.__cause__)
+
+
 def scored_in_one_iteration(mpc, batch, monkeypatch):
     """The samples (K, D) (and step frequencies) that one ``iterate`` scores; the scores are all zero."""
     scored = {}
@@ -97,14 +105,14 @@ def scored_in_one_iteration(mpc, batch, monkeypatch):
         return torch.zeros(samples.shape[0] * samples.shape[2], dtype=samples.dtype)
 
     monkeypatch.setattr(mpc, "score", score)
-    mpc.iterate(batch, mpc.stratum_batches(batch))
+    mpc.iterate(batch, mpc.strata.stratum_batches(batch))
     monkeypatch.undo()
     return scored["samples"], scored["frequencies"]
 
 
 @pytest.mark.parametrize("name", ["naive", "mppi", "cem"])
 def test_sampling_controllers_improve_on_a_static_problem(config, robot_named, name):
-    cfg = config(f"controller={name}", "controller.num_samples=500", "controller.iterations=1")
+    cfg = config(f"controller={name}", "controller.num_samples=500", "controller.solve.iterations=1")
     robot = robot_named("aliengo")
     mpc = make(cfg, robot, seed=3)
     batch = mpc.batch(problem(robot, cfg))
@@ -144,7 +152,7 @@ def test_batched_rollout_equals_single_sample_rollouts(config, robot_named):
 
 
 def test_mppi_with_a_tiny_temperature_picks_the_best_sample(config):
-    cfg = config("controller=mppi", "controller.num_samples=64", "controller.temperature=1e-6").controller
+    cfg = config("controller=mppi", "controller.num_samples=64", "controller.optimizer.temperature=1e-6").controller
     naive_cfg = config("controller=naive").controller
     scale = torch.ones(5, dtype=torch.float64)
     mppi, naive = MPPIOptimizer(cfg, 64, scale), NaiveOptimizer(naive_cfg, 64, scale)
@@ -176,11 +184,10 @@ def test_nan_state_falls_back(config, robot_named):
 
 @pytest.mark.parametrize(("override", "field"), [
     ("controller.num_samples=0", "controller.num_samples"),
-    ("controller.temperature=-1", "controller.temperature"),
+    ("controller.optimizer.temperature=-1", "controller.optimizer.temperature"),
     ("controller.name=genetic", "controller.name"),
-    ("controller.friction_model=pyramid", "controller.friction_model"),
-    ("controller.gauss_newton_steps=[1.0,-0.5]", "controller.gauss_newton_steps"),
-    ("controller.gauss_newton_damping=0", "controller.gauss_newton_damping"),
+    ("controller.gauss_newton.steps=[1.0,-0.5]", "controller.gauss_newton.steps"),
+    ("controller.gauss_newton.damping=0", "controller.gauss_newton.damping"),
 ])
 def test_bad_sampling_settings_are_refused(config, override, field):
     with pytest.raises(ConfigError, match=field):
@@ -206,7 +213,7 @@ def test_cuda_matches_cpu_under_the_same_seed(config, robot_named):
 def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_sampling(config, robot_named):
     """On a pushed state, one Gauss-Newton step (37 rollouts) does better than 10 naive iterations of 500."""
     cfg = config("controller=naive", "controller.num_samples=500", "dtype=float64",
-                 "controller.gauss_newton_steps=[1.0]")
+                 "controller.gauss_newton.steps=[1.0]")
     robot = robot_named("aliengo")
     mpc = make(cfg, robot, dtype="float64", seed=1)
     p = problem(robot, cfg)
@@ -232,12 +239,12 @@ def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_
 
 def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_mean(config, robot_named,
                                                                                      monkeypatch):
-    cfg = config("controller=naive", "controller.num_samples=300", "controller.gait_adaptation=true",
-                 "controller.gauss_newton_steps=[0.5,1.0]")
+    cfg = config("controller=naive", "controller.num_samples=300", "controller.gait_adaptation.enabled=true",
+                 "controller.gauss_newton.steps=[0.5,1.0]")
     robot = robot_named("aliengo")
     mpc = make(cfg, robot)
     batch = mpc.batch(problem(robot, cfg))
-    means = [optimizer.mean.clone() for optimizer in mpc.optimizers]
+    means = [optimizer.mean.clone() for optimizer in mpc.strata.optimizers]
     candidates = mpc.candidates(batch)
     assert candidates.shape == (3, 2, mpc.optimizer.dim)
     samples, frequencies = scored_in_one_iteration(mpc, batch, monkeypatch)
@@ -250,10 +257,11 @@ def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_
 
 def test_a_time_budget_buys_more_iterations_and_none_runs_the_set_number(config, robot_named):
     robot = robot_named("aliengo")
-    fixed = make(config("controller=naive", "controller.num_samples=64", "controller.iterations=2"), robot)
+    fixed = make(config("controller=naive", "controller.num_samples=64", "controller.solve.iterations=2"), robot)
     p = problem(robot, config("controller=naive"))
     assert fixed.solve(p).iterations == 2
-    anytime = make(config("controller=naive", "controller.num_samples=64", "controller.time_budget_ms=200"), robot)
+    anytime = make(config("controller=naive", "controller.num_samples=64", "controller.solve.time_budget_ms=200"),
+                   robot)
     solution = anytime.solve(p)
     assert solution.iterations > 2 and solution.solve_time < 0.4
 
@@ -280,6 +288,6 @@ def test_the_kernel_cost_and_its_residuals_are_the_cost_written_out_from_stored_
     error[:, 8] = torch.remainder(error[:, 8] + torch.pi, 2 * torch.pi) - torch.pi
     w = cfg.controller.weights
     expected = ((torch.tensor(w.state(), dtype=torch.float64)[None, :, None] * error ** 2).sum(dim=(0, 1))
-                + cfg.controller.knot_weight * (samples ** 2).sum(dim=1)
+                + cfg.controller.spline.knot_weight * (samples ** 2).sum(dim=1)
                 + (torch.tensor(w.force, dtype=torch.float64)[None, None, :, None] * forces ** 2).sum(dim=(0, 1, 2)))
     torch.testing.assert_close(kernel.costs(samples, batch, batch.contact), expected, rtol=1e-10, atol=1e-8)

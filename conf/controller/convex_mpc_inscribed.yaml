@@ -4,4 +4,5 @@ defaults:
   - convex_mpc
   - _self_
 
-friction_model: inscribed_pyramid
+model:
+  friction_model: inscribed_pyramid

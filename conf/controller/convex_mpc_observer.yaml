@@ -4,4 +4,5 @@ defaults:
   - convex_mpc
   - _self_
 
-disturbance_observer: true
+observer:
+  enabled: true

@@ -4,4 +4,5 @@ defaults:
   - naive
   - _self_
 
-gait_adaptation: true
+gait_adaptation:
+  enabled: true

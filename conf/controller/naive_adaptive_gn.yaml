@@ -4,5 +4,7 @@ defaults:
   - naive_adaptive
   - _self_
 
-gauss_newton_steps: [0.5, 1.0, 1.5]
-frequency_weight: 30.0
+gauss_newton:
+  steps: [0.5, 1.0, 1.5]
+gait_adaptation:
+  weight: 30.0

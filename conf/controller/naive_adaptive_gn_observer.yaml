@@ -1,10 +1,12 @@
 # The recommended sampling controller (beyond the paper): naive_adaptive_gn with the disturbance
 # observer, so that every rollout, and so the choice of step frequency, sees the estimated external
 # wrench, and with the chosen frequency taken at once (swings in progress re-timed), as the rollouts
-# assumed. Each piece is switchable: controller.disturbance_observer, controller.frequency_switch.
+# assumed. Each piece is switchable: controller.observer.enabled, controller.gait_adaptation.switch.
 defaults:
   - naive_adaptive_gn
   - _self_
 
-disturbance_observer: true
-frequency_switch: immediate
+observer:
+  enabled: true
+gait_adaptation:
+  switch: immediate

@@ -5,4 +5,5 @@ defaults:
   - naive
   - _self_
 
-gauss_newton_steps: [0.5, 1.0, 1.5]
+gauss_newton:
+  steps: [0.5, 1.0, 1.5]

@@ -3,4 +3,5 @@ defaults:
   - naive_gn
   - _self_
 
-disturbance_observer: true
+observer:
+  enabled: true

@@ -39,6 +39,7 @@ from quadsbs.legs.controller import LegController
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
+from quadsbs.mpc.sampling.config import FrequencySwitch
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.robots.kinematics import LegDynamics
 from quadsbs.state import RobotState, VelocityCommand
@@ -79,10 +80,10 @@ class LocomotionController:
         self.robot, self.gait_config, self.mpc = robot, gait, mpc
         self.threads = threads or ThreadPolicy(torch.get_num_threads())
         self.reference = VelocityReference(robot.nominal_height + robot.com_offset[2])
-        self.scheduler = SolveScheduler(1.0 / mpc.cfg.frequency, mpc.cfg.latency_seconds, torque_period)
+        self.scheduler = SolveScheduler(1.0 / mpc.cfg.solve.frequency, mpc.cfg.solve.latency_seconds, torque_period)
         self.legs = LegController(robot)
-        self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.inertia))
-                         if mpc.cfg.disturbance_observer else None)
+        self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
+                         if mpc.cfg.observer.enabled else None)
         self.reset()
 
     @classmethod
@@ -99,7 +100,7 @@ class LocomotionController:
         value raises naming the field, an unknown name lists the configs there are.
 
         ``warm_up`` runs (and forgets) one tick at the nominal stance and, for a sampling controller with
-        ``controller.compile=true``, returns only once its compiled kernels serve (built by a helper
+        ``controller.solve.compile=true``, returns only once its compiled kernels serve (built by a helper
         process the first time, loaded from the disk cache in seconds after), so that the first
         :meth:`compute_torques` of your loop is already fast.
         """
@@ -117,11 +118,11 @@ class LocomotionController:
         """From a composed config (``quadsbs.config.load_config``; its scenario, command and duration are not
         used) and the robot it names; see :meth:`create` for the short way."""
         c = cfg.controller
-        mpc = make_predictive_controller(c, robot.mass, robot.inertia(c.inertia), device=cfg.device, dtype=cfg.dtype,
-                                         seed=cfg.seed)
+        mpc = make_predictive_controller(c, robot.mass, robot.inertia(c.model.inertia), device=cfg.device,
+                                         dtype=cfg.dtype, seed=cfg.seed)
         gait = cfg.gait
-        if c.adapts_gait:  # start at the nominal rate the sampler regularises towards
-            gait = dataclasses.replace(gait, step_frequency=c.nominal_step_frequency)
+        if c.step_frequency_adaptation is not None:  # start at the nominal rate the sampler regularises towards
+            gait = dataclasses.replace(gait, step_frequency=c.step_frequency_adaptation.nominal)
         return cls(robot, gait, mpc, torque_period=cfg.sim_dt, threads=ThreadPolicy(cfg.threads))
 
     def reset(self, seed: int | None = None) -> None:
@@ -143,7 +144,7 @@ class LocomotionController:
                 wait: bool = True) -> float:
         """Run one tick and forget it; returns the wall time [s]. By default at the nominal stance, at rest.
 
-        With ``controller.compile=true`` that tick starts the sampler's compile; ``wait`` returns only
+        With ``controller.solve.compile=true`` that tick starts the sampler's compile; ``wait`` returns only
         once the compiled kernels serve (a robot does that before it is switched on, so an episode calls
         this before its clock and its latency model start); without, the controller ticks eagerly until
         they are ready and switches between two ticks.
@@ -194,7 +195,8 @@ class LocomotionController:
             self.scheduler.submit(time, solution)
             if solution.step_frequency is not None:
                 gait.request_step_frequency(solution.step_frequency)
-        gait.apply_requested_step_frequency(self.mpc.cfg.switches_frequency_in_swing)
+        adaptation = self.mpc.cfg.step_frequency_adaptation
+        gait.apply_requested_step_frequency(adaptation is not None and adaptation.switch == FrequencySwitch.immediate)
         forces = self.scheduler.forces
         torques, torque_fallback = self.legs.torques(legs, contact, forces, targets, gait.swing_progress(),
                                                      gait.swing_duration, state.joint_velocities)

@@ -112,7 +112,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         controller.reset(cfg.seed)
     command = cfg.command
     steps = int(round(cfg.duration / cfg.sim_dt))
-    log = EpisodeLog(capacity=int(np.ceil(cfg.duration * cfg.controller.frequency)) + 2)
+    log = EpisodeLog(capacity=int(np.ceil(cfg.duration * cfg.controller.solve.frequency)) + 2)
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
     fall_reason = None
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)

@@ -111,13 +111,13 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "time_resyncs": result.time_resyncs,
         "torque_fallbacks": result.torque_fallbacks,
         "friction_cone_violations": friction_cone_violations(a["forces"], a["contact"],
-                                                             cfg.controller.friction_coefficient)
+                                                             cfg.controller.model.friction_coefficient)
         if len(a["forces"]) else 0.0,
-        "latency": cfg.controller.latency,
+        "latency": cfg.controller.solve.latency,
     }
-    if cfg.controller.adapts_gait and len(a["time"]):
-        metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"],
-                                                           cfg.controller.nominal_step_frequency,
+    adaptation = cfg.controller.step_frequency_adaptation
+    if adaptation is not None and len(a["time"]):
+        metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"], adaptation.nominal,
                                                            push_interval(cfg.scenario))
     return metrics
 

@@ -8,13 +8,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 from omegaconf import MISSING
 
-from quadsbs.mpc.observer import ObserverConfig
 from quadsbs.validation import finite, require
 
-INERTIA_MODELS = ("composite", "lumped")
+
+class Inertia(StrEnum):
+    """Rigid-body inertia: the trunk with the legs locked in place, or with each leg a point mass at its hip."""
+
+    composite = "composite"
+    lumped = "lumped"
 
 
 def _is_non_negative_number(text: str) -> bool:
@@ -22,6 +27,65 @@ def _is_non_negative_number(text: str) -> bool:
         return math.isfinite(float(text)) and float(text) >= 0
     except ValueError:
         return False
+
+
+@dataclass
+class ModelConfig:
+    """What the prediction assumes of the robot and the ground (``controller.model``)."""
+
+    inertia: Inertia = Inertia.composite
+    friction_coefficient: float = 0.5  # mu of the friction pyramid/cone the controller enforces
+    force_min: float = 0.0  # normal force bounds per stance leg [N]
+    force_max_ratio: float = 1.0  # normal force upper bound, as a multiple of m g
+
+    def __post_init__(self) -> None:
+        for key in ("friction_coefficient", "force_max_ratio"):
+            value = getattr(self, key)
+            require(finite(value) and value > 0, f"controller.model.{key}", "must be positive and finite", value)
+        require(finite(self.force_min) and self.force_min >= 0, "controller.model.force_min",
+                "must be non-negative and finite", self.force_min)
+
+
+@dataclass
+class SolveConfig:
+    """When the controller solves and when its forces reach the legs (``controller.solve``)."""
+
+    frequency: float = 100.0  # how often the MPC is solved [Hz]
+    # When a solve's forces reach the legs, in simulated time: "none" (at once, the simulation waits for
+    # the controller), "measured" (after the solve's wall time), or a fixed number of milliseconds.
+    latency: str = "none"
+
+    def __post_init__(self) -> None:
+        require(finite(self.frequency) and self.frequency > 0, "controller.solve.frequency",
+                "must be positive and finite", self.frequency)
+        require(self.latency in ("none", "measured") or _is_non_negative_number(self.latency),
+                "controller.solve.latency", "must be none, measured or a finite non-negative number of milliseconds",
+                self.latency)
+
+    @property
+    def latency_seconds(self) -> float | None:
+        """The fixed latency in seconds, or None for "measured"; "none" is zero."""
+        if self.latency == "measured":
+            return None
+        return 0.0 if self.latency == "none" else float(self.latency) / 1000.0
+
+
+@dataclass
+class ObserverConfig:
+    """The momentum-based wrench observer (``controller.observer``, beyond the paper; ``mpc/observer.py``)."""
+
+    enabled: bool = False
+    time_constant: float = 0.1  # [s]
+    max_force: float = 150.0  # [N] per component: a bad estimate cannot throw the plan
+    max_torque: float = 50.0  # [N m] per component
+
+    def __post_init__(self) -> None:
+        require(finite(self.time_constant) and self.time_constant > 0, "controller.observer.time_constant",
+                "must be positive and finite", self.time_constant)
+        for key in ("max_force", "max_torque"):
+            value = getattr(self, key)
+            require(finite(value) and value >= 0, f"controller.observer.{key}", "must be non-negative and finite",
+                    value)
 
 
 @dataclass
@@ -49,49 +113,23 @@ class CostWeights:
 
 @dataclass
 class PredictiveConfig:
-    """Horizon, rates, force bounds, model and cost of a predictive controller."""
+    """Horizon, model, cost, solve rate and observer of a predictive controller; each group is its own
+    dataclass, so that a controller's own settings nest beside them."""
 
     name: str = MISSING  # the registry name (quadsbs.mpc.registry.CONTROLLERS)
     horizon: int = 12  # N prediction steps
     dt: float = 0.02  # prediction step [s]
-    frequency: float = 100.0  # how often the MPC is solved [Hz]
-    friction_coefficient: float = 0.5  # mu of the friction pyramid/cone the controller enforces
-    force_min: float = 0.0  # normal force bounds per stance leg [N]
-    force_max_ratio: float = 1.0  # normal force upper bound, as a multiple of m g
-    inertia: str = "composite"  # rigid-body inertia: "composite" (legs locked) or "lumped" (legs at the hips)
+    model: ModelConfig = field(default_factory=ModelConfig)
     weights: CostWeights = field(default_factory=CostWeights)
-    # When a solve's forces reach the legs, in simulated time: "none" (at once, the simulation waits for
-    # the controller), "measured" (after the solve's wall time), or a fixed number of milliseconds.
-    latency: str = "none"
-    # Beyond the paper: a momentum-based estimate of the external wrench, held constant over the horizon.
-    disturbance_observer: bool = False
+    solve: SolveConfig = field(default_factory=SolveConfig)
     observer: ObserverConfig = field(default_factory=ObserverConfig)
 
     def __post_init__(self) -> None:
         require(self.horizon >= 1, "controller.horizon", "must be a positive integer", self.horizon)
-        for key in ("dt", "frequency", "friction_coefficient", "force_max_ratio"):
-            value = getattr(self, key)
-            require(finite(value) and value > 0, f"controller.{key}", "must be positive and finite", value)
-        require(finite(self.force_min) and self.force_min >= 0, "controller.force_min",
-                "must be non-negative and finite", self.force_min)
-        require(self.inertia in INERTIA_MODELS, "controller.inertia", f"must be one of {INERTIA_MODELS}",
-                self.inertia)
-        require(self.latency in ("none", "measured") or _is_non_negative_number(self.latency), "controller.latency",
-                "must be none, measured or a finite non-negative number of milliseconds", self.latency)
+        require(finite(self.dt) and self.dt > 0, "controller.dt", "must be positive and finite", self.dt)
 
     @property
-    def latency_seconds(self) -> float | None:
-        """The fixed latency in seconds, or None for "measured"; "none" is zero."""
-        if self.latency == "measured":
-            return None
-        return 0.0 if self.latency == "none" else float(self.latency) / 1000.0
-
-    @property
-    def adapts_gait(self) -> bool:
-        """Whether the controller chooses the step frequency (sampling controllers with gait adaptation)."""
-        return False
-
-    @property
-    def switches_frequency_in_swing(self) -> bool:
-        """Whether the gait takes a chosen step frequency at once, re-timing swings in progress."""
-        return False
+    def step_frequency_adaptation(self):
+        """The gait adaptation's settings (``GaitAdaptationConfig``) where the controller chooses the step
+        frequency, else None."""
+        return None

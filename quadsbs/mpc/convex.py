@@ -13,6 +13,7 @@ tick after tick. ``controller.qp_solver`` other than "osqp" solves the same QP c
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 import osqp
@@ -21,13 +22,12 @@ import scipy.sparse as sp
 
 from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_euler, skew, yaw_matrix
-from quadsbs.mpc.config import CostWeights, PredictiveConfig
+from quadsbs.mpc.config import CostWeights, Inertia, ModelConfig, PredictiveConfig
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, reference_states
 from quadsbs.validation import finite, require
 
 NX = 13
 NS = NX - 1  # the sparse QP's state variables: the constant gravity state enters as a constant term
-PYRAMIDS = {"pyramid": 1.0, "inscribed_pyramid": 1.0 / np.sqrt(2.0)}  # scale of mu
 
 
 @dataclass
@@ -57,6 +57,20 @@ class OSQPConfig:
         require(self.scaling >= 0, "controller.osqp.scaling", "must be a non-negative integer", self.scaling)
 
 
+class Pyramid(StrEnum):
+    pyramid = "pyramid"  # |f_x|, |f_y| <= mu f_z, whose corners leave the friction cone
+    inscribed_pyramid = "inscribed_pyramid"  # the same with mu / sqrt(2), inside the cone the sampling MPCs respect
+
+
+PYRAMIDS = {Pyramid.pyramid: 1.0, Pyramid.inscribed_pyramid: 1.0 / np.sqrt(2.0)}  # scale of mu
+
+
+@dataclass
+class ConvexModelConfig(ModelConfig):
+    inertia: Inertia = Inertia.lumped
+    friction_model: Pyramid = Pyramid.pyramid
+
+
 @dataclass
 class ConvexMPCConfig(PredictiveConfig):
     """The convex MPC (``controller=convex_mpc``). Its defaults depart from the paper's where the closed
@@ -64,12 +78,9 @@ class ConvexMPCConfig(PredictiveConfig):
     horizontal force weights."""
 
     name: str = "convex_mpc"
-    inertia: str = "lumped"
+    model: ConvexModelConfig = field(default_factory=ConvexModelConfig)
     weights: CostWeights = field(default_factory=lambda: CostWeights(position=[500.0, 500.0, 1500.0],
                                                                      force=[0.003, 0.003, 0.001]))
-    # "pyramid": |f_x|, |f_y| <= mu f_z, whose corners leave the friction cone; "inscribed_pyramid": the
-    # same with mu / sqrt(2), inside the cone the sampling MPCs respect.
-    friction_model: str = "pyramid"
     # "osqp": the sparse QP in one OSQP workspace kept across ticks (settings in ``osqp``); any other of
     # qpsolvers.available_solvers: a fresh solve of the condensed QP through qpsolvers each tick, with that
     # solver's defaults.
@@ -78,8 +89,6 @@ class ConvexMPCConfig(PredictiveConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        require(self.friction_model in PYRAMIDS, "controller.friction_model", f"must be one of {tuple(PYRAMIDS)}",
-                self.friction_model)
         require(self.qp_solver in qpsolvers.available_solvers, "controller.qp_solver",
                 f"must be one of the installed solvers {tuple(qpsolvers.available_solvers)}", self.qp_solver)
 
@@ -228,7 +237,7 @@ class ConvexMPC(PredictiveController):
     @property
     def mu(self) -> float:
         """The friction pyramid's coefficient."""
-        return self.cfg.friction_coefficient * PYRAMIDS[self.cfg.friction_model]
+        return self.cfg.model.friction_coefficient * PYRAMIDS[self.cfg.model.friction_model]
 
     def linear_dynamics(self, problem: MPCProblem) -> tuple[np.ndarray, np.ndarray]:
         """Discrete (A, B) with B mapping the 12 leg forces, explicit Euler over ``cfg.dt``."""
@@ -258,10 +267,10 @@ class ConvexMPC(PredictiveController):
     def force_bounds(self, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lb, ub) (12 N,) [N] of the forces, those of a leg out of ``contact`` (N, 4) zero."""
         cfg, n, mu = self.cfg, self.cfg.horizon, self.mu
-        f_max = cfg.force_max_ratio * self.mass * GRAVITY
+        f_max = cfg.model.force_max_ratio * self.mass * GRAVITY
         stance = np.repeat(contact.reshape(-1), 3)
         ub = np.where(stance, np.tile([mu * f_max, mu * f_max, f_max], 4 * n), 0.0)
-        lb = np.where(stance, np.tile([-mu * f_max, -mu * f_max, cfg.force_min], 4 * n), 0.0)
+        lb = np.where(stance, np.tile([-mu * f_max, -mu * f_max, cfg.model.force_min], 4 * n), 0.0)
         return lb, ub
 
     def condensed_program(self, problem: MPCProblem) -> tuple[np.ndarray, np.ndarray, sp.csc_matrix]:

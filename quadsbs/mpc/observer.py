@@ -13,34 +13,12 @@ horizon. World frame: force at the CoM [N], torque about it [N m].
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_euler
-from quadsbs.validation import finite, require
-
-if TYPE_CHECKING:  # the problem module imports the configs, which import this one
-    from quadsbs.mpc.problem import RigidBodyState
-
-
-@dataclass
-class ObserverConfig:
-    """Settings of the wrench observer (``controller.observer``; switched on by ``controller.disturbance_observer``)."""
-
-    time_constant: float = 0.1  # [s]
-    max_force: float = 150.0  # [N] per component: a bad estimate cannot throw the plan
-    max_torque: float = 50.0  # [N m] per component
-
-    def __post_init__(self) -> None:
-        require(finite(self.time_constant) and self.time_constant > 0, "controller.observer.time_constant",
-                "must be positive and finite", self.time_constant)
-        for key in ("max_force", "max_torque"):
-            value = getattr(self, key)
-            require(finite(value) and value >= 0, f"controller.observer.{key}", "must be non-negative and finite",
-                    value)
+from quadsbs.mpc.config import ObserverConfig
+from quadsbs.mpc.problem import RigidBodyState
 
 
 class WrenchObserver:

@@ -98,12 +98,6 @@ class PredictiveController(ABC):
         self.compiled_after: float | None = None  # [s] from the first solve until compiled code served
         self.eager_ticks = 0  # solves run eagerly while compiled code was being built
 
-    @classmethod
-    def create(cls, cfg: PredictiveConfig, mass: float, body_inertia: np.ndarray, device: str = "cpu",
-               dtype: str = "float32", seed: int = 0) -> PredictiveController:
-        """Build one from the registry's uniform arguments; NumPy controllers have no device, dtype or seed."""
-        return cls(cfg, mass, body_inertia)
-
     @abstractmethod
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         """Return forces (may raise or return non-finite values: ``solve`` guards against both)."""

@@ -1,6 +1,6 @@
-"""Every predictive controller by name: its class and its config class (the schema of
-``conf/controller/<name>.yaml``). Add a controller here and it is a Hydra option and an
-evaluation entry."""
+"""Every predictive controller by name: its class, its config class (the schema of
+``conf/controller/<name>.yaml``) and, for a sampling controller, its optimizer. Add a controller or an
+optimizer here and it is a Hydra option and an evaluation entry."""
 
 from __future__ import annotations
 
@@ -12,7 +12,15 @@ from quadsbs.constants import GRAVITY
 from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.convex import ConvexMPC, ConvexMPCConfig
 from quadsbs.mpc.problem import PredictiveController
-from quadsbs.mpc.sampling.optimizers import CEMConfig, MPPIConfig, NaiveConfig
+from quadsbs.mpc.sampling.optimizers import (
+    CEMConfig,
+    CEMOptimizer,
+    MPPIConfig,
+    MPPIOptimizer,
+    NaiveConfig,
+    NaiveOptimizer,
+    SamplingOptimizer,
+)
 from quadsbs.mpc.sampling.planner import SamplingMPC
 from quadsbs.validation import ConfigError, require
 
@@ -21,13 +29,20 @@ from quadsbs.validation import ConfigError, require
 class ControllerEntry:
     controller: type[PredictiveController]
     config: type[PredictiveConfig]
+    optimizer: type[SamplingOptimizer] | None = None  # a sampling controller's
+
+    def build(self, cfg: PredictiveConfig, mass: float, body_inertia: np.ndarray, device: str, dtype: str,
+              seed: int) -> PredictiveController:
+        if self.optimizer is None:  # NumPy controllers have no device, dtype or seed
+            return self.controller(cfg, mass, body_inertia)
+        return self.controller(cfg, mass, body_inertia, self.optimizer, device=device, dtype=dtype, seed=seed)
 
 
 CONTROLLERS: dict[str, ControllerEntry] = {
     "convex_mpc": ControllerEntry(ConvexMPC, ConvexMPCConfig),
-    "naive": ControllerEntry(SamplingMPC, NaiveConfig),
-    "mppi": ControllerEntry(SamplingMPC, MPPIConfig),
-    "cem": ControllerEntry(SamplingMPC, CEMConfig),
+    "naive": ControllerEntry(SamplingMPC, NaiveConfig, NaiveOptimizer),
+    "mppi": ControllerEntry(SamplingMPC, MPPIConfig, MPPIOptimizer),
+    "cem": ControllerEntry(SamplingMPC, CEMConfig, CEMOptimizer),
 }
 
 
@@ -43,7 +58,7 @@ def make_predictive_controller(cfg: PredictiveConfig, mass: float, body_inertia:
     entry = controller_entry(cfg.name)
     if not isinstance(cfg, entry.config):
         raise ConfigError(f"controller.name {cfg.name!r} needs a {entry.config.__name__}, got a {type(cfg).__name__}")
-    force_max = cfg.force_max_ratio * mass * GRAVITY  # the bound needs the robot's mass, so it is checked here
-    require(cfg.force_min <= force_max, "controller.force_min",
-            f"must be at most controller.force_max_ratio x m g = {force_max:.1f} N", cfg.force_min)
-    return entry.controller.create(cfg, mass, body_inertia, device=device, dtype=dtype, seed=seed)
+    force_max = cfg.model.force_max_ratio * mass * GRAVITY  # the bound needs the robot's mass, so it is checked here
+    require(cfg.model.force_min <= force_max, "controller.model.force_min",
+            f"must be at most controller.model.force_max_ratio x m g = {force_max:.1f} N", cfg.model.force_min)
+    return entry.build(cfg, mass, body_inertia, device, dtype, seed)

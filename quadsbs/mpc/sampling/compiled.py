@@ -36,7 +36,7 @@ log = logging.getLogger(__name__)
 # Inductor fuses at most this many nodes into one kernel (its default, 64, cut the rollout into several
 # loops that passed every intermediate through memory).
 _MAX_FUSION_SIZE = 4096
-_LOOP_SETTINGS = ("num_samples", "compile", "iterations", "time_budget_ms", "latency")  # not in the graphs
+_LOOP_SETTINGS = ("num_samples", "solve")  # not in the graphs
 _SOURCES = ("mpc/sampling", "dynamics", "geometry.py", "constants.py")  # the code the graphs are traced from
 _HELPER = "from quadsbs.mpc.sampling.compiled import main; main()"  # the helper process's program
 DONE = "done.json"  # written last: a folder with it holds every package
@@ -69,6 +69,7 @@ class KernelSpec(NamedTuple):
     cfg: Any  # the SamplingConfig subclass instance
     mass: float
     body_inertia: Any  # (3, 3) numpy
+    optimizer: type  # the SamplingOptimizer subclass
     device: str
     dtype: str
     count: int  # the sample count of the examples: every dimension of that size is exported dynamic
@@ -117,8 +118,8 @@ def build_packages(spec: KernelSpec, folder: Path) -> None:
     """Export and compile every function of ``spec`` into ``folder`` (in this process)."""
     from quadsbs.mpc.sampling.planner import SamplingMPC
 
-    cfg = dataclasses.replace(spec.cfg, compile=False)
-    mpc = SamplingMPC(cfg, spec.mass, spec.body_inertia, device=spec.device, dtype=spec.dtype)
+    cfg = dataclasses.replace(spec.cfg, solve=dataclasses.replace(spec.cfg.solve, compile=False))
+    mpc = SamplingMPC(cfg, spec.mass, spec.body_inertia, spec.optimizer, device=spec.device, dtype=spec.dtype)
     device = torch.device(spec.device)
     timings = {}
     functions = mpc.sampler_functions(fused=True)._asdict()

@@ -28,9 +28,9 @@ class TrackingCost:
         self.state_root_weights = tuple(np.sqrt(np.asarray(w.state(), dtype=float)).tolist())
         self.force_root_weights = tuple(np.sqrt(np.asarray(w.force, dtype=float)).tolist())
         self.force_cost = bool(np.any(np.asarray(w.force) != 0))
-        self.knot_root_weight = cfg.knot_weight ** 0.5
-        self.frequency_weight = cfg.frequency_weight
-        self.nominal_step_frequency = tensor(cfg.nominal_step_frequency)
+        self.knot_root_weight = cfg.spline.knot_weight ** 0.5
+        self.frequency_weight = cfg.gait_adaptation.weight
+        self.nominal_step_frequency = tensor(cfg.gait_adaptation.nominal)
 
     def state_residuals(self, components, reference: torch.Tensor) -> list[torch.Tensor]:
         """The weighted state residuals, each (K,), of one step's state ``components`` (12 tensors (K,))

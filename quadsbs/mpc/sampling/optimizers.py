@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
@@ -19,20 +19,51 @@ from quadsbs.mpc.sampling.noise import NoiseStream
 from quadsbs.validation import finite, require
 
 
+def _positive(group: object, prefix: str, *keys: str) -> None:
+    for key in keys:
+        value = getattr(group, key)
+        require(finite(value) and value > 0, f"{prefix}.{key}", "must be positive and finite", value)
+
+
+@dataclass
+class NaiveOptimizerConfig:
+    small_std: float = 0.2  # [N] first third of the samples
+    large_std: float = 3.0  # [N] second third
+    uniform_range: float = 10.0  # [N] last third, uniform in +-range
+
+    def __post_init__(self) -> None:
+        _positive(self, "controller.optimizer", "small_std", "large_std", "uniform_range")
+
+
+@dataclass
+class MPPIOptimizerConfig:
+    noise_std: float = 3.0  # [N] sampling standard deviation
+    temperature: float = 1.0  # lambda
+
+    def __post_init__(self) -> None:
+        _positive(self, "controller.optimizer", "noise_std", "temperature")
+
+
+@dataclass
+class CEMOptimizerConfig:
+    noise_std: float = 3.0  # [N] the standard deviation each tick starts from
+    num_elites: int = 10
+    std_min: float = 0.2  # [N] standard deviation bounds
+    std_max: float = 5.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "controller.optimizer", "noise_std")
+        require(finite(self.std_max), "controller.optimizer.std_max", "must be finite", self.std_max)
+        require(0 < self.std_min <= self.std_max, "controller.optimizer.std_min",
+                "must be positive and at most controller.optimizer.std_max", (self.std_min, self.std_max))
+
+
 @dataclass
 class NaiveConfig(SamplingConfig):
     """The paper's naive sampling MPC (``controller=naive``)."""
 
     name: str = "naive"
-    naive_small_std: float = 0.2  # [N] first third of the samples
-    naive_large_std: float = 3.0  # [N] second third
-    naive_uniform_range: float = 10.0  # [N] last third, uniform in +-range
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for key in ("naive_small_std", "naive_large_std", "naive_uniform_range"):
-            value = getattr(self, key)
-            require(finite(value) and value > 0, f"controller.{key}", "must be positive and finite", value)
+    optimizer: NaiveOptimizerConfig = field(default_factory=NaiveOptimizerConfig)
 
 
 @dataclass
@@ -40,14 +71,7 @@ class MPPIConfig(SamplingConfig):
     """The paper's MPPI (``controller=mppi``)."""
 
     name: str = "mppi"
-    noise_std: float = 3.0  # [N] sampling standard deviation
-    temperature: float = 1.0  # lambda
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for key in ("noise_std", "temperature"):
-            value = getattr(self, key)
-            require(finite(value) and value > 0, f"controller.{key}", "must be positive and finite", value)
+    optimizer: MPPIOptimizerConfig = field(default_factory=MPPIOptimizerConfig)
 
 
 @dataclass
@@ -55,20 +79,12 @@ class CEMConfig(SamplingConfig):
     """Cross-entropy method (``controller=cem``)."""
 
     name: str = "cem"
-    noise_std: float = 3.0  # [N] the standard deviation each tick starts from
-    num_elites: int = 10
-    std_min: float = 0.2  # [N] standard deviation bounds
-    std_max: float = 5.0
+    optimizer: CEMOptimizerConfig = field(default_factory=CEMOptimizerConfig)
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        require(finite(self.noise_std) and self.noise_std > 0, "controller.noise_std", "must be positive and finite",
-                self.noise_std)
-        require(2 <= self.num_elites <= self.samples_per_stratum, "controller.num_elites",
-                "must be at least 2 and at most the samples per step frequency", self.num_elites)
-        require(finite(self.std_max), "controller.std_max", "must be finite", self.std_max)
-        require(0 < self.std_min <= self.std_max, "controller.std_min",
-                "must be positive and at most controller.std_max", (self.std_min, self.std_max))
+        require(2 <= self.optimizer.num_elites <= self.samples_per_stratum, "controller.optimizer.num_elites",
+                "must be at least 2 and at most the samples per step frequency", self.optimizer.num_elites)
 
 
 class SamplingOptimizer(ABC):
@@ -157,12 +173,12 @@ class NaiveOptimizer(SamplingOptimizer):
     cfg: NaiveConfig
 
     def draw(self, noise: NoiseStream, count: int, mean: torch.Tensor, std: torch.Tensor | None) -> torch.Tensor:
-        k, cfg, dtype = count, self.cfg, self.scale.dtype
+        k, cfg, dtype = count, self.cfg.optimizer, self.scale.dtype
         small, large = k // 3, 2 * k // 3
         gaussian = noise.normal((self.dim, large), dtype)
         uniform = noise.uniform((self.dim, k - large), dtype)
-        steps = torch.cat([gaussian[:, :small] * cfg.naive_small_std, gaussian[:, small:] * cfg.naive_large_std,
-                           (2.0 * uniform - 1.0) * cfg.naive_uniform_range], dim=1) * self.scale[:, None]
+        steps = torch.cat([gaussian[:, :small] * cfg.small_std, gaussian[:, small:] * cfg.large_std,
+                           (2.0 * uniform - 1.0) * cfg.uniform_range], dim=1) * self.scale[:, None]
         return self._around(mean, steps)
 
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
@@ -180,10 +196,10 @@ class MPPIOptimizer(WeightedOptimizer):
     cfg: MPPIConfig
 
     def draw(self, noise: NoiseStream, count: int, mean: torch.Tensor, std: torch.Tensor | None) -> torch.Tensor:
-        return self._gaussian(noise, count, mean, self.cfg.noise_std)
+        return self._gaussian(noise, count, mean, self.cfg.optimizer.noise_std)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
-        return torch.softmax(-(costs - costs.min()) / self.cfg.temperature, dim=0)
+        return torch.softmax(-(costs - costs.min()) / self.cfg.optimizer.temperature, dim=0)
 
 
 class CEMOptimizer(WeightedOptimizer):
@@ -197,28 +213,24 @@ class CEMOptimizer(WeightedOptimizer):
 
     def __init__(self, cfg: CEMConfig, num_samples: int, scale: torch.Tensor):
         super().__init__(cfg, num_samples, scale)
-        self._std = torch.full_like(scale, cfg.noise_std)
+        self._std = torch.full_like(scale, cfg.optimizer.noise_std)
 
     @property
     def std(self) -> torch.Tensor:
         return self._std
 
     def start_tick(self) -> None:
-        self._std.fill_(self.cfg.noise_std)
+        self._std.fill_(self.cfg.optimizer.noise_std)
 
     def draw(self, noise: NoiseStream, count: int, mean: torch.Tensor, std: torch.Tensor | None) -> torch.Tensor:
         return self._gaussian(noise, count, mean, std)
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
-        self._elites = torch.topk(costs, self.cfg.num_elites, largest=False).indices
-        return torch.zeros_like(costs).index_fill_(0, self._elites, 1.0 / self.cfg.num_elites)
+        self._elites = torch.topk(costs, self.cfg.optimizer.num_elites, largest=False).indices
+        return torch.zeros_like(costs).index_fill_(0, self._elites, 1.0 / self.cfg.optimizer.num_elites)
 
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
         mean = super().update(samples, costs)
         elites = samples[self._elites]
-        self._std = (elites.std(dim=0) / self.scale).clamp(self.cfg.std_min, self.cfg.std_max)
+        self._std = (elites.std(dim=0) / self.scale).clamp(self.cfg.optimizer.std_min, self.cfg.optimizer.std_max)
         return mean
-
-
-OPTIMIZERS: dict[type[SamplingConfig], type[SamplingOptimizer]] = {
-    NaiveConfig: NaiveOptimizer, MPPIConfig: MPPIOptimizer, CEMConfig: CEMOptimizer}

@@ -16,7 +16,7 @@ from scipy.interpolate import CubicSpline
 
 from quadsbs.constants import GRAVITY
 from quadsbs.dynamics.srbd import LegForces
-from quadsbs.mpc.sampling.config import SamplingConfig
+from quadsbs.mpc.sampling.config import FrictionModel, SamplingConfig
 
 
 def knot_times(num_knots: int, horizon: int, dt: float) -> np.ndarray:
@@ -81,7 +81,7 @@ class ForceSpline:
     """Knots (K, D = 4 * 3 * P) -> feasible world-frame forces over the horizon, as component tensors (K,)."""
 
     def __init__(self, cfg: SamplingConfig, mass: float, device: torch.device, dtype: torch.dtype):
-        n, p = cfg.horizon, cfg.num_knots
+        n, p = cfg.horizon, cfg.spline.num_knots
         self.horizon, self.num_knots, self.dim = n, p, 4 * 3 * p
         self.device, self.dtype = device, dtype
         span = (0.0, (n - 1) * cfg.dt)
@@ -89,10 +89,13 @@ class ForceSpline:
         self.step_weights = tuple(map(tuple, spline_matrix(p, np.arange(n) * cfg.dt, span).tolist()))  # (N, P)
         self._step_weights = self._tensor(self.step_weights)
         # The same spline read one control period later: the warm start of the next tick.
-        self.shift_matrix = self._tensor(spline_matrix(p, knot_times(p, n, cfg.dt) + 1.0 / cfg.frequency, span))
+        self.shift_matrix = self._tensor(spline_matrix(p, knot_times(p, n, cfg.dt) + 1.0 / cfg.solve.frequency, span))
         self.weight = mass * GRAVITY
-        self.mu, self.f_min, self.f_max = cfg.friction_coefficient, cfg.force_min, cfg.force_max_ratio * mass * GRAVITY
-        self._feasible = project_to_friction_cone if cfg.friction_model == "cone" else clip_to_friction_box
+        model = cfg.model
+        self.mu, self.f_min = model.friction_coefficient, model.force_min
+        self.f_max = model.force_max_ratio * mass * GRAVITY
+        cone = model.friction_model == FrictionModel.cone
+        self._feasible = project_to_friction_cone if cone else clip_to_friction_box
 
     def _tensor(self, array) -> torch.Tensor:
         return torch.as_tensor(np.asarray(array, dtype=float), device=self.device, dtype=self.dtype)
