@@ -12,7 +12,7 @@ import numpy as np
 from omegaconf import MISSING
 
 from quadsbs.constants import MAX_STEP_FREQUENCY
-from quadsbs.schedule import ContactSchedule, contact_sequence
+from quadsbs.schedule import ContactSchedule, in_stance
 from quadsbs.validation import finite, require
 
 
@@ -71,10 +71,7 @@ class GaitSchedule:
 
     def contact(self) -> np.ndarray:
         """(4,) whether each leg is scheduled in stance now."""
-        return self.phases < self.duty_factor
-
-    def contact_sequence(self, horizon: int, dt: float) -> np.ndarray:
-        return contact_sequence(self.phases, self.step_frequency, self.duty_factor, horizon, dt)
+        return in_stance(self.phases, self.duty_factor)
 
     def schedule(self) -> ContactSchedule:
         """The schedule from now, as the predictive controllers see it."""

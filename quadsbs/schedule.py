@@ -10,11 +10,16 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def in_stance(phases: np.ndarray, duty_factor: float) -> np.ndarray:
+    """Whether each leg is in stance: its phase below the duty factor."""
+    return phases < duty_factor
+
+
 def contact_sequence(phases: np.ndarray, step_frequency: float, duty_factor: float, horizon: int,
                      dt: float) -> np.ndarray:
     """(horizon, 4) contact flags at t = 0, dt, ..., (horizon - 1) dt from the given leg phases."""
     steps = np.arange(horizon)[:, None] * dt * step_frequency
-    return (np.mod(phases[None, :] + steps, 1.0) < duty_factor)
+    return in_stance(np.mod(phases[None, :] + steps, 1.0), duty_factor)
 
 
 @dataclass(frozen=True)
@@ -28,7 +33,7 @@ class ContactSchedule:
 
     def contact(self) -> np.ndarray:
         """(4,) whether each leg is in stance now."""
-        return self.phases < self.duty_factor
+        return in_stance(self.phases, self.duty_factor)
 
     def contact_sequence(self, horizon: int, dt: float) -> np.ndarray:
         """(horizon, 4) contact flags at t = 0, dt, ..., (horizon - 1) dt."""

@@ -66,7 +66,7 @@ def trot(robot: str = "aliengo", controller: str = "convex_mpc", duration: float
     return {"sim_time": env.simulation_time, "terminated": bool(terminated), "distance_x": float(travelled[0]),
             "distance_y": float(travelled[1]), "mean_vx": float(travelled[0] / env.simulation_time),
             "min_height": float(np.min(heights)), "wall_time": time.perf_counter() - wall,
-            "mpc_fallbacks": quadsbs.last.mpc_fallbacks}
+            "mpc_fallbacks": quadsbs.counts.mpc_fallbacks}
 
 
 def main() -> None:

@@ -23,7 +23,7 @@ def test_aliengo_trots_and_tracks_the_command(config, robot_named):
     assert abs(a["base_velocity_yaw"][late, 0].mean() - 0.5) < 0.05
     assert np.abs(a["base_velocity_yaw"][late, 1]).mean() < 0.08
     assert abs(a["base_position"][:, 2].mean() - robot.nominal_height) < 0.03
-    assert result.mpc_fallbacks == 0 and result.torque_fallbacks == 0
+    assert result.counts.mpc_fallbacks == 0 and result.counts.torque_fallbacks == 0
     # Trot: diagonal pairs alternate, so some ticks have exactly two legs in stance.
     assert (a["contact"].sum(axis=1) == 2).any()
 
@@ -44,10 +44,10 @@ def test_non_finite_values_never_reach_the_motors(config, robot_named):
     controller.compute_torques(state, VelocityCommand(0.5), 0.0)
     bad = dataclasses.replace(state, base_linear_velocity=np.full(3, np.nan))  # refused: the held forces answer
     torques = controller.compute_torques(bad, VelocityCommand(0.5), 0.002)
-    assert np.all(np.isfinite(torques)) and controller.last.rejected_samples == 1
+    assert np.all(np.isfinite(torques)) and controller.counts.rejected_samples == 1
     # Leg control that still produces non-finite torques (a singular leg, say) shares the weight instead.
     legs, stance = controller.legs, np.ones(4, dtype=bool)
-    torques, fell_back = legs.torques(legs.observe(state, stance), stance, np.full((4, 3), np.nan), np.zeros((4, 3)),
+    torques, fell_back, _ = legs.torques(legs.observe(state, stance), stance, np.full((4, 3), np.nan), np.zeros((4, 3)),
                                       np.zeros(4), 1.0, state.joint_velocities)
     assert fell_back and np.all(np.isfinite(torques)) and legs.fallbacks == 1
 
@@ -84,7 +84,7 @@ def test_sampling_controllers_trot(config, robot_named, controller):
     a = result.log.arrays()
     late = a["time"] > 1.5
     assert abs(a["base_velocity_yaw"][late, 0].mean() - 0.5) < 0.1
-    assert result.mpc_fallbacks == 0
+    assert result.counts.mpc_fallbacks == 0
 
 
 def test_gauss_newton_candidates_carry_naive_sampling_through_a_lateral_push(config, robot_named):
@@ -133,7 +133,7 @@ def test_latency_holds_the_previous_forces_until_the_solve_lands(config, robot_n
     # torque steps); the controller is busy until then, so solve 2 starts at 16 ms and lands at 32 ms;
     # solve 3 starts at 32 ms.
     np.testing.assert_allclose(seen, [robot.weight / 4] * 8 + [1.0] * 8 + [2.0] * 4)
-    assert controller.last.overruns == 3
+    assert controller.counts.overruns == 3
 
 
 def test_latency_setting_is_checked(config):

@@ -44,7 +44,7 @@ def test_forces_respect_the_friction_pyramid_and_swing_legs_push_nothing(mpc_and
     mpc, robot, cfg = mpc_and_robot
     gait = GaitSchedule(cfg.gait)
     gait.advance(0.2)  # FL and RR in swing
-    sequence = gait.contact_sequence(12, 0.02)
+    sequence = gait.schedule().contact_sequence(12, 0.02)
     solution = mpc.solve(standing_problem(robot, velocity=(0.0, 0.6, 0.0), schedule=gait.schedule()))
     assert not solution.fallback, solution.status
     plan = solution.force_plan

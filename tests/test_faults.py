@@ -47,7 +47,7 @@ def test_one_bad_sample_is_refused_counted_and_forgotten(config, robot_named, na
         t = step * cfg.sim_dt
         state = world.state()
         if step == fault_step:
-            before = controller.last
+            before = controller.counts
             state, t = corrupt(state, t)
         torques = controller.compute_torques(state, cfg.command, t)
         assert np.all(np.isfinite(torques)), f"non-finite torques at step {step}"
@@ -58,8 +58,9 @@ def test_one_bad_sample_is_refused_counted_and_forgotten(config, robot_named, na
         assert world.termination() is None, f"fell {step * cfg.sim_dt - FAULT_TIME:.3f} s after the fault"
     info = controller.last
     # Time that goes back restarts the clock there; the true time then jumps ahead and restarts it again.
-    assert (info.rejected_samples, info.time_resyncs) == ((1, 0) if rejected else (0, 2))
-    assert info.mpc_fallbacks == before.mpc_fallbacks and info.torque_fallbacks == before.torque_fallbacks
+    counts = controller.counts
+    assert (counts.rejected_samples, counts.time_resyncs) == ((1, 0) if rejected else (0, 2))
+    assert counts.mpc_fallbacks == before.mpc_fallbacks and counts.torque_fallbacks == before.torque_fallbacks
     assert solves_after >= 0.95 * AFTER * cfg.controller.solve.frequency  # the MPC kept solving, none fell back
     assert np.all(np.isfinite(controller.reference.average_velocity)) and np.all(np.isfinite(controller.gait.phases))
 
@@ -78,11 +79,11 @@ def test_a_bad_first_sample_commands_no_torque_and_a_scaled_quaternion_is_normal
     controller = LocomotionController.from_config(config(), robot)
     state = World(robot).state()
     torques = controller.compute_torques(state, VelocityCommand(), float("nan"))
-    assert np.all(torques == 0.0) and controller.last.rejected_samples == 1
+    assert np.all(torques == 0.0) and controller.counts.rejected_samples == 1
     scaled = dataclasses.replace(state, base_quaternion=1.05 * state.base_quaternion)
     assert np.allclose(scaled.checked().base_quaternion, state.base_quaternion)
     controller.reset()
     reference = controller.compute_torques(state, VelocityCommand(), 0.0)
     controller.reset()
     assert np.allclose(controller.compute_torques(scaled, VelocityCommand(), 0.0), reference)
-    assert controller.last.rejected_samples == 0
+    assert controller.counts.rejected_samples == 0

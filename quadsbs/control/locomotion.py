@@ -48,9 +48,20 @@ from quadsbs.threads import ThreadPolicy
 log = logging.getLogger("quadsbs")
 
 
+@dataclass(frozen=True)
+class ControlCounts:
+    """What went wrong since the episode began, each counted where it happens (``LocomotionController.counts``)."""
+
+    mpc_fallbacks: int = 0  # solves answered with the safe force (failed, non-finite)
+    torque_fallbacks: int = 0  # ticks whose torques were non-finite, replaced by stance torques
+    overruns: int = 0  # solves whose latency exceeded the MPC period
+    rejected_samples: int = 0  # calls with a bad sample, answered with the held forces
+    time_resyncs: int = 0  # calls whose time went back or jumped ahead, where the clock restarted
+
+
 @dataclass
 class ControlTick:
-    """What the controller did at its last call, and its counts since the episode began (logs, metrics)."""
+    """What the controller did at its last call (logs, plots, the viewer)."""
 
     contact: np.ndarray = field(default_factory=lambda: np.ones(4, dtype=bool))
     forces: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # acting on the stance legs (world)
@@ -59,12 +70,7 @@ class ControlTick:
     mpc: MPCSolution | None = None  # set on the calls where the MPC was solved
     torque_fallback: bool = False
     step_frequency: float = 0.0  # [Hz] of the gait after this call
-    mpc_fallbacks: int = 0
-    torque_fallbacks: int = 0
-    overruns: int = 0  # solves whose latency exceeded the MPC period
     wrench_estimate: np.ndarray | None = None  # (6,) the disturbance observer's, when it is on (world)
-    rejected_samples: int = 0  # calls with a bad sample, answered with the held forces
-    time_resyncs: int = 0  # calls whose time went back or jumped ahead, where the clock restarted
 
 
 # A time step longer than this many MPC periods restarts the clock instead of advancing the gait by it.
@@ -133,7 +139,7 @@ class LocomotionController:
         self.scheduler.reset(safe_forces(np.ones(4, dtype=bool), self.robot.weight))
         self.reference.reset()
         self.legs.reset()
-        self._legs: LegDynamics | None = None  # of the last good sample
+        self._dynamics: LegDynamics | None = None  # the legs' at the last good sample
         self.rejected_samples = self.time_resyncs = 0
         if self.observer is not None:
             self.observer.reset()
@@ -179,7 +185,7 @@ class LocomotionController:
         gait = self.gait
         gait.advance(elapsed)
         contact = gait.contact()
-        legs = self.legs.observe(state, contact)
+        dynamics = self.legs.observe(state, contact)
         euler = euler_zyx(state.base_quaternion)
         body = rigid_body_state(state, euler, self.robot.com_offset)
         reference = self.reference.update(command, body, state.base_linear_velocity, elapsed)
@@ -189,7 +195,7 @@ class LocomotionController:
         solution = None
         if self.scheduler.due(time):
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
-            feet = np.where(contact[:, None], legs.foot_positions, targets)
+            feet = np.where(contact[:, None], dynamics.foot_positions, targets)
             self.threads.update()
             solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference, wrench))
             self.scheduler.submit(time, solution)
@@ -198,25 +204,30 @@ class LocomotionController:
         adaptation = self.mpc.cfg.step_frequency_adaptation
         gait.apply_requested_step_frequency(adaptation is not None and adaptation.switch == FrequencySwitch.immediate)
         forces = self.scheduler.forces
-        torques, torque_fallback = self.legs.torques(legs, contact, forces, targets, gait.swing_progress(),
-                                                     gait.swing_duration, state.joint_velocities)
+        command = self.legs.torques(dynamics, contact, forces, targets, gait.swing_progress(), gait.swing_duration,
+                                    state.joint_velocities)
         if self.observer is not None:
-            self.observer.apply(self.legs.applied_forces(legs, contact, torques), legs.foot_positions, body.position)
-        self._legs = legs
+            self.observer.apply(self.legs.applied_forces(dynamics, contact, command), dynamics.foot_positions,
+                                body.position)
+        self._dynamics = dynamics
         self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0),
-                                foot_positions=legs.foot_positions, footholds=targets, mpc=solution,
-                                torque_fallback=torque_fallback, step_frequency=gait.step_frequency,
-                                mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
-                                overruns=self.scheduler.overruns, wrench_estimate=wrench,
-                                rejected_samples=self.rejected_samples, time_resyncs=self.time_resyncs)
-        return torques
+                                foot_positions=dynamics.foot_positions, footholds=targets, mpc=solution,
+                                torque_fallback=command.fell_back, step_frequency=gait.step_frequency,
+                                wrench_estimate=wrench)
+        return command.torques
+
+    @property
+    def counts(self) -> ControlCounts:
+        """What went wrong since the episode began."""
+        return ControlCounts(mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
+                             overruns=self.scheduler.overruns, rejected_samples=self.rejected_samples,
+                             time_resyncs=self.time_resyncs)
 
     def _reject(self) -> np.ndarray:
         """Answer a bad sample without using it: the last good tick's stance forces through its Jacobians
         (before any good sample, no torque at all)."""
         self.rejected_samples += 1
-        self.last = dataclasses.replace(self.last, mpc=None, torque_fallback=False,
-                                        rejected_samples=self.rejected_samples)
-        if self._legs is None:
+        self.last = dataclasses.replace(self.last, mpc=None, torque_fallback=False)
+        if self._dynamics is None:
             return np.zeros(12)
-        return self.legs.hold(self._legs, self.last.forces)
+        return self.legs.hold(self._dynamics, self.last.forces)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from contextlib import ExitStack
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from quadsbs.config import Config
-from quadsbs.control.locomotion import LocomotionController
+from quadsbs.control.locomotion import ControlCounts, LocomotionController
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.sim.disturbances import Disturbance
@@ -67,12 +68,8 @@ class EpisodeResult:
     log: EpisodeLog
     sim_time: float
     fall_reason: str | None
-    mpc_fallbacks: int
-    torque_fallbacks: int
     wall_time: float
-    overruns: int = 0  # solves slower than the MPC period (with a latency model on)
-    rejected_samples: int = 0  # controller calls with a bad state sample, answered with held forces
-    time_resyncs: int = 0  # controller calls whose time went back or jumped ahead
+    counts: ControlCounts = field(default_factory=ControlCounts)  # what went wrong, as the controller counted it
     warm_up_time: float = 0.0  # [s] the untimed first tick (and, when waited for, the kernels' compile)
     compiled_after: float | None = None  # [s] from the first tick until compiled kernels served, if they did
     eager_ticks: int = 0  # sampling ticks solved eagerly while the compiled kernels were being built
@@ -116,18 +113,17 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
     fall_reason = None
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
-    recorder = None
-    if video is not None:
-        from quadsbs.sim.video import VideoRecorder
+    with ExitStack() as outputs:  # closed (a video discarded) however the loop ends
+        recorder = live = None
+        if video is not None:
+            from quadsbs.sim.video import VideoRecorder
 
-        recorder = VideoRecorder(world.model, world.base_body, video)
-    live = None
-    if viewer:
-        from quadsbs.sim.viewer import LiveViewer
+            recorder = outputs.enter_context(VideoRecorder(world.model, world.base_body, video))
+        if viewer:
+            from quadsbs.sim.viewer import LiveViewer
 
-        live = LiveViewer(world.model, world.data, command, world.base_body)
-    start = wall.perf_counter()
-    try:
+            live = outputs.enter_context(LiveViewer(world.model, world.data, command, world.base_body))
+        start = wall.perf_counter()
         if progress is not None:
             progress(0.0)  # the first tick has returned
         for step in range(steps):
@@ -141,17 +137,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             world.wrench = disturbance.wrench(t, state.base_quaternion)
             info = controller.last
             if info.mpc is not None:
-                yaw = euler_zyx(state.base_quaternion)
-                c, s = np.cos(yaw[2]), np.sin(yaw[2])
-                v = state.base_linear_velocity
-                omega_world = rotation_from_quaternion(state.base_quaternion) @ state.base_angular_velocity
-                log.record(time=t, base_position=state.base_position,
-                           base_velocity_yaw=(c * v[0] + s * v[1], -s * v[0] + c * v[1], omega_world[2]),
-                           vertical_velocity=v[2], angular_velocity=state.base_angular_velocity, euler=yaw,
-                           command=(command.vx, command.vy, command.yaw_rate), contact=info.contact,
-                           forces=info.forces, mpc_time=info.mpc.solve_time, mpc_iterations=info.mpc.iterations,
-                           step_frequency=info.step_frequency, disturbance=world.wrench,
-                           wrench_estimate=_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)
+                _record(log, t, state, command, info, world.wrench)
                 if progress is not None and len(log) % 100 == 0:
                     progress(t)
             world.step(torques)
@@ -162,19 +148,23 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             fall_reason = world.termination()
             if fall_reason is not None:
                 break
-    except BaseException:
-        if recorder is not None:
-            recorder.discard()
-        if live is not None:
-            live.close()
-        raise
-    if recorder is not None:
-        recorder.close()
-    if live is not None:
-        live.close()
-    info = controller.last
-    return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, mpc_fallbacks=info.mpc_fallbacks,
-                         torque_fallbacks=info.torque_fallbacks, wall_time=wall.perf_counter() - start,
-                         overruns=info.overruns, warm_up_time=warm_up_time, rejected_samples=info.rejected_samples,
-                         time_resyncs=info.time_resyncs, viewer_frames=0 if live is None else live.frames,
-                         compiled_after=controller.mpc.compiled_after, eager_ticks=controller.mpc.eager_ticks)
+        wall_time = wall.perf_counter() - start
+    return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, wall_time=wall_time,
+                         counts=controller.counts, warm_up_time=warm_up_time,
+                         compiled_after=controller.mpc.compiled_after, eager_ticks=controller.mpc.eager_ticks,
+                         viewer_frames=0 if live is None else live.frames)
+
+
+def _record(log: EpisodeLog, t: float, state, command, info, wrench: np.ndarray) -> None:
+    """One row of the episode log at an MPC solve: base motion in the yaw-aligned frame, forces, timing."""
+    yaw = euler_zyx(state.base_quaternion)
+    c, s = np.cos(yaw[2]), np.sin(yaw[2])
+    v = state.base_linear_velocity
+    omega_world = rotation_from_quaternion(state.base_quaternion) @ state.base_angular_velocity
+    log.record(time=t, base_position=state.base_position,
+               base_velocity_yaw=(c * v[0] + s * v[1], -s * v[0] + c * v[1], omega_world[2]),
+               vertical_velocity=v[2], angular_velocity=state.base_angular_velocity, euler=yaw,
+               command=(command.vx, command.vy, command.yaw_rate), contact=info.contact,
+               forces=info.forces, mpc_time=info.mpc.solve_time, mpc_iterations=info.mpc.iterations,
+               step_frequency=info.step_frequency, disturbance=wrench,
+               wrench_estimate=_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)

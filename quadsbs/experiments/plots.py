@@ -25,13 +25,25 @@ def save_figure(fig: plt.Figure, path: Path) -> None:
 def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: float,
                  push: tuple[float, float] | None = None, nominal_frequency: float | None = None) -> list[Path]:
     """Velocity, height and orientation, forces and contacts; with ``nominal_frequency`` (gait
-    adaptation) also the step frequency. ``push`` (start, end) shades when the disturbance acts."""
+    adaptation) also the step frequency, and with the observer its estimate. ``push`` (start, end)
+    shades when the disturbance acts. Returns the files written."""
     a = log.arrays()
     if len(a["time"]) == 0:
         return []
-    t = a["time"]
-    paths = []
+    figures = {"velocity.png": lambda: velocity_figure(a, title),
+               "height_orientation.png": lambda: height_orientation_figure(a, title, nominal_height),
+               "forces_contacts.png": lambda: forces_contacts_figure(a, title)}
+    if nominal_frequency is not None:
+        figures["step_frequency.png"] = lambda: step_frequency_figure(a, title, nominal_frequency, push)
+    if np.isfinite(a["wrench_estimate"]).any():
+        figures["disturbance_estimate.png"] = lambda: disturbance_estimate_figure(a, title)
+    for name, figure in figures.items():  # one open figure at a time
+        save_figure(figure(), out_dir / name)
+    return [out_dir / name for name in figures]
 
+
+def velocity_figure(a: dict[str, np.ndarray], title: str) -> plt.Figure:
+    t = a["time"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for ax, i, label in zip(axes, range(3), ("vx [m/s]", "vy [m/s]", "yaw rate [rad/s]"), strict=True):
         ax.plot(t, a["base_velocity_yaw"][:, i], label="measured")
@@ -41,9 +53,11 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
     axes[0].legend(loc="upper right")
     axes[0].set_title(f"{title}: base velocity (yaw frame) vs command")
     axes[-1].set_xlabel("time [s]")
-    paths.append(out_dir / "velocity.png")
-    save_figure(fig, paths[-1])
+    return fig
 
+
+def height_orientation_figure(a: dict[str, np.ndarray], title: str, nominal_height: float) -> plt.Figure:
+    t = a["time"]
     fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     axes[0].plot(t, a["base_position"][:, 2], label="base height")
     axes[0].axhline(nominal_height, color="k", ls="--", lw=1, label="nominal")
@@ -57,9 +71,11 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].set_title(f"{title}: height and orientation")
-    paths.append(out_dir / "height_orientation.png")
-    save_figure(fig, paths[-1])
+    return fig
 
+
+def forces_contacts_figure(a: dict[str, np.ndarray], title: str) -> plt.Figure:
+    t = a["time"]
     fig, axes = plt.subplots(5, 1, figsize=(9, 9), sharex=True,
                              gridspec_kw={"height_ratios": [1, 1, 1, 1, 0.8]})
     for leg, name in enumerate(LEG_NAMES):
@@ -74,37 +90,37 @@ def plot_episode(log: EpisodeLog, out_dir: Path, title: str, nominal_height: flo
                    extent=(t[0], t[-1], 3.5, -0.5))
     axes[4].set_yticks(range(4), LEG_NAMES)
     axes[4].set_xlabel("time [s] (black: stance)")
-    paths.append(out_dir / "forces_contacts.png")
-    save_figure(fig, paths[-1])
+    return fig
 
-    if nominal_frequency is not None:
-        fig, ax = plt.subplots(figsize=(9, 3))
-        ax.step(t, a["step_frequency"], where="post", label="step frequency")
-        ax.axhline(nominal_frequency, color="k", ls="--", lw=1, label="nominal")
-        if push is not None:
-            ax.axvspan(*push, color="tab:red", alpha=0.15, label="push")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("step frequency [Hz]")
-        ax.set_title(f"{title}: step-frequency adaptation")
+
+def step_frequency_figure(a: dict[str, np.ndarray], title: str, nominal_frequency: float,
+                          push: tuple[float, float] | None) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(9, 3))
+    ax.step(a["time"], a["step_frequency"], where="post", label="step frequency")
+    ax.axhline(nominal_frequency, color="k", ls="--", lw=1, label="nominal")
+    if push is not None:
+        ax.axvspan(*push, color="tab:red", alpha=0.15, label="push")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("step frequency [Hz]")
+    ax.set_title(f"{title}: step-frequency adaptation")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right")
+    return fig
+
+
+def disturbance_estimate_figure(a: dict[str, np.ndarray], title: str) -> plt.Figure:
+    t = a["time"]
+    fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+    labels = ("fx [N]", "fy [N]", "fz [N]", "tx [N m]", "ty [N m]", "tz [N m]")
+    for i, label in enumerate(labels):
+        ax = axes[i % 3, i // 3]
+        ax.plot(t, a["disturbance"][:, i], color="k", lw=1.5, label="applied")
+        ax.plot(t, a["wrench_estimate"][:, i], color="C3", lw=1, label="observer estimate")
+        ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right")
-        paths.append(out_dir / "step_frequency.png")
-        save_figure(fig, paths[-1])
-
-    if np.isfinite(a["wrench_estimate"]).any():
-        fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
-        labels = ("fx [N]", "fy [N]", "fz [N]", "tx [N m]", "ty [N m]", "tz [N m]")
-        for i, label in enumerate(labels):
-            ax = axes[i % 3, i // 3]
-            ax.plot(t, a["disturbance"][:, i], color="k", lw=1.5, label="applied")
-            ax.plot(t, a["wrench_estimate"][:, i], color="C3", lw=1, label="observer estimate")
-            ax.set_ylabel(label)
-            ax.grid(alpha=0.3)
-        axes[0, 0].legend(loc="upper left")
-        for ax in axes[-1]:
-            ax.set_xlabel("time [s]")
-        fig.suptitle(f"{title}: external wrench on the base (world) and its estimate")
-        fig.tight_layout()
-        paths.append(out_dir / "disturbance_estimate.png")
-        save_figure(fig, paths[-1])
-    return paths
+    axes[0, 0].legend(loc="upper left")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"{title}: external wrench on the base (world) and its estimate")
+    fig.tight_layout()
+    return fig

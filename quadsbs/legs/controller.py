@@ -7,6 +7,8 @@ anything non-finite (a singular leg, a bad estimate), every leg holds the weight
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from quadsbs.legs.foothold import foothold_reference
@@ -16,6 +18,14 @@ from quadsbs.mpc.problem import safe_forces
 from quadsbs.robots.description import RobotModel
 from quadsbs.robots.kinematics import LegDynamics, LegKinematics
 from quadsbs.state import RobotState
+
+
+class LegCommand(NamedTuple):
+    """One tick's joint torques and how they were made."""
+
+    torques: np.ndarray  # (12,) clipped to the limits
+    fell_back: bool  # whether non-finite torques were replaced by stance torques of the safe force
+    compensation: np.ndarray  # (12,) the passive damping and friction compensation inside ``torques``
 
 
 class LegController:
@@ -54,8 +64,9 @@ class LegController:
 
     def torques(self, legs: LegDynamics, contact: np.ndarray, forces: np.ndarray, targets: np.ndarray,
                 swing_progress: np.ndarray, swing_duration: float,
-                joint_velocities: np.ndarray) -> tuple[np.ndarray, bool]:
-        """Joint torques (12,), clipped to the limits, and whether the fallback replaced them."""
+                joint_velocities: np.ndarray) -> LegCommand:
+        """Joint torques (12,), clipped to the limits, whether the fallback replaced them, and the
+        compensation in them."""
         robot, cfg = self.robot, self.robot.config
         torques = stance_torques(legs.jacobians, forces)  # (4, 3); swing legs replaced below
         swing = ~contact
@@ -69,15 +80,15 @@ class LegController:
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity), unless
         # robot.passive_joint_compensation is off.
         qd = joint_velocities
-        self._compensation = self.joint_damping * qd + self.joint_friction * np.tanh(qd / 0.05)
-        torques = torques.reshape(-1) + self._compensation
+        compensation = self.joint_damping * qd + self.joint_friction * np.tanh(qd / 0.05)
+        torques = torques.reshape(-1) + compensation
         fell_back = not np.isfinite(torques).all()
         if fell_back:
             self.fallbacks += 1
             torques = stance_torques(legs.jacobians, safe_forces(contact, robot.weight)).reshape(-1)
             torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
-            self._compensation = np.zeros(12)
-        return self._clip(torques), fell_back
+            compensation = np.zeros(12)
+        return LegCommand(self._clip(torques), fell_back, compensation)
 
     def hold(self, legs: LegDynamics, forces: np.ndarray) -> np.ndarray:
         """Joint torques (12,) that push ``forces`` (4, 3; zero on swing legs) through the Jacobians of ``legs``,
@@ -87,10 +98,11 @@ class LegController:
     def _clip(self, torques: np.ndarray) -> np.ndarray:
         return np.minimum(np.maximum(torques, -self.limits), self.limits)  # np.clip: slower at 500 Hz
 
-    def applied_forces(self, legs: LegDynamics, contact: np.ndarray, torques: np.ndarray) -> np.ndarray:
-        """(4, 3) the foot forces the stance legs' final (clipped) ``torques`` make, f = -J^-T (tau - tau_comp),
-        from the last :meth:`torques` call; zero on swing legs and on a singular leg."""
-        stance = (torques - self._compensation).reshape(4, 3)
+    @staticmethod
+    def applied_forces(legs: LegDynamics, contact: np.ndarray, command: LegCommand) -> np.ndarray:
+        """(4, 3) the foot forces the stance legs' final (clipped) torques of ``command`` make,
+        f = -J^-T (tau - tau_comp); zero on swing legs and on a singular leg."""
+        stance = (command.torques - command.compensation).reshape(4, 3)
         jt = legs.jacobians.transpose(0, 2, 1)
         ok = contact & (np.abs(np.linalg.det(jt)) > 1e-9)
         forces = np.zeros((4, 3))

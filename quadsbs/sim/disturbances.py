@@ -102,9 +102,6 @@ class Disturbance:
             self._starts = s.random_wrench_start + s.random_wrench_period * np.arange(count)
             self._ends = self._starts + s.random_wrench_hold
 
-    def random_interval(self, index: int) -> tuple[float, float]:
-        return float(self._starts[index]), float(self._ends[index])
-
     def wrench(self, time: float, base_quaternion: np.ndarray | None = None) -> np.ndarray:
         """(6,) world-frame force and torque on the base at ``time`` [s].
 

@@ -55,3 +55,13 @@ class VideoRecorder:
             self.writer.close()
         finally:
             self.tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> VideoRecorder:
+        return self
+
+    def __exit__(self, kind, error, traceback) -> None:
+        """The file on a finished episode, none on an exception."""
+        if kind is None:
+            self.close()
+        else:
+            self.discard()

@@ -111,6 +111,12 @@ class LiveViewer:
         for thread in self._threads:
             thread.join(timeout=5.0)
 
+    def __enter__(self) -> LiveViewer:
+        return self
+
+    def __exit__(self, kind, error, traceback) -> None:
+        self.close()
+
 
 def _add(scene: mujoco.MjvScene, kind: mujoco.mjtGeom, rgba: np.ndarray, size: float, start: np.ndarray,
          end: np.ndarray | None = None) -> None:
