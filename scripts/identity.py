@@ -27,7 +27,8 @@ def run_cases(duration: float) -> dict[str, np.ndarray]:
     arrays = {}
     for controller in CASES:
         # One torch thread: the automatic policy picks fewer on a busy machine, which changes reductions
-        overrides = [f"controller={controller}", "scenario=random_wrench_5", f"duration={duration}", "seed=3", "threads=1"]
+        overrides = [f"controller={controller}", "scenario=random_wrench_5", f"duration={duration}", "seed=3",
+                     "threads=1"]
         if controller != "convex_mpc":
             overrides.append("controller.solve.compile=false")
         cfg = load_config(overrides)
