@@ -12,9 +12,10 @@ from __future__ import annotations
 import dataclasses
 import logging
 import re
+import sys
 import typing
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Any
@@ -206,6 +207,12 @@ def upgrade_override(override: str) -> str:
                   DeprecationWarning, stacklevel=2)
     logging.getLogger("quadsbs").warning("controller.%s is deprecated: use controller.%s", key, new)
     return f"{match['prefix']}{new}{rest}"
+
+
+def run_with_upgraded_keys(app: Callable[[], None]) -> None:
+    """Run the Hydra ``app`` with the renamed controller keys of the command line written as the new ones."""
+    sys.argv[1:] = [upgrade_override(argument) for argument in sys.argv[1:]]
+    app()
 
 
 def _upgrade_setting(key: str, value: Any) -> str:

@@ -37,8 +37,8 @@ from quadsbs.config import (
     has_setting,
     load_config,
     register_configs,
+    run_with_upgraded_keys,
     to_config,
-    upgrade_override,
 )
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.experiments.episode import episode_file, run_episode
@@ -387,9 +387,8 @@ def hydra_main(dict_cfg: DictConfig) -> None:
 
 
 def main() -> None:
-    """The command (``python -m``, the console script): renamed controller keys upgraded, then Hydra."""
-    sys.argv[1:] = [upgrade_override(argument) for argument in sys.argv[1:]]
-    hydra_main()
+    """The command (``python -m``, the console script)."""
+    run_with_upgraded_keys(hydra_main)
 
 
 if __name__ == "__main__":

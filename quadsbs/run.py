@@ -18,7 +18,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from quadsbs.config import register_configs, to_config, upgrade_override
+from quadsbs.config import register_configs, run_with_upgraded_keys, to_config
 from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.experiments.plots import plot_episode
@@ -90,9 +90,8 @@ def hydra_main(dict_cfg: DictConfig) -> None:
 
 
 def main() -> None:
-    """The command (``python -m``, the console script): renamed controller keys upgraded, then Hydra."""
-    sys.argv[1:] = [upgrade_override(argument) for argument in sys.argv[1:]]
-    hydra_main()
+    """The command (``python -m``, the console script)."""
+    run_with_upgraded_keys(hydra_main)
 
 
 if __name__ == "__main__":
