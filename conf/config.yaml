@@ -6,6 +6,7 @@ defaults:
   - gait: trot
   - controller: convex_mpc
   - scenario: flat
+  - terrain: flat
 
 duration: 10.0
 seed: 0

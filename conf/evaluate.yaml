@@ -9,6 +9,7 @@ defaults:
   - gait: trot
   - /schema/evaluation/any_controller@controller
   - scenario: random_wrench_20
+  - terrain: flat
 
 duration: 10.0
 seed: 0

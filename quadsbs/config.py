@@ -25,10 +25,12 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from quadsbs.gait import GaitConfig
+from quadsbs.legs.terrain import TerrainEstimateConfig
 from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.registry import CONTROLLERS, controller_entry
 from quadsbs.robots.config import RobotConfig
 from quadsbs.sim.disturbances import ScenarioConfig
+from quadsbs.sim.terrain import TerrainConfig
 from quadsbs.state import VelocityCommand
 from quadsbs.validation import ConfigError, finite, require
 
@@ -42,6 +44,8 @@ class Config:
     gait: GaitConfig = MISSING
     controller: Any = MISSING  # the chosen controller's PredictiveConfig subclass
     scenario: ScenarioConfig = MISSING
+    terrain: TerrainConfig = MISSING
+    terrain_estimate: TerrainEstimateConfig = field(default_factory=TerrainEstimateConfig)
     command: VelocityCommand = field(default_factory=VelocityCommand)
     duration: float = 10.0  # simulated time [s]
     seed: int = 0
@@ -219,7 +223,7 @@ def _upgrade_setting(key: str, value: Any) -> str:
     return upgrade_override(f"{key}={value}" if isinstance(value, bool) else key).partition("=")[0]
 
 
-GROUPS = ("robot", "gait", "controller", "scenario")
+GROUPS = ("robot", "gait", "controller", "scenario", "terrain")
 
 
 def load_config(overrides: list[str] | None = None, settings: Mapping[str, Any] | None = None) -> Config:

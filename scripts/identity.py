@@ -18,7 +18,7 @@ CASES = ("convex_mpc", "mppi", "naive_adaptive", "naive_adaptive_gn_observer")
 _CLOCK = ("time", "wall", "real_time", "mpc_time", "compiled", "warm_up", "overrun")  # machine-dependent
 
 
-def run_cases(duration: float) -> dict[str, np.ndarray]:
+def run_cases(duration: float, extra: list[str]) -> dict[str, np.ndarray]:
     from quadsbs.config import load_config
     from quadsbs.experiments.episode import run_episode
     from quadsbs.experiments.metrics import episode_metrics
@@ -28,7 +28,7 @@ def run_cases(duration: float) -> dict[str, np.ndarray]:
     for controller in CASES:
         # One torch thread: the automatic policy picks fewer on a busy machine, which changes reductions
         overrides = [f"controller={controller}", "scenario=random_wrench_5", f"duration={duration}", "seed=3",
-                     "threads=1"]
+                     "threads=1", *extra]
         if controller != "convex_mpc":
             overrides.append("controller.solve.compile=false")
         cfg = load_config(overrides)
@@ -59,17 +59,20 @@ def main() -> None:
     parser.add_argument("mode", choices=("record", "compare"))
     parser.add_argument("path", type=Path)
     parser.add_argument("--duration", type=float, default=2.0)
+    parser.add_argument("overrides", nargs="*", help="more overrides for every case (a new feature switched off)")
     args = parser.parse_args()
-    arrays = run_cases(args.duration)
+    arrays = run_cases(args.duration, args.overrides)
     if args.mode == "record":
         np.savez(args.path, **arrays)
         print(f"wrote {len(arrays)} arrays to {args.path}")
         return
     reference = np.load(args.path, allow_pickle=True)
-    differ = [name for name in sorted(set(reference.files) | set(arrays))
-              if name not in reference.files or name not in arrays
+    differ = [name for name in reference.files
+              if name not in arrays
               or not np.array_equal(reference[name], arrays[name], equal_nan=reference[name].dtype.kind in "fc")]
-    print(f"{len(arrays)} arrays, {len(differ)} differ" + "".join(f"\n  {name}" for name in differ))
+    added = sorted(set(arrays) - set(reference.files))
+    print(f"{len(reference.files)} arrays, {len(differ)} differ" + "".join(f"\n  {name}" for name in differ)
+          + (f"\n{len(added)} new: {', '.join(added)}" if added else ""))
     sys.exit(1 if differ else 0)
 
 

@@ -44,6 +44,7 @@ def soak(controller: str, minutes: float, samples: int, threads: int) -> dict:
     from quadsbs.config import load_config
     from quadsbs.control.locomotion import LocomotionController
     from quadsbs.robots.description import load_robot
+    from quadsbs.sim.terrain import Terrain
     from quadsbs.sim.world import World
 
     torch.set_num_threads(threads)
@@ -51,7 +52,7 @@ def soak(controller: str, minutes: float, samples: int, threads: int) -> dict:
     sampling = hasattr(load_config(overrides).controller, "num_samples")
     cfg = load_config(overrides + [f"controller.num_samples={samples}"] if sampling else overrides)
     robot = load_robot(cfg.robot)
-    world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction)
+    world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction, terrain=Terrain(cfg.terrain, cfg.seed))
     locomotion = LocomotionController.from_config(cfg, robot)
     locomotion.warm_up(world.state(), cfg.command)
     steps = int(round(cfg.duration / cfg.sim_dt))

@@ -36,6 +36,7 @@ from quadsbs.control.scheduling import SolveScheduler
 from quadsbs.gait import GaitConfig, GaitSchedule
 from quadsbs.geometry import euler_zyx
 from quadsbs.legs.controller import LegController
+from quadsbs.legs.terrain import FLAT, TerrainEstimateConfig, TerrainEstimator
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
@@ -79,13 +80,18 @@ RESYNC_GAP = 10
 
 class LocomotionController:
     def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, torque_period: float = 0.002,
-                 threads: ThreadPolicy | None = None):
+                 threads: ThreadPolicy | None = None, terrain: TerrainEstimateConfig | None = None):
         """``mpc.cfg`` sets the horizon, the MPC rate, the latency and the disturbance observer;
         ``torque_period`` is how often :meth:`compute_torques` is called [s]; ``threads`` sets torch's
-        threads before each solve (default: torch's count now, fixed)."""
+        threads before each solve (default: torch's count now, fixed); ``terrain`` the blind ground
+        estimate (default: on)."""
+        terrain = terrain or TerrainEstimateConfig()
         self.robot, self.gait_config, self.mpc = robot, gait, mpc
         self.threads = threads or ThreadPolicy(torch.get_num_threads())
-        self.reference = VelocityReference(robot.nominal_height + robot.com_offset[2])
+        self.terrain = TerrainEstimator(terrain) if terrain.enabled else None
+        # The CoM's height above the ground estimate (the feet's centres, a foot radius up), or above z = 0.
+        height = robot.nominal_height + robot.com_offset[2] - (robot.foot_radius if terrain.enabled else 0.0)
+        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll)
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.solve.frequency, mpc.cfg.solve.latency_seconds, torque_period)
         self.legs = LegController(robot)
         self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
@@ -129,7 +135,8 @@ class LocomotionController:
         gait = cfg.gait
         if c.step_frequency_adaptation is not None:  # start at the nominal rate the sampler regularises towards
             gait = dataclasses.replace(gait, step_frequency=c.step_frequency_adaptation.nominal)
-        return cls(robot, gait, mpc, torque_period=cfg.sim_dt, threads=ThreadPolicy(cfg.threads))
+        return cls(robot, gait, mpc, torque_period=cfg.sim_dt, threads=ThreadPolicy(cfg.threads),
+                   terrain=cfg.terrain_estimate)
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode: gait, filters, warm starts and counters; ``seed`` reseeds a sampling MPC."""
@@ -138,6 +145,8 @@ class LocomotionController:
         # Until the first solve lands (with a latency model), stand on the weight shared over four legs.
         self.scheduler.reset(safe_forces(np.ones(4, dtype=bool), self.robot.weight))
         self.reference.reset()
+        if self.terrain is not None:
+            self.terrain.reset()
         self.legs.reset()
         self._dynamics: LegDynamics | None = None  # the legs' at the last good sample
         self.rejected_samples = self.time_resyncs = 0
@@ -188,10 +197,12 @@ class LocomotionController:
         dynamics = self.legs.observe(state, contact)
         euler = euler_zyx(state.base_quaternion)
         body = rigid_body_state(state, euler, self.robot.com_offset)
-        reference = self.reference.update(command, body, state.base_linear_velocity, elapsed)
+        ground = None if self.terrain is None else self.terrain.update(dynamics.foot_positions, contact,
+                                                                        state.base_position[:2], elapsed)
+        reference = self.reference.update(command, body, state.base_linear_velocity, elapsed, ground or FLAT)
         wrench = None if self.observer is None else self.observer.update(body, elapsed).copy()
         targets = self.legs.footholds(state.base_position, euler[2], gait.stance_duration, reference.velocity,
-                                      self.reference.average_velocity)
+                                      self.reference.average_velocity, ground)
         solution = None
         if self.scheduler.due(time):
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.

@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from quadsbs.geometry import rotation_from_quaternion, skew
+from quadsbs.legs.terrain import FLAT, GroundPlane
 from quadsbs.mpc.problem import Reference, RigidBodyState
 from quadsbs.state import RobotState, VelocityCommand
 
@@ -32,8 +33,10 @@ class VelocityReference:
     """The desired pose integrated from the command, and a moving average of the measured base velocity
     (the foothold's capture term reacts to pushes through it, not to the oscillation within a step)."""
 
-    def __init__(self, height: float, velocity_filter_time: float = 0.25, max_pose_lag: float = 0.1):
-        self.height = height  # desired CoM height [m]
+    def __init__(self, height: float, velocity_filter_time: float = 0.25, max_pose_lag: float = 0.1,
+                 follow_roll: bool = False):
+        self.height = height  # desired CoM height above the ground plane [m]
+        self.follow_roll = follow_roll  # the trunk's reference roll follows the ground's (pitch always does)
         self.velocity_filter_time = velocity_filter_time  # [s]
         self.max_pose_lag = max_pose_lag  # [m] and [rad]
         self.reset()
@@ -43,15 +46,17 @@ class VelocityReference:
         self._desired_yaw = 0.0
         self.average_velocity: np.ndarray | None = None  # (3,) world
 
-    def update(self, command: VelocityCommand, body: RigidBodyState, velocity: np.ndarray,
-               elapsed: float) -> Reference:
-        """Advance by ``elapsed`` seconds; ``velocity`` is the measured base velocity (world).
+    def update(self, command: VelocityCommand, body: RigidBodyState, velocity: np.ndarray, elapsed: float,
+               ground: GroundPlane = FLAT) -> Reference:
+        """Advance by ``elapsed`` seconds; ``velocity`` is the measured base velocity (world); ``ground`` the
+        plane the height is measured from, whose slope the reference climbs along and tilts with.
 
         The pose-lag bound keeps a push from turning into a position error the robot would chase back.
         """
         yaw = float(body.euler[2])
         c, s = math.cos(yaw), math.sin(yaw)
         reference_velocity = np.array([c * command.vx - s * command.vy, s * command.vx + c * command.vy, 0.0])
+        reference_velocity[2] = reference_velocity[:2] @ ground.slope  # along the ground
         if self._desired_position is None:
             self._desired_position, self._desired_yaw = body.position[:2].copy(), yaw
         lag = self.max_pose_lag
@@ -63,5 +68,7 @@ class VelocityReference:
             self.average_velocity = velocity.copy()
         else:
             self.average_velocity += min(elapsed / self.velocity_filter_time, 1.0) * (velocity - self.average_velocity)
+        roll, pitch = ground.tilt(yaw)
         return Reference(position=self._desired_position.copy(), velocity=reference_velocity, yaw=self._desired_yaw,
-                         yaw_rate=command.yaw_rate, height=self.height)
+                         yaw_rate=command.yaw_rate, height=float(ground.at(body.position[:2])) + self.height,
+                         roll=roll if self.follow_roll else 0.0, pitch=pitch)

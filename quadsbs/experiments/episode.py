@@ -14,6 +14,7 @@ from quadsbs.control.locomotion import ControlCounts, LocomotionController
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.sim.disturbances import Disturbance
+from quadsbs.sim.terrain import Terrain
 from quadsbs.sim.world import World
 
 
@@ -40,6 +41,7 @@ class EpisodeLog:
         "step_frequency": ((), float),
         "disturbance": ((6,), float),  # external wrench on the base, world
         "wrench_estimate": ((6,), float),  # the observer's (NaN without one)
+        "ground": ((3,), float),  # the local ground under the trunk: height, roll, pitch (World.local_ground)
     }
 
     def __init__(self, capacity: int):
@@ -102,7 +104,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
 
     robot = robot or load_robot(cfg.robot)
     world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction,
-                  termination=cfg.scenario.termination)
+                  termination=cfg.scenario.termination, terrain=Terrain(cfg.terrain, cfg.seed))
     if controller is None:
         controller = LocomotionController.from_config(cfg, robot)
     else:
@@ -137,7 +139,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             world.wrench = disturbance.wrench(t, state.base_quaternion)
             info = controller.last
             if info.mpc is not None:
-                _record(log, t, state, command, info, world.wrench)
+                _record(log, t, state, command, info, world)
                 if progress is not None and len(log) % 100 == 0:
                     progress(t)
             world.step(torques)
@@ -155,7 +157,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                          viewer_frames=0 if live is None else live.frames)
 
 
-def _record(log: EpisodeLog, t: float, state, command, info, wrench: np.ndarray) -> None:
+def _record(log: EpisodeLog, t: float, state, command, info, world: World) -> None:
     """One row of the episode log at an MPC solve: base motion in the yaw-aligned frame, forces, timing."""
     yaw = euler_zyx(state.base_quaternion)
     c, s = np.cos(yaw[2]), np.sin(yaw[2])
@@ -166,5 +168,6 @@ def _record(log: EpisodeLog, t: float, state, command, info, wrench: np.ndarray)
                vertical_velocity=v[2], angular_velocity=state.base_angular_velocity, euler=yaw,
                command=(command.vx, command.vy, command.yaw_rate), contact=info.contact,
                forces=info.forces, mpc_time=info.mpc.solve_time, mpc_iterations=info.mpc.iterations,
-               step_frequency=info.step_frequency, disturbance=wrench,
-               wrench_estimate=_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate)
+               step_frequency=info.step_frequency, disturbance=world.wrench,
+               wrench_estimate=_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate,
+               ground=world.local_ground(np.concatenate([state.base_position, state.base_quaternion])))

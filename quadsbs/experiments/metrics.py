@@ -49,15 +49,18 @@ def step_frequency_summary(time: np.ndarray, frequency: np.ndarray, nominal: flo
 
 
 def tracking_cost(log: dict[str, np.ndarray], nominal_height: float) -> np.ndarray:
-    """(ticks,) e^T Q e per MPC tick, e = (z - nominal height, v - commanded v (vx, vy yaw frame; vz),
-    roll, pitch, body angular rate - (0, 0, commanded yaw rate)), Q = ``TRACKING_WEIGHTS``."""
+    """(ticks,) e^T Q e per MPC tick, e = (height above the local ground - nominal height, v - commanded v
+    (vx, vy yaw frame; vz), roll and pitch to the local ground, body angular rate - (0, 0, commanded yaw
+    rate)), Q = ``TRACKING_WEIGHTS``."""
     if len(log["time"]) == 0:
         return np.zeros(0)
-    command = log["command"]
+    command, ground = log["command"], log["ground"]
+    # How fast the ground under the trunk rises: the vertical velocity the robot should have.
+    rising = np.gradient(ground[:, 0], log["time"]) if len(ground) > 1 else np.zeros(len(ground))
     error = np.column_stack([
-        log["base_position"][:, 2] - nominal_height,
-        log["base_velocity_yaw"][:, :2] - command[:, :2], log["vertical_velocity"],
-        log["euler"][:, :2],
+        log["base_position"][:, 2] - log["ground"][:, 0] - nominal_height,
+        log["base_velocity_yaw"][:, :2] - command[:, :2], log["vertical_velocity"] - rising,
+        log["euler"][:, :2] - ground[:, 1:],
         log["angular_velocity"] - np.column_stack([np.zeros((len(command), 2)), command[:, 2]]),
     ])
     return (error**2) @ TRACKING_WEIGHTS
@@ -98,7 +101,8 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "mean_abs_vx_error": float(error[:, 0].mean()),
         "mean_abs_vy_error": float(error[:, 1].mean()),
         "mean_abs_yaw_rate_error": float(error[:, 2].mean()),
-        "mean_base_height": float(positions[:, 2].mean()) if len(positions) else None,
+        # above the local ground (World.local_ground)
+        "mean_base_height": float((positions[:, 2] - a["ground"][:, 0]).mean()) if len(positions) else None,
         "nominal_height": nominal_height,
         "base_drift": float(np.linalg.norm(positions[-1, :2] - positions[0, :2])) if len(positions) else None,
         "mpc_time_ms": _distribution_ms(a["mpc_time"]),

@@ -13,6 +13,7 @@ import numpy as np
 
 from quadsbs.legs.foothold import foothold_reference
 from quadsbs.legs.swing import swing_reference
+from quadsbs.legs.terrain import GroundPlane
 from quadsbs.legs.torques import stance_torques, swing_torques
 from quadsbs.mpc.problem import safe_forces
 from quadsbs.robots.description import RobotModel
@@ -55,12 +56,18 @@ class LegController:
         return legs
 
     def footholds(self, base_position: np.ndarray, yaw: float, stance_duration: float,
-                  velocity_reference: np.ndarray, average_velocity: np.ndarray) -> np.ndarray:
-        """(4, 3) touch-down targets (the paper's eq. 4); z: where the leg lifted off."""
+                  velocity_reference: np.ndarray, average_velocity: np.ndarray,
+                  ground: GroundPlane | None = None) -> np.ndarray:
+        """(4, 3) touch-down targets (the paper's eq. 4); z: on the estimated ``ground`` plane (of the feet's
+        centres), or without one where the leg lifted off. The capture term's height is the base's above
+        the ground."""
+        height = base_position[2] if ground is None else (
+            base_position[2] - float(ground.at(base_position)) + self.robot.foot_radius)
         xy = foothold_reference(base_position, yaw, self.robot.nominal_foot_positions[:, :2], stance_duration,
-                                velocity_reference[:2], average_velocity[:2], base_position[2],
+                                velocity_reference[:2], average_velocity[:2], height,
                                 self.robot.config.capture_offset_max)
-        return np.concatenate([xy, self.lift_off[:, 2:]], axis=1)
+        z = self.lift_off[:, 2:] if ground is None else ground.at(xy)[:, None]
+        return np.concatenate([xy, z], axis=1)
 
     def torques(self, legs: LegDynamics, contact: np.ndarray, forces: np.ndarray, targets: np.ndarray,
                 swing_progress: np.ndarray, swing_duration: float,

@@ -40,7 +40,9 @@ class Reference:
     velocity: np.ndarray  # (3,) desired CoM velocity, world [m/s]
     yaw: float  # desired yaw now [rad]
     yaw_rate: float  # [rad/s]
-    height: float  # desired CoM height [m]
+    height: float  # desired CoM height now [m] (it changes at ``velocity[2]``)
+    roll: float = 0.0  # desired roll and pitch [rad]: the ground's, on a slope
+    pitch: float = 0.0
 
 
 def reference_states(reference: Reference, horizon: int, dt: float) -> np.ndarray:
@@ -52,8 +54,9 @@ def reference_states(reference: Reference, horizon: int, dt: float) -> np.ndarra
     t = dt * np.arange(1, horizon + 1)
     states = np.zeros((horizon, 12))
     states[:, 0:2] = reference.position + t[:, None] * reference.velocity[:2]
-    states[:, 2] = reference.height
+    states[:, 2] = reference.height + t * reference.velocity[2]
     states[:, 3:6] = reference.velocity
+    states[:, 6:8] = reference.roll, reference.pitch
     states[:, 8] = reference.yaw + t * reference.yaw_rate
     states[:, 11] = reference.yaw_rate
     return states

@@ -56,6 +56,7 @@ class RobotModel:
     joint_friction: np.ndarray  # (12,) passive dry friction (MuJoCo frictionloss) of the model's joints [N m]
     nominal_height: float
     step_height: float
+    foot_radius: float  # [m] of the feet's collision spheres: their frames' height above the ground they stand on
 
     def inertia(self, model: str) -> np.ndarray:
         """The rigid-body inertia the controllers use: ``"composite"`` or ``"lumped"``."""
@@ -195,6 +196,7 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
     hips = np.array([data.oMi[pin_model.getJointId(cfg.joints[3 * leg])].translation for leg in range(4)])
     feet = np.array([data.oMf[pin_model.getFrameId(name)].translation for name in cfg.feet])
     dofs = [mj_model.jnt_dofadr[mj_model.joint(j).id] for j in cfg.joints]
+    foot_geoms = np.isin(mj_model.geom_bodyid, [mj_model.body(name).id for name in cfg.feet])
     return RobotModel(
         name=cfg.name, config=cfg, path=path, pin_model=pin_model,
         mass=float(data.Ig.mass), composite_inertia=np.array(data.Ig.inertia),
@@ -204,4 +206,5 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         joint_friction=mj_model.dof_frictionloss[dofs].copy(),
         nominal_height=cfg.nominal_height,
         step_height=cfg.step_height if cfg.step_height is not None else 0.2 * cfg.nominal_height,
+        foot_radius=float(mj_model.geom_rbound[foot_geoms].max()),
     )

@@ -1,0 +1,3 @@
+# Flat ground at z = 0.
+name: flat
+kind: flat

@@ -1,0 +1,6 @@
+# Stepping stones from 1 m ahead: side terrain.size, terrain.gap between them, over a pit terrain.depth deep.
+name: stones
+kind: stones
+size: 0.2
+gap: 0.1
+depth: 0.3

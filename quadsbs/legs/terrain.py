@@ -1,0 +1,88 @@
+"""Blind terrain estimate: the ground as a plane through where the feet last stood.
+
+Each foot's position is remembered while it is in stance; the plane z = h + s_x (x - x_0) + s_y (y - y_0)
+is fitted through the four remembered feet by least squares and first-order filtered, its height taken
+at the trunk (x_0, y_0). Like the paper's code (Quadruped-PyMPC's terrain estimator: pitch from the
+feet, height from the mean foot height), but with both slopes and the height from one fit. The plane is
+the feet's centres, a foot radius above the ground; what the controller needs from it is relative (the
+reference height above it, footholds on it), so the offset cancels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadsbs.validation import finite, require
+
+
+@dataclass
+class TerrainEstimateConfig:
+    """``terrain_estimate``: the blind ground estimate of the locomotion controller."""
+
+    enabled: bool = True
+    time_constant: float = 0.1  # [s] of the first-order filter on the fitted plane
+    follow_roll: bool = False  # tilt the trunk's reference with the ground's roll too (pitch always)
+
+    def __post_init__(self) -> None:
+        require(finite(self.time_constant) and self.time_constant > 0, "terrain_estimate.time_constant",
+                "must be positive and finite", self.time_constant)
+
+
+@dataclass(frozen=True)
+class GroundPlane:
+    """z = height + slope[0] (x - origin[0]) + slope[1] (y - origin[1]), world frame [m]."""
+
+    origin: np.ndarray  # (2,) where ``height`` is taken
+    height: float
+    slope: np.ndarray  # (2,) dz/dx, dz/dy
+
+    def at(self, xy: np.ndarray) -> np.ndarray:
+        """Heights of the plane at points (..., 2)."""
+        return self.height + (np.asarray(xy)[..., :2] - self.origin) @ self.slope
+
+    def tilt(self, yaw: float) -> tuple[float, float]:
+        """(roll, pitch) [rad] of a trunk lying on the plane with heading ``yaw`` (ZYX Euler angles)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        along, across = c * self.slope[0] + s * self.slope[1], -s * self.slope[0] + c * self.slope[1]
+        return math.atan(across), -math.atan(along)
+
+
+FLAT = GroundPlane(np.zeros(2), 0.0, np.zeros(2))
+
+
+class TerrainEstimator:
+    def __init__(self, cfg: TerrainEstimateConfig):
+        self.cfg = cfg
+        self.reset()
+
+    def reset(self) -> None:
+        self._feet: np.ndarray | None = None  # (4, 3) each foot's last stance position
+        self.plane: GroundPlane | None = None
+
+    def update(self, foot_positions: np.ndarray, contact: np.ndarray, base_xy: np.ndarray,
+               elapsed: float) -> GroundPlane:
+        """Take the feet (4, 3, world) and which are in stance; returns the filtered plane at ``base_xy``."""
+        if self._feet is None:
+            self._feet = foot_positions.copy()
+        np.copyto(self._feet, foot_positions, where=contact[:, None])
+        fitted = _fit(self._feet, base_xy)
+        if self.plane is None:
+            self.plane = fitted
+        else:
+            gain = min(elapsed / self.cfg.time_constant, 1.0)
+            previous = float(self.plane.at(base_xy))
+            self.plane = GroundPlane(base_xy.copy(), previous + gain * (fitted.height - previous),
+                                     self.plane.slope + gain * (fitted.slope - self.plane.slope))
+        return self.plane
+
+
+def _fit(feet: np.ndarray, origin: np.ndarray) -> GroundPlane:
+    """The least-squares plane through the feet (4, 3), or their mean height if they lie on a line."""
+    design = np.column_stack([np.ones(len(feet)), feet[:, :2] - origin])
+    if np.linalg.matrix_rank(design) < 3:
+        return GroundPlane(origin.copy(), float(feet[:, 2].mean()), np.zeros(2))
+    height, sx, sy = np.linalg.lstsq(design, feet[:, 2], rcond=None)[0]
+    return GroundPlane(origin.copy(), float(height), np.array([sx, sy]))

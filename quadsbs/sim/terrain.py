@@ -1,0 +1,256 @@
+"""Terrains for the MuJoCo plant (the ``terrain`` config group): flat, slope, stairs, blocks, stepping stones
+and rough ground, built into the model with ``mujoco.MjSpec`` (boxes and a heightfield).
+
+Each terrain starts ``start`` metres ahead of the robot's start (x = 0, facing +x) after a flat run-up at
+z = 0, and is drawn from the episode's seed, so every controller of an evaluation meets the same ground.
+:meth:`Terrain.height` is the ground's height under a point, computed from the same description MuJoCo
+gets (a test checks it against MuJoCo's ray casts); the plant's termination rules measure height and tilt
+against it, not against z = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+import mujoco
+import numpy as np
+from scipy.ndimage import gaussian_filter
+
+from quadsbs.validation import finite, require
+
+_STREAM = 0x7E44  # the terrain's random stream beside the disturbances' (same seed)
+_FAR = 20.0  # [m] how far the run-up and the landing reach
+_THICKNESS = 1.0  # [m] of the boxes under every walking surface
+_CELL = 0.04  # [m] heightfield resolution of rough ground
+_COLOR = (0.55, 0.5, 0.42, 1.0)
+
+
+class TerrainKind(StrEnum):
+    flat = "flat"
+    slope = "slope"  # a ramp of ``angle`` deg (negative: down), or across the path with ``across``
+    stairs = "stairs"  # ``steps`` steps of ``rise`` (negative: down) and ``tread``
+    blocks = "blocks"  # random boxes of side ``size`` and heights in [0, ``height``]
+    stones = "stones"  # square stones of side ``size`` with ``gap`` between them over a pit ``depth`` deep
+    rough = "rough"  # smooth noise of ``amplitude`` and ``wavelength``
+
+
+@dataclass
+class TerrainConfig:
+    """``terrain``: the ground of an episode. Every size in metres, the angle in degrees."""
+
+    name: str = "flat"
+    kind: TerrainKind = TerrainKind.flat
+    start: float = 1.0  # where the terrain begins ahead of the robot (flat run-up before)
+    length: float = 6.0  # along the path (x)
+    width: float = 3.0  # across the path (y), centred on it
+    angle: float = 0.0  # slope: up positive, down negative
+    across: bool = False  # slope: the fall line across the path (y) instead of along it, over the whole ground
+    rise: float = 0.08  # stairs: per step, negative down
+    tread: float = 0.25  # stairs
+    steps: int = 8  # stairs
+    height: float = 0.04  # blocks: the highest block
+    size: float = 0.3  # blocks, stones: side of a block or stone
+    gap: float = 0.1  # stones: between two stones
+    depth: float = 0.3  # stones: of the pit between them
+    amplitude: float = 0.03  # rough: the noise's largest height
+    wavelength: float = 0.5  # rough: the noise's smoothing length
+
+    def __post_init__(self) -> None:
+        for key in ("length", "width", "tread", "size", "depth", "wavelength"):
+            value = getattr(self, key)
+            require(finite(value) and value > 0, f"terrain.{key}", "must be positive and finite", value)
+        for key in ("start", "height", "gap", "amplitude"):
+            value = getattr(self, key)
+            require(finite(value) and value >= 0, f"terrain.{key}", "must be non-negative and finite", value)
+        require(finite(self.angle) and abs(self.angle) < 45.0, "terrain.angle", "must be within (-45, 45) deg",
+                self.angle)
+        require(finite(self.rise) and abs(self.rise) < 0.5, "terrain.rise", "must be within (-0.5, 0.5) m", self.rise)
+        require(self.steps >= 1, "terrain.steps", "must be a positive integer", self.steps)
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box or, with ``roll`` or ``pitch``, one tilted about x or y: its top face is the
+    walking surface."""
+
+    center: tuple[float, float, float]
+    half: tuple[float, float, float]
+    euler: tuple[float, float] = (0.0, 0.0)  # roll, pitch [rad], at most one of them non-zero
+
+
+class Terrain:
+    """The ground of ``cfg`` for ``seed``: the boxes and heightfield MuJoCo gets, and its height function."""
+
+    def __init__(self, cfg: TerrainConfig, seed: int = 0):
+        self.cfg = cfg
+        self.rng = np.random.default_rng([seed, _STREAM])
+        self.boxes: list[Box] = []
+        self.floor = 0.0  # the infinite plane's height (below every surface)
+        self._heights: np.ndarray | None = None  # rough: the grid (nx, ny) and its origin
+        self._origin = (0.0, 0.0)
+        getattr(self, f"_build_{cfg.kind.value}")()
+
+    # The builders fill ``boxes`` (or the heightfield) and set ``floor``.
+    def _build_flat(self) -> None:
+        pass
+
+    def _build_slope(self) -> None:
+        c, tilt = self.cfg, math.radians(self.cfg.angle)
+        if c.across:  # one plane through the origin, rising towards +y
+            self.boxes.append(_tilted(0.0, 0.0, 2 * _FAR, c.width, tilt, across=True))
+            self.floor = -abs(math.tan(tilt)) * c.width - 1.0
+            return
+        top = c.length * math.tan(tilt)
+        self._platform(-_FAR, c.start, 0.0)
+        self.boxes.append(_tilted(c.start, 0.0, c.length / math.cos(tilt), c.width, tilt))
+        self._platform(c.start + c.length, c.start + c.length + _FAR, top)
+        self.floor = min(0.0, top) - _THICKNESS
+
+    def _build_stairs(self) -> None:
+        c = self.cfg
+        self._platform(-_FAR, c.start, 0.0)
+        for i in range(1, c.steps + 1):
+            x0 = c.start + (i - 1) * c.tread
+            self._platform(x0, x0 + c.tread, i * c.rise)
+        end = c.start + c.steps * c.tread
+        self._platform(end, end + _FAR, c.steps * c.rise)
+        self.floor = min(0.0, c.steps * c.rise) - _THICKNESS
+
+    def _build_blocks(self) -> None:
+        c = self.cfg
+        for x0 in np.arange(c.start, c.start + c.length - 1e-9, c.size):
+            for y0 in np.arange(-c.width / 2, c.width / 2 - 1e-9, c.size):
+                top = float(self.rng.uniform(0.0, c.height))
+                if top > 1e-4:
+                    half = (c.size / 2, c.size / 2, top / 2)
+                    self.boxes.append(Box((x0 + c.size / 2, y0 + c.size / 2, top / 2), half))
+
+    def _build_stones(self) -> None:
+        c = self.cfg
+        pitch = c.size + c.gap
+        self._platform(-_FAR, c.start, 0.0)
+        count = max(1, int(math.floor((c.length + c.gap) / pitch)))
+        rows = max(1, int(math.floor((c.width + c.gap) / pitch)))
+        for i in range(count):
+            for j in range(rows):
+                x = c.start + c.gap + i * pitch + c.size / 2
+                y = -((rows - 1) * pitch) / 2 + j * pitch
+                self.boxes.append(Box((x, y, -c.depth / 2), (c.size / 2, c.size / 2, c.depth / 2)))
+        end = c.start + c.gap + count * pitch
+        self._platform(end, end + _FAR, 0.0)
+        self.floor = -c.depth
+
+    def _build_rough(self) -> None:
+        c = self.cfg
+        nx = int(math.ceil((c.start + c.length + 4.0) / _CELL)) + 1
+        ny = int(math.ceil((c.width) / _CELL)) + 1
+        noise = gaussian_filter(self.rng.standard_normal((nx, ny)), sigma=c.wavelength / _CELL / 2, mode="wrap")
+        noise *= c.amplitude / max(float(np.abs(noise).max()), 1e-12)
+        self._origin = (-2.0, -c.width / 2)
+        x = self._origin[0] + np.arange(nx) * _CELL
+        ramp = np.clip((x - c.start) / max(c.wavelength, _CELL), 0.0, 1.0)  # flat run-up, eased in
+        self._heights = noise * ramp[:, None]
+        self.floor = -c.amplitude - 1e-3
+
+    def _platform(self, x0: float, x1: float, top: float) -> None:
+        """A flat box from x0 to x1 across the terrain's width, its top at ``top``."""
+        half_width = self.cfg.width / 2
+        self.boxes.append(Box(((x0 + x1) / 2, 0.0, top - _THICKNESS / 2), ((x1 - x0) / 2, half_width, _THICKNESS / 2)))
+
+    def height(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """The ground's height [m] under world points (x, y) (arrays broadcast)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        z = np.full(x.shape, self.floor)
+        for box in self.boxes:
+            z = np.maximum(z, _box_top(box, x, y))
+        if self._heights is not None:
+            z = np.maximum(z, self._grid_height(x, y))
+        return z
+
+    def _grid_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Bilinear interpolation of the heightfield (MuJoCo's triangles agree to within the cell's curvature)."""
+        heights = self._heights
+        u = np.clip((x - self._origin[0]) / _CELL, 0.0, heights.shape[0] - 1.000001)
+        v = np.clip((y - self._origin[1]) / _CELL, 0.0, heights.shape[1] - 1.000001)
+        i, j = np.floor(u).astype(int), np.floor(v).astype(int)
+        fu, fv = u - i, v - j
+        return ((1 - fu) * (1 - fv) * heights[i, j] + fu * (1 - fv) * heights[i + 1, j]
+                + (1 - fu) * fv * heights[i, j + 1] + fu * fv * heights[i + 1, j + 1])
+
+    def add_to(self, spec: mujoco.MjSpec) -> list[str]:
+        """Add the ground to ``spec``; returns the names of its geoms (the plane first)."""
+        names = ["floor"]
+        floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                                        pos=[0, 0, self.floor])
+        _checker(spec, floor)
+        for i, box in enumerate(self.boxes):
+            roll, pitch = box.euler
+            quat = [math.cos((roll + pitch) / 2), math.sin(roll / 2), math.sin(pitch / 2), 0.0]  # one axis at a time
+            geom = spec.worldbody.add_geom(name=f"terrain_box_{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                                           pos=list(box.center), size=list(box.half), quat=quat, rgba=list(_COLOR))
+            names.append(geom.name)
+        if self._heights is not None:
+            low, high = float(self._heights.min()), float(self._heights.max())
+            span = max(high - low, 1e-6)
+            nx, ny = self._heights.shape
+            # MuJoCo's heightfield rows run along y and columns along x, elevation in [0, 1] times size[2].
+            spec.add_hfield(name="rough", size=[(nx - 1) * _CELL / 2, (ny - 1) * _CELL / 2, span, 0.5],
+                            nrow=ny, ncol=nx, userdata=((self._heights - low) / span).T.reshape(-1).tolist())
+            center = (self._origin[0] + (nx - 1) * _CELL / 2, self._origin[1] + (ny - 1) * _CELL / 2)
+            geom = spec.worldbody.add_geom(name="terrain_rough", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="rough",
+                                           pos=[center[0], center[1], low], rgba=list(_COLOR))
+            names.append(geom.name)
+        return names
+
+
+def _tilted(x0: float, y0: float, length: float, width: float, tilt: float, across: bool = False) -> Box:
+    """A ramp box whose top face starts on the line x = ``x0`` (or, ``across``, is centred on y = ``y0``) at
+    z = 0 and rises at ``tilt`` rad along +x (``across``: along +y), ``length`` long on its face."""
+    c, s = math.cos(tilt), math.sin(tilt)
+    if across:
+        top = np.array([0.0, y0, 0.0])
+        normal = np.array([0.0, -s, c])
+        return Box(tuple(top - normal * _THICKNESS / 2), (length / 2, width / (2 * c), _THICKNESS / 2), (tilt, 0.0))
+    top = np.array([x0 + length * c / 2, y0, length * s / 2])
+    normal = np.array([-s, 0.0, c])
+    return Box(tuple(top - normal * _THICKNESS / 2), (length / 2, width / 2, _THICKNESS / 2), (0.0, -tilt))
+
+
+def _box_top(box: Box, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Height of the box's top face over (x, y), -inf outside its footprint (yaw-free boxes, or tilted about
+    one horizontal axis)."""
+    roll, pitch = box.euler
+    (cx, cy, cz), (hx, hy, hz) = box.center, box.half
+    if roll == 0.0 and pitch == 0.0:
+        inside = (np.abs(x - cx) <= hx) & (np.abs(y - cy) <= hy)
+        return np.where(inside, cz + hz, -np.inf)
+    # The top face: centre + hz n, with n the box's z axis, spanning +-hx, +-hy along its x and y axes.
+    rotation = _rotation(roll, pitch)
+    n, ax, ay = rotation[:, 2], rotation[:, 0], rotation[:, 1]
+    top = np.array(box.center) + hz * n
+    # Solve (x, y) = top_xy + a ax_xy + b ay_xy for the face coordinates (a, b).
+    matrix = np.array([[ax[0], ay[0]], [ax[1], ay[1]]])
+    a, b = np.linalg.solve(matrix, np.stack([x - top[0], y - top[1]]).reshape(2, -1)).reshape(2, *x.shape)
+    z = top[2] + a * ax[2] + b * ay[2]
+    return np.where((np.abs(a) <= hx) & (np.abs(b) <= hy), z, -np.inf)
+
+
+def _rotation(roll: float, pitch: float) -> np.ndarray:
+    """R = R_y(pitch) R_x(roll) (one of them zero: the order does not matter)."""
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    return ry @ rx
+
+
+def _checker(spec: mujoco.MjSpec, floor) -> None:
+    """Looks only (videos): a checker floor and a light; no effect on the physics."""
+    spec.add_texture(name="floor_checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.35, 0.4, 0.45],
+                     rgb2=[0.25, 0.3, 0.35], width=256, height=256)
+    material = spec.add_material(name="floor_checker", texrepeat=[2, 2], texuniform=True)
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_checker"
+    floor.material = "floor_checker"
+    spec.worldbody.add_light(pos=[0, 0, 5], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])

@@ -1,0 +1,127 @@
+"""Terrains: the height function the termination rules use is the ground MuJoCo simulates, the robot
+starts standing on it, and the rules measure height and tilt against it."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from quadsbs.sim.terrain import Terrain, TerrainConfig, TerrainKind
+from quadsbs.sim.world import World
+from tests.conftest import _robot
+
+CASES = {
+    "slope_up": dict(kind=TerrainKind.slope, angle=15.0),
+    "slope_down": dict(kind=TerrainKind.slope, angle=-10.0),
+    "slope_across": dict(kind=TerrainKind.slope, angle=15.0, across=True),
+    "stairs_up": dict(kind=TerrainKind.stairs, rise=0.12, tread=0.25, steps=6),
+    "stairs_down": dict(kind=TerrainKind.stairs, rise=-0.12, tread=0.25, steps=6),
+    "blocks": dict(kind=TerrainKind.blocks, height=0.1, size=0.3),
+    "stones": dict(kind=TerrainKind.stones, size=0.2, gap=0.1, depth=0.3),
+    "rough": dict(kind=TerrainKind.rough, amplitude=0.05, wavelength=0.4),
+}
+
+
+def world_on(case: str, seed: int = 0) -> World:
+    return World(_robot("aliengo"), terrain=Terrain(TerrainConfig(name=case, **CASES[case]), seed))
+
+
+def ray_heights(world: World, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """MuJoCo's ground height under each point: a ray straight down from 3 m (static geoms only)."""
+    heights, geom = [], np.zeros(1, dtype=np.int32)
+    for px, py in zip(x, y, strict=True):
+        distance = mujoco.mj_ray(world.model, world.data, np.array([px, py, 3.0]), np.array([0.0, 0.0, -1.0]),
+                                 None, 1, world.base_body, geom)
+        heights.append(3.0 - distance)
+    return np.array(heights)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_height_function_is_the_ground_mujoco_simulates(case):
+    world = world_on(case)
+    rng = np.random.default_rng(1)
+    x, y = rng.uniform(0.8, 7.5, 300), rng.uniform(-1.3, 1.3, 300)
+    expected = world.terrain.height(x, y)
+    measured = ray_heights(world, x, y)
+    # Points within 2 mm of a vertical edge may land on either side; the heightfield's triangles depart
+    # from bilinear interpolation by the cell's curvature.
+    tolerance = 2e-3 if case == "rough" else 1e-6
+    close = np.abs(measured - expected) <= tolerance
+    assert close.mean() >= 0.98, f"{(~close).sum()} of 300 off: {measured[~close][:3]} vs {expected[~close][:3]}"
+
+
+@pytest.mark.parametrize("case", ["slope_across", "stairs_down", "rough"])
+def test_the_robot_starts_standing_on_the_ground(case):
+    world = world_on(case)
+    world.reset(x=4.0 if case == "stairs_down" else 0.0)  # the bottom of the stairs: 0.72 m down
+    feet = world.data.geom_xpos[world._is_foot_geom]
+    ground = world.terrain.height(feet[:, 0], feet[:, 1])
+    clearance = feet[:, 2] - world.model.geom_rbound[world._is_foot_geom] - ground
+    assert clearance.min() == pytest.approx(0.0, abs=1e-9)  # the lowest foot on its ground, none in it
+    for _ in range(10):
+        world.step(np.zeros(12))
+    assert world.foot_contacts().sum() >= 2 and world.termination() is None
+
+
+def test_height_and_tilt_are_measured_against_the_local_ground():
+    world = world_on("stairs_down")
+    world.reset(x=4.0)  # 0.72 m below z = 0: the base is below z = 0 and still stands
+    assert world.state().base_position[2] < 0.0 and world.termination() is None
+    ground, roll, pitch = world.local_ground(world.data.qpos[:7])
+    assert ground == pytest.approx(-0.72) and roll == pytest.approx(0.0) and pitch == pytest.approx(0.0)
+    world.data.qpos[2] = ground + 0.1  # 0.1 m above its ground: too low
+    assert "base height" in world.termination()
+
+    across = world_on("slope_across")
+    _, roll, pitch = across.local_ground(across.data.qpos[:7])
+    assert roll == pytest.approx(np.deg2rad(15.0), abs=1e-6) and pitch == pytest.approx(0.0, abs=1e-9)
+    up = world_on("slope_up")
+    up.reset(x=3.0)
+    _, roll, pitch = up.local_ground(up.data.qpos[:7])
+    assert pitch == pytest.approx(-np.deg2rad(15.0), abs=1e-6)  # nose up is negative pitch
+
+
+def test_the_same_seed_gives_the_same_ground_and_another_seed_another():
+    a, b, c = (Terrain(TerrainConfig(**CASES["blocks"]), seed) for seed in (3, 3, 4))
+    points = np.linspace(1.0, 6.0, 50)
+    assert np.array_equal(a.height(points, 0.1), b.height(points, 0.1))
+    assert not np.array_equal(a.height(points, 0.1), c.height(points, 0.1))
+
+
+def test_impossible_terrain_numbers_are_refused():
+    from quadsbs.validation import ConfigError
+
+    for bad in (dict(tread=0.0), dict(angle=60.0), dict(steps=0), dict(gap=-0.1)):
+        with pytest.raises(ConfigError, match=f"terrain.{next(iter(bad))}"):
+            TerrainConfig(**bad)
+
+
+def test_the_ground_estimate_is_the_plane_through_the_stance_feet():
+    from quadsbs.legs.terrain import TerrainEstimateConfig, TerrainEstimator
+
+    slope = np.array([np.tan(np.deg2rad(10.0)), -0.05])
+    feet = np.array([[0.3, 0.2, 0.0], [0.3, -0.2, 0.0], [-0.3, 0.2, 0.0], [-0.3, -0.2, 0.0]])
+    feet[:, 2] = 0.5 + feet[:, :2] @ slope
+    estimator = TerrainEstimator(TerrainEstimateConfig(time_constant=0.1))
+    plane = estimator.update(feet, np.ones(4, dtype=bool), np.zeros(2), 0.0)
+    assert plane.height == pytest.approx(0.5) and np.allclose(plane.slope, slope)
+    roll, pitch = plane.tilt(0.0)
+    assert pitch == pytest.approx(-np.deg2rad(10.0)) and roll == pytest.approx(np.arctan(-0.05))
+    lifted = feet + [0.0, 0.0, 0.3]  # swing feet do not move the estimate
+    assert estimator.update(lifted, np.zeros(4, dtype=bool), np.zeros(2), 0.01).height == pytest.approx(0.5)
+    higher = estimator.update(feet + [0.0, 0.0, 0.1], np.ones(4, dtype=bool), np.zeros(2), 0.05)
+    assert higher.height == pytest.approx(0.55)  # half a time constant: filtered
+
+
+@pytest.mark.parametrize("terrain", [["terrain=slope", "terrain.angle=10"], ["terrain=stairs", "terrain.rise=0.04"]])
+def test_the_blind_controller_climbs(config, terrain):
+    """With the ground estimate the convex MPC walks up a 10 deg ramp and 4 cm stairs (without it, it fell
+    on both: docs/results.md)."""
+    from quadsbs.experiments.episode import run_episode
+    from quadsbs.experiments.metrics import episode_metrics
+
+    cfg = config(*terrain, "duration=4")
+    result = run_episode(cfg)
+    metrics = episode_metrics(result, cfg, 0.35)
+    assert result.fall_reason is None and result.log.arrays()["base_position"][-1, 0] > 1.6
+    assert abs(metrics["mean_base_height"] - 0.35) < 0.03  # above the ground, not above z = 0
+    assert result.log.arrays()["ground"][-1, 0] > 0.08  # it did climb
