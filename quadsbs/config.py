@@ -44,7 +44,7 @@ class Config:
     gait: GaitConfig = MISSING
     controller: Any = MISSING  # the chosen controller's PredictiveConfig subclass
     scenario: ScenarioConfig = MISSING
-    terrain: TerrainConfig = MISSING
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
     terrain_estimate: TerrainEstimateConfig = field(default_factory=TerrainEstimateConfig)
     command: VelocityCommand = field(default_factory=VelocityCommand)
     duration: float = 10.0  # simulated time [s]

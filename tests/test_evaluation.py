@@ -107,7 +107,7 @@ def test_tracking_cost_is_zero_on_the_reference_and_weighs_each_error():
     log = {"time": np.arange(n), "base_position": np.tile([0.0, 0.0, 0.35], (n, 1)),
            "base_velocity_yaw": np.tile([0.5, 0.0, 0.2], (n, 1)), "command": np.tile([0.5, 0.0, 0.2], (n, 1)),
            "vertical_velocity": np.zeros(n), "euler": np.zeros((n, 3)),
-           "angular_velocity": np.tile([0, 0, 0.2], (n, 1))}
+           "angular_velocity": np.tile([0, 0, 0.2], (n, 1)), "ground": np.zeros((n, 3))}
     np.testing.assert_allclose(tracking_cost(log, 0.35), 0.0, atol=1e-12)
     log["base_velocity_yaw"] = log["base_velocity_yaw"] + [0.1, 0.0, 0.0]
     np.testing.assert_allclose(tracking_cost(log, 0.35), 200 * 0.1**2)  # the paper's vx weight

@@ -27,7 +27,7 @@ def test_trot_pairs_diagonal_legs(config):
 def test_contact_sequence_matches_stepping_the_schedule(config):
     schedule = GaitSchedule(config("gait=trot").gait)
     schedule.advance(0.123)
-    sequence = schedule.contact_sequence(horizon=12, dt=0.02)
+    sequence = schedule.schedule().contact_sequence(horizon=12, dt=0.02)
     stepped = GaitSchedule(config("gait=trot").gait)
     stepped.phases = schedule.phases.copy()
     for k in range(12):
@@ -53,4 +53,4 @@ def test_stand_keeps_all_legs_in_stance(config):
     for _ in range(1000):
         schedule.advance(0.002)
         assert schedule.contact().all()
-    assert schedule.contact_sequence(12, 0.02).all()
+    assert schedule.schedule().contact_sequence(12, 0.02).all()

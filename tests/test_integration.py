@@ -61,8 +61,7 @@ def test_passive_joint_compensation_is_a_switch(robot_named):
     forces = np.tile([0.0, 0.0, robot.weight / 4], (4, 1))
     legs = on.observe(state, stance)
     args = (legs, stance, forces, np.zeros((4, 3)), np.zeros(4), 0.3, velocities)
-    with_compensation, _ = on.torques(*args)
-    without, _ = off.torques(*args)
+    with_compensation, without = on.torques(*args).torques, off.torques(*args).torques
     expected = robot.joint_damping * velocities + robot.joint_friction * np.tanh(velocities / 0.05)
     assert np.abs(expected).max() > 0.1  # the MJCF has damping and friction loss
     np.testing.assert_allclose(with_compensation - without, expected, atol=1e-9)

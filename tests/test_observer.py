@@ -40,8 +40,11 @@ def test_on_the_rigid_body_model_the_estimate_converges_to_the_applied_wrench():
 
 
 def test_in_closed_loop_a_push_is_estimated_within_10_percent_in_0_3_s_and_flat_ground_stays_bounded(config):
+    # The observer alone: the ground estimate's own ripple (its plane follows the stance feet) adds about
+    # 1.7 N to the estimate's here (docs/results.md, terrain).
     cfg = config("controller=convex_mpc", "controller.observer.enabled=true", "scenario=lateral_push",
-                 "scenario.wrench_start=0.5", "scenario.wrench_duration=2.0", "duration=1.2")
+                 "scenario.wrench_start=0.5", "scenario.wrench_duration=2.0", "duration=1.2",
+                 "terrain_estimate.enabled=false")
     result = run_episode(cfg)
     assert result.fall_reason is None
     a = result.log.arrays()
