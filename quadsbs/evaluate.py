@@ -301,7 +301,8 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
     if done:
         log.info("resuming: %d of %d episodes already in %s", done, total, out_dir)
     extra = {"scenario": evaluation.scenario.name, "random_wrench_bound": evaluation.scenario.random_wrench_bound,
-             "seeds": [seeds[0], seeds[-1]], "duration": evaluation.duration}
+             "terrain": dataclasses.asdict(evaluation.terrain), "seeds": [seeds[0], seeds[-1]],
+             "duration": evaluation.duration}
 
     def write() -> dict[str, dict]:
         ordered = [rows[(c, s)] for s in seeds for c in evaluation.controllers if (c, s) in rows]

@@ -89,21 +89,26 @@ def evaluation_figures(out_dir: Path, summary: dict[str, dict], seeds: list[int]
     return paths
 
 
-def success_against_push(evaluations: list[Path], path: Path) -> Path:
-    """Success rate (with 95 % Wilson intervals) against the random-wrench bound, one line per controller,
-    from the ``summary.json`` of several evaluations (for instance a ``--multirun`` over the bound)."""
+def success_against(evaluations: list[Path], path: Path, key: str = "random_wrench_bound",
+                    label: str = "random wrench bound [N, N m]") -> Path:
+    """Success rate (with 95 % Wilson intervals) against a difficulty, one line per controller, from the
+    ``summary.json`` of several evaluations (a ``--multirun`` over the bound, or over ``terrain.angle``:
+    ``key`` is the summary's dotted entry, ``random_wrench_bound`` or ``terrain.angle``, say)."""
     points: dict[str, list[tuple[float, float, float, float]]] = {}
     for folder in evaluations:
         summary = json.loads((Path(folder) / "summary.json").read_text())
+        value = summary
+        for part in key.split("."):
+            value = value[part]
         for name, s in summary["controllers"].items():
             low, high = s["success_rate_ci95"]
-            points.setdefault(name, []).append((summary["random_wrench_bound"], s["success_rate"], low, high))
+            points.setdefault(name, []).append((float(value), s["success_rate"], low, high))
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for i, (name, rows) in enumerate(sorted(points.items())):
         bound, rate, low, high = np.array(sorted(rows)).T
         ax.plot(bound, 100 * rate, "o-", color=f"C{i}", label=name)
         ax.fill_between(bound, 100 * low, 100 * high, color=f"C{i}", alpha=0.15)
-    ax.set_xlabel("random wrench bound [N, N m]")
+    ax.set_xlabel(label)
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(0, 105)
     ax.grid(alpha=0.3)
