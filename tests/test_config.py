@@ -118,8 +118,11 @@ def test_defaults_compose(config):
 
 
 def test_a_renamed_key_still_works_for_one_release_and_says_its_new_name(config):
-    with pytest.warns(DeprecationWarning, match="controller.gait_adaptation.switch"):
+    with pytest.warns(DeprecationWarning) as warned:
         cfg = config("controller=naive", "controller.frequency_switch=immediate", "controller.gait_adaptation=true")
+    messages = {str(w.message) for w in warned}
+    assert any("controller.gait_adaptation.switch" in m for m in messages)
+    assert any("controller.gait_adaptation.enabled" in m for m in messages)
     assert cfg.controller.gait_adaptation.switch == "immediate" and cfg.controller.gait_adaptation.enabled
 
 
