@@ -125,3 +125,18 @@ def test_the_blind_controller_climbs(config, terrain):
     assert result.fall_reason is None and result.log.arrays()["base_position"][-1, 0] > 1.6
     assert abs(metrics["mean_base_height"] - 0.35) < 0.03  # above the ground, not above z = 0
     assert result.log.arrays()["ground"][-1, 0] > 0.08  # it did climb
+
+
+def test_the_torque_rate_plane_fit_is_least_squares():
+    from quadsbs.legs.terrain import fit_plane
+
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        points, origin = rng.uniform(-0.5, 0.5, (4, 3)), rng.uniform(-1.0, 1.0, 2)
+        design = np.column_stack([np.ones(4), points[:, :2] - origin])
+        height, sx, sy = np.linalg.lstsq(design, points[:, 2], rcond=None)[0]
+        plane = fit_plane(points, origin)
+        assert plane.height == pytest.approx(height, abs=1e-7) and np.allclose(plane.slope, [sx, sy], atol=1e-7)
+    on_a_line = np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 2.0], [2.0, 2.0, 3.0], [3.0, 3.0, 1.0]])
+    level = fit_plane(on_a_line, np.zeros(2))
+    assert level.height == pytest.approx(1.75) and np.all(level.slope == 0.0)

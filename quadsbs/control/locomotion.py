@@ -96,6 +96,9 @@ class LocomotionController:
         self.legs = LegController(robot)
         self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
                          if mpc.cfg.observer.enabled else None)
+        adaptation = mpc.cfg.step_frequency_adaptation
+        # A chosen step frequency re-times the swings in progress (else it waits for full stance).
+        self._switch_in_swing = adaptation is not None and adaptation.switch == FrequencySwitch.immediate
         self.reset()
 
     @classmethod
@@ -120,9 +123,7 @@ class LocomotionController:
                           {"sim_dt": sim_dt, **settings})
         built = cls.from_config(cfg, load_robot(cfg.robot))
         if warm_up:
-            seconds = built.warm_up()
-            if getattr(cfg.controller, "compile", False):
-                log.info("warm-up took %.1f s", seconds)
+            log.info("warm-up took %.1f s", built.warm_up())
         return built
 
     @classmethod
@@ -212,8 +213,7 @@ class LocomotionController:
             self.scheduler.submit(time, solution)
             if solution.step_frequency is not None:
                 gait.request_step_frequency(solution.step_frequency)
-        adaptation = self.mpc.cfg.step_frequency_adaptation
-        gait.apply_requested_step_frequency(adaptation is not None and adaptation.switch == FrequencySwitch.immediate)
+        gait.apply_requested_step_frequency(self._switch_in_swing)
         forces = self.scheduler.forces
         command = self.legs.torques(dynamics, contact, forces, targets, gait.swing_progress(), gait.swing_duration,
                                     state.joint_velocities)

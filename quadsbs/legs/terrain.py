@@ -68,7 +68,7 @@ class TerrainEstimator:
         if self._feet is None:
             self._feet = foot_positions.copy()
         np.copyto(self._feet, foot_positions, where=contact[:, None])
-        fitted = _fit(self._feet, base_xy)
+        fitted = fit_plane(self._feet, base_xy)
         if self.plane is None:
             self.plane = fitted
         else:
@@ -79,10 +79,25 @@ class TerrainEstimator:
         return self.plane
 
 
-def _fit(feet: np.ndarray, origin: np.ndarray) -> GroundPlane:
-    """The least-squares plane through the feet (4, 3), or their mean height if they lie on a line."""
-    design = np.column_stack([np.ones(len(feet)), feet[:, :2] - origin])
-    if np.linalg.matrix_rank(design) < 3:
-        return GroundPlane(origin.copy(), float(feet[:, 2].mean()), np.zeros(2))
-    height, sx, sy = np.linalg.lstsq(design, feet[:, 2], rcond=None)[0]
-    return GroundPlane(origin.copy(), float(height), np.array([sx, sy]))
+def fit_plane(points: np.ndarray, origin: np.ndarray) -> GroundPlane:
+    """The least-squares plane through points (n, 3) (feet, or the ground under the hips), its height taken
+    at ``origin`` (2,); their mean height, level, if they lie on a line. The 3 x 3 normal equations by
+    Cramer's rule on Python floats: this runs at the torque rate, where NumPy's small-array calls cost more
+    than the arithmetic."""
+    ox, oy = float(origin[0]), float(origin[1])
+    n = su = sv = suu = svv = suv = sz = suz = svz = 0.0
+    for x, y, z in points.tolist():
+        u, v = x - ox, y - oy
+        n, su, sv, sz = n + 1.0, su + u, sv + v, sz + z
+        suu, svv, suv, suz, svz = suu + u * u, svv + v * v, suv + u * v, suz + u * z, svz + v * z
+    # | n  su  sv  |   | h  |   | sz  |
+    # | su suu suv | . | sx | = | suz |
+    # | sv suv svv |   | sy |   | svz |
+    minor_h = suu * svv - suv * suv
+    det = n * minor_h - su * (su * svv - suv * sv) + sv * (su * suv - suu * sv)
+    if abs(det) <= 1e-12 * max(n * suu * svv, 1e-12):
+        return GroundPlane(np.array([ox, oy]), sz / n, np.zeros(2))
+    height = (sz * minor_h - su * (suz * svv - suv * svz) + sv * (suz * suv - suu * svz)) / det
+    sx = (n * (suz * svv - suv * svz) - sz * (su * svv - suv * sv) + sv * (su * svz - suz * sv)) / det
+    sy = (n * (suu * svz - suz * suv) - su * (su * svz - suz * sv) + sz * (su * suv - suu * sv)) / det
+    return GroundPlane(np.array([ox, oy]), height, np.array([sx, sy]))

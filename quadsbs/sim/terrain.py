@@ -91,6 +91,13 @@ class Terrain:
         self._heights: np.ndarray | None = None  # rough: the grid (nx, ny) and its origin
         self._origin = (0.0, 0.0)
         getattr(self, f"_build_{cfg.kind.value}")()
+        # The level boxes as arrays, so that a height is one vectorised test per point (500 Hz, ~200 blocks).
+        level = [box for box in self.boxes if box.euler == (0.0, 0.0)]
+        self._tilted = [box for box in self.boxes if box.euler != (0.0, 0.0)]
+        centers = np.array([box.center for box in level]).reshape(-1, 3)
+        halves = np.array([box.half for box in level]).reshape(-1, 3)
+        self._low, self._high = centers[:, :2] - halves[:, :2], centers[:, :2] + halves[:, :2]
+        self._tops = centers[:, 2] + halves[:, 2]
 
     # The builders fill ``boxes`` (or the heightfield) and set ``floor``.
     def _build_flat(self) -> None:
@@ -163,8 +170,13 @@ class Terrain:
         """The ground's height [m] under world points (x, y) (arrays broadcast)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         z = np.full(x.shape, self.floor)
-        for box in self.boxes:
-            z = np.maximum(z, _box_top(box, x, y))
+        if len(self._tops):
+            px, py = x[..., None], y[..., None]
+            inside = ((px >= self._low[:, 0]) & (px <= self._high[:, 0])
+                      & (py >= self._low[:, 1]) & (py <= self._high[:, 1]))
+            z = np.maximum(z, np.where(inside, self._tops, -np.inf).max(axis=-1))
+        for box in self._tilted:
+            z = np.maximum(z, _tilted_top(box, x, y))
         if self._heights is not None:
             z = np.maximum(z, self._grid_height(x, y))
         return z
@@ -218,14 +230,10 @@ def _tilted(x0: float, y0: float, length: float, width: float, tilt: float, acro
     return Box(tuple(top - normal * _THICKNESS / 2), (length / 2, width / 2, _THICKNESS / 2), (0.0, -tilt))
 
 
-def _box_top(box: Box, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Height of the box's top face over (x, y), -inf outside its footprint (yaw-free boxes, or tilted about
-    one horizontal axis)."""
+def _tilted_top(box: Box, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Height of a tilted box's top face over (x, y), -inf outside its footprint."""
     roll, pitch = box.euler
-    (cx, cy, cz), (hx, hy, hz) = box.center, box.half
-    if roll == 0.0 and pitch == 0.0:
-        inside = (np.abs(x - cx) <= hx) & (np.abs(y - cy) <= hy)
-        return np.where(inside, cz + hz, -np.inf)
+    hx, hy, hz = box.half
     # The top face: centre + hz n, with n the box's z axis, spanning +-hx, +-hy along its x and y axes.
     rotation = _rotation(roll, pitch)
     n, ax, ay = rotation[:, 2], rotation[:, 0], rotation[:, 1]

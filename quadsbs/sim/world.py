@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 
 from quadsbs.geometry import euler_zyx
+from quadsbs.legs.terrain import fit_plane
 from quadsbs.robots.description import RobotModel
 from quadsbs.sim.disturbances import TERMINATIONS
 from quadsbs.sim.terrain import Terrain, TerrainConfig
@@ -179,8 +180,5 @@ class World:
         hips = self.robot.hip_positions[:, :2]
         x = pose[0] + c * hips[:, 0] - s * hips[:, 1]
         y = pose[1] + s * hips[:, 0] + c * hips[:, 1]
-        z = self.terrain.height(x, y)
-        # Least squares plane z = a + b u + c v in the heading frame's (u, v) = the hips' offsets.
-        design = np.column_stack([np.ones(4), hips])
-        a, slope_u, slope_v = np.linalg.lstsq(design, z, rcond=None)[0]
-        return float(a), float(math.atan(slope_v)), float(-math.atan(slope_u))
+        plane = fit_plane(np.column_stack([x, y, self.terrain.height(x, y)]), pose[:2])
+        return (plane.height, *plane.tilt(yaw))
