@@ -25,6 +25,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from quadsbs.gait import GaitConfig
+from quadsbs.legs.perception import PerceptionConfig
 from quadsbs.legs.terrain import TerrainEstimateConfig
 from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.registry import CONTROLLERS, controller_entry
@@ -46,6 +47,7 @@ class Config:
     scenario: ScenarioConfig = MISSING
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     terrain_estimate: TerrainEstimateConfig = field(default_factory=TerrainEstimateConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     command: VelocityCommand = field(default_factory=VelocityCommand)
     duration: float = 10.0  # simulated time [s]
     seed: int = 0

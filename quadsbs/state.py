@@ -20,7 +20,8 @@ class RobotState:
     """Measured robot state, as a state estimator (or the simulator) provides it. Leg order FL, FR, RL, RR.
 
     ``base_position`` is the origin of the trunk frame (not the CoM); the joints of a leg are ordered
-    hip, thigh, knee.
+    hip, thigh, knee. ``foot_contact``, where the plant measures it (foot switches, a contact estimator),
+    tells a perceptive controller when a late foot has landed.
     """
 
     base_position: np.ndarray  # (3,) world [m]
@@ -29,6 +30,7 @@ class RobotState:
     base_angular_velocity: np.ndarray  # (3,) body [rad/s]
     joint_positions: np.ndarray  # (12,) [rad]
     joint_velocities: np.ndarray  # (12,) [rad/s]
+    foot_contact: np.ndarray | None = None  # (4,) bool, measured: whether each foot touches the ground
 
     def checked(self) -> RobotState | None:
         """This state as the controller uses it, or None for a bad sample: a non-finite value, or a quaternion
@@ -38,6 +40,8 @@ class RobotState:
         for (name, shape), value in zip(STATE_SHAPES.items(), values, strict=True):
             if np.shape(value) != shape:
                 raise ValueError(f"RobotState.{name} must have shape {shape}, got {np.shape(value)}")
+        if self.foot_contact is not None and np.shape(self.foot_contact) != (4,):
+            raise ValueError(f"RobotState.foot_contact must have shape (4,), got {np.shape(self.foot_contact)}")
         if not np.isfinite(np.concatenate(values)).all():
             return None
         norm = math.sqrt(sum(float(c) * float(c) for c in self.base_quaternion))  # math on floats: NumPy is slow

@@ -36,7 +36,9 @@ from quadsbs.control.scheduling import SolveScheduler
 from quadsbs.gait import GaitConfig, GaitSchedule
 from quadsbs.geometry import euler_zyx
 from quadsbs.legs.controller import LegController
+from quadsbs.legs.perception import FootholdPerception, HeightMap, PerceptionConfig
 from quadsbs.legs.terrain import FLAT, TerrainEstimateConfig, TerrainEstimator
+from quadsbs.legs.touch_down import TouchDown
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
@@ -58,6 +60,7 @@ class ControlCounts:
     overruns: int = 0  # solves whose latency exceeded the MPC period
     rejected_samples: int = 0  # calls with a bad sample, answered with the held forces
     time_resyncs: int = 0  # calls whose time went back or jumped ahead, where the clock restarted
+    unsafe_footholds: int = 0  # perceptive foothold choices that found no safe cell (left at the nominal)
 
 
 @dataclass
@@ -68,6 +71,7 @@ class ControlTick:
     forces: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # acting on the stance legs (world)
     foot_positions: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # measured (world)
     footholds: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # touch-down targets (world)
+    swing_apex: np.ndarray | None = None  # (4,) each swing's apex height, when perception sets it (world)
     mpc: MPCSolution | None = None  # set on the calls where the MPC was solved
     torque_fallback: bool = False
     step_frequency: float = 0.0  # [Hz] of the gait after this call
@@ -80,20 +84,30 @@ RESYNC_GAP = 10
 
 class LocomotionController:
     def __init__(self, robot: RobotModel, gait: GaitConfig, mpc: PredictiveController, torque_period: float = 0.002,
-                 threads: ThreadPolicy | None = None, terrain: TerrainEstimateConfig | None = None):
+                 threads: ThreadPolicy | None = None, terrain: TerrainEstimateConfig | None = None,
+                 perception: PerceptionConfig | None = None):
         """``mpc.cfg`` sets the horizon, the MPC rate, the latency and the disturbance observer;
         ``torque_period`` is how often :meth:`compute_torques` is called [s]; ``threads`` sets torch's
         threads before each solve (default: torch's count now, fixed); ``terrain`` the blind ground
-        estimate (default: on)."""
+        estimate (default: on); ``perception`` the footholds from a height map (default: off; when on, set
+        :attr:`height_map` before the first tick)."""
         terrain = terrain or TerrainEstimateConfig()
         self.robot, self.gait_config, self.mpc = robot, gait, mpc
         self.threads = threads or ThreadPolicy(torch.get_num_threads())
         self.terrain = TerrainEstimator(terrain) if terrain.enabled else None
         # The CoM's height above the ground estimate (the feet's centres, a foot radius up), or above z = 0.
         height = robot.nominal_height + robot.com_offset[2] - (robot.foot_radius if terrain.enabled else 0.0)
-        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll)
+        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll, pitch_ratio=terrain.pitch_ratio)
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.solve.frequency, mpc.cfg.solve.latency_seconds, torque_period)
         self.legs = LegController(robot)
+        perception = perception or PerceptionConfig()
+        self.perception = (FootholdPerception(perception, robot.foot_radius, robot.step_height)
+                           if perception.enabled else None)
+        # World x, y (n, 2) -> ground heights (n,), NaN unseen: the plant's height map, read at the MPC rate.
+        self.height_map: HeightMap | None = None
+        self.touch_down = (TouchDown(perception.touch_down_tolerance, perception.touch_down_wait,
+                                     perception.reach_speed)
+                           if perception.enabled and perception.late_touch_down else None)
         self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
                          if mpc.cfg.observer.enabled else None)
         adaptation = mpc.cfg.step_frequency_adaptation
@@ -137,7 +151,7 @@ class LocomotionController:
         if c.step_frequency_adaptation is not None:  # start at the nominal rate the sampler regularises towards
             gait = dataclasses.replace(gait, step_frequency=c.step_frequency_adaptation.nominal)
         return cls(robot, gait, mpc, torque_period=cfg.sim_dt, threads=ThreadPolicy(cfg.threads),
-                   terrain=cfg.terrain_estimate)
+                   terrain=cfg.terrain_estimate, perception=cfg.perception)
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode: gait, filters, warm starts and counters; ``seed`` reseeds a sampling MPC."""
@@ -149,6 +163,11 @@ class LocomotionController:
         if self.terrain is not None:
             self.terrain.reset()
         self.legs.reset()
+        if self.perception is not None:
+            self.perception.reset()
+        if self.touch_down is not None:
+            self.touch_down.reset()
+        self._perceived: np.ndarray | None = None  # (4, 3) the last perceived footholds
         self._dynamics: LegDynamics | None = None  # the legs' at the last good sample
         self.rejected_samples = self.time_resyncs = 0
         if self.observer is not None:
@@ -198,14 +217,37 @@ class LocomotionController:
         dynamics = self.legs.observe(state, contact)
         euler = euler_zyx(state.base_quaternion)
         body = rigid_body_state(state, euler, self.robot.com_offset)
-        ground = None if self.terrain is None else self.terrain.update(dynamics.foot_positions, contact,
-                                                                        state.base_position[:2], elapsed)
+        ground = None
+        if self.terrain is not None:
+            # With a height map the plane runs through where the swing feet will land, not where they were:
+            # on stairs the trunk then rises with the step ahead instead of a step late.
+            seen = self.perception is not None and self._perceived is not None
+            feet = np.where(contact[:, None], dynamics.foot_positions, self._perceived) if seen else (
+                dynamics.foot_positions)
+            ground = self.terrain.update(feet, contact | seen, state.base_position[:2], elapsed)
         reference = self.reference.update(command, body, state.base_linear_velocity, elapsed, ground or FLAT)
         wrench = None if self.observer is None else self.observer.update(body, elapsed).copy()
         targets = self.legs.footholds(state.base_position, euler[2], gait.stance_duration, reference.velocity,
                                       self.reference.average_velocity, ground)
+        due = self.scheduler.due(time)
+        apex, waiting = None, None
+        if self.perception is not None:  # the map is read when the MPC is: its footholds are what it plans on
+            progress = gait.swing_progress()
+            start = np.where(contact[:, None], dynamics.foot_positions, self.legs.lift_off)
+            swing = gait.swing_duration if math.isfinite(gait.swing_duration) else 0.0  # a standing gait never swings
+            touch_down_in = np.where(contact, 1.0, 1.0 - progress) * swing  # a stance leg's: were it to lift now
+            targets, apex = self.perception.update(targets, euler[2], reference.velocity[:2], touch_down_in,
+                                                   ground or FLAT,
+                                                   start, progress, contact, self.height_map, refresh=due)
+            self._perceived = targets
+        if self.touch_down is not None:
+            landing = self.touch_down.update(contact, dynamics.foot_positions[:, 2], targets[:, 2], state.foot_contact,
+                                             elapsed)
+            waiting = contact & ~landing.contact  # held at the end of its swing, reaching down
+            contact, targets = landing.contact, targets.copy()
+            targets[:, 2] -= landing.reach
         solution = None
-        if self.scheduler.due(time):
+        if due:
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
             feet = np.where(contact[:, None], dynamics.foot_positions, targets)
             self.threads.update()
@@ -215,15 +257,18 @@ class LocomotionController:
                 gait.request_step_frequency(solution.step_frequency)
         gait.apply_requested_step_frequency(self._switch_in_swing)
         forces = self.scheduler.forces
-        command = self.legs.torques(dynamics, contact, forces, targets, gait.swing_progress(), gait.swing_duration,
-                                    state.joint_velocities)
+        progress = gait.swing_progress()  # after a step-frequency switch has re-timed the swings
+        if waiting is not None:
+            progress = np.where(waiting, 1.0, progress)
+        command = self.legs.torques(dynamics, contact, forces, targets, progress, gait.swing_duration,
+                                    state.joint_velocities, apex)
         if self.observer is not None:
             self.observer.apply(self.legs.applied_forces(dynamics, contact, command), dynamics.foot_positions,
                                 body.position)
         self._dynamics = dynamics
         self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0),
-                                foot_positions=dynamics.foot_positions, footholds=targets, mpc=solution,
-                                torque_fallback=command.fell_back, step_frequency=gait.step_frequency,
+                                foot_positions=dynamics.foot_positions, footholds=targets, swing_apex=apex,
+                                mpc=solution, torque_fallback=command.fell_back, step_frequency=gait.step_frequency,
                                 wrench_estimate=wrench)
         return command.torques
 
@@ -232,7 +277,8 @@ class LocomotionController:
         """What went wrong since the episode began."""
         return ControlCounts(mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
                              overruns=self.scheduler.overruns, rejected_samples=self.rejected_samples,
-                             time_resyncs=self.time_resyncs)
+                             time_resyncs=self.time_resyncs,
+                             unsafe_footholds=0 if self.perception is None else self.perception.unsafe)
 
     def _reject(self) -> np.ndarray:
         """Answer a bad sample without using it: the last good tick's stance forces through its Jacobians

@@ -34,9 +34,10 @@ class VelocityReference:
     (the foothold's capture term reacts to pushes through it, not to the oscillation within a step)."""
 
     def __init__(self, height: float, velocity_filter_time: float = 0.25, max_pose_lag: float = 0.1,
-                 follow_roll: bool = False):
+                 follow_roll: bool = False, pitch_ratio: float = 1.0):
         self.height = height  # desired CoM height above the ground plane [m]
         self.follow_roll = follow_roll  # the trunk's reference roll follows the ground's (pitch always does)
+        self.pitch_ratio = pitch_ratio  # of the ground's pitch the trunk's reference takes
         self.velocity_filter_time = velocity_filter_time  # [s]
         self.max_pose_lag = max_pose_lag  # [m] and [rad]
         self.reset()
@@ -71,4 +72,4 @@ class VelocityReference:
         roll, pitch = ground.tilt(yaw)
         return Reference(position=self._desired_position.copy(), velocity=reference_velocity, yaw=self._desired_yaw,
                          yaw_rate=command.yaw_rate, height=float(ground.at(body.position[:2])) + self.height,
-                         roll=roll if self.follow_roll else 0.0, pitch=pitch)
+                         roll=roll if self.follow_roll else 0.0, pitch=self.pitch_ratio * pitch)

@@ -109,6 +109,8 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         controller = LocomotionController.from_config(cfg, robot)
     else:
         controller.reset(cfg.seed)
+    if controller.perception is not None:
+        controller.height_map = world.ground_heights
     command = cfg.command
     steps = int(round(cfg.duration / cfg.sim_dt))
     log = EpisodeLog(capacity=int(np.ceil(cfg.duration * cfg.controller.solve.frequency)) + 2)

@@ -71,15 +71,17 @@ class LegController:
 
     def torques(self, legs: LegDynamics, contact: np.ndarray, forces: np.ndarray, targets: np.ndarray,
                 swing_progress: np.ndarray, swing_duration: float,
-                joint_velocities: np.ndarray) -> LegCommand:
+                joint_velocities: np.ndarray, apex: np.ndarray | None = None) -> LegCommand:
         """Joint torques (12,), clipped to the limits, whether the fallback replaced them, and the
-        compensation in them."""
+        compensation in them. ``apex`` (4,): each swing's apex height (default: ``robot.step_height`` above
+        the higher of lift-off and touch-down)."""
         robot, cfg = self.robot, self.robot.config
         torques = stance_torques(legs.jacobians, forces)  # (4, 3); swing legs replaced below
         swing = ~contact
         if swing.any():
             position, velocity, acceleration = swing_reference(
-                self.lift_off[swing], targets[swing], robot.step_height, swing_progress[swing], swing_duration)
+                self.lift_off[swing], targets[swing], robot.step_height, swing_progress[swing], swing_duration,
+                None if apex is None else apex[swing])
             torques[swing] = swing_torques(
                 legs.jacobians[swing], legs.mass_matrices[swing], legs.nonlinear_torques[swing],
                 legs.foot_positions[swing], legs.foot_velocities[swing], legs.foot_bias_accelerations[swing],

@@ -1,4 +1,5 @@
-"""Swing-foot reference: cubic splines from lift-off to touch-down, with an apex ``step_height`` above both."""
+"""Swing-foot reference: cubic splines from lift-off to touch-down, with an apex ``step_height`` above both
+(or at a given height, e.g. above the highest ground on the way)."""
 
 from __future__ import annotations
 
@@ -18,16 +19,17 @@ def _cubic(p0: np.ndarray, p1: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, n
 
 
 def swing_reference(lift_off: np.ndarray, touch_down: np.ndarray, step_height: float, progress: np.ndarray | float,
-                    swing_duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    swing_duration: float, apex: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World-frame foot position, velocity and acceleration at ``progress`` in [0, 1] of the swing.
 
     Horizontal motion is one cubic; the height rises on one cubic to the apex at mid-swing and falls
     on another to touch-down, so the foot lifts and lands vertically with zero velocity. Leading axes
-    are legs: ``lift_off`` and ``touch_down`` (..., 3) with ``progress`` (...), all legs in one call.
+    are legs: ``lift_off`` and ``touch_down`` (..., 3) with ``progress`` (...), all legs in one call;
+    ``apex`` (...), if given, is each swing's apex height instead of ``step_height`` above the higher end.
     """
     s = np.minimum(np.maximum(np.asarray(progress, dtype=float), 0.0), 1.0)[..., None]  # np.clip: slower
     lift_z, touch_z = lift_off[..., 2:], touch_down[..., 2:]
-    apex = np.maximum(lift_z, touch_z) + step_height
+    apex = np.maximum(lift_z, touch_z) + step_height if apex is None else np.asarray(apex, dtype=float)[..., None]
     rising = s < 0.5
     # The three axes in one cubic: x, y over s; z over the half it is in, lift-off -> apex over 2 s or
     # apex -> touch-down over 2 s - 1.

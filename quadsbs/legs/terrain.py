@@ -25,10 +25,15 @@ class TerrainEstimateConfig:
     enabled: bool = True
     time_constant: float = 0.1  # [s] of the first-order filter on the fitted plane
     follow_roll: bool = False  # tilt the trunk's reference with the ground's roll too (pitch always)
+    # Of the ground's pitch the trunk's reference takes: below 1 the trunk stays more level than stairs
+    # (pitched with 26 deg stairs down, the shanks slope with it and scrape the edges).
+    pitch_ratio: float = 1.0
 
     def __post_init__(self) -> None:
         require(finite(self.time_constant) and self.time_constant > 0, "terrain_estimate.time_constant",
                 "must be positive and finite", self.time_constant)
+        require(finite(self.pitch_ratio) and 0 <= self.pitch_ratio <= 1, "terrain_estimate.pitch_ratio",
+                "must be within [0, 1]", self.pitch_ratio)
 
 
 @dataclass(frozen=True)

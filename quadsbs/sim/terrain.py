@@ -2,7 +2,10 @@
 and rough ground, built into the model with ``mujoco.MjSpec`` (boxes and a heightfield).
 
 Each terrain starts ``start`` metres ahead of the robot's start (x = 0, facing +x) after a flat run-up at
-z = 0, and is drawn from the episode's seed, so every controller of an evaluation meets the same ground.
+z = 0, and is drawn from the episode's seed, so every controller of an evaluation meets the same ground:
+the random ones (blocks, rough) their heights, the regular ones (slope, stairs, stones) their placement,
+shifted by up to ``placement`` (stones across the path too), so that each seed meets the first edge at
+another phase of its gait and not one episode twenty times.
 :meth:`Terrain.height` is the ground's height under a point, computed from the same description MuJoCo
 gets (a test checks it against MuJoCo's ray casts); the plant's termination rules measure height and tilt
 against it, not against z = 0.
@@ -25,6 +28,7 @@ _FAR = 20.0  # [m] how far the run-up and the landing reach
 _THICKNESS = 1.0  # [m] of the boxes under every walking surface
 _CELL = 0.04  # [m] heightfield resolution of rough ground
 _COLOR = (0.55, 0.5, 0.42, 1.0)
+GROUND_GROUP = 1  # the geom group of every ground geom (shown by default): what the height map's rays see
 
 
 class TerrainKind(StrEnum):
@@ -43,6 +47,7 @@ class TerrainConfig:
     name: str = "flat"
     kind: TerrainKind = TerrainKind.flat
     start: float = 1.0  # where the terrain begins ahead of the robot (flat run-up before)
+    placement: float = 0.3  # slope, stairs, stones: up to this much further per seed (stones: and across)
     length: float = 6.0  # along the path (x)
     width: float = 3.0  # across the path (y), centred on it
     angle: float = 0.0  # slope: up positive, down negative
@@ -61,7 +66,7 @@ class TerrainConfig:
         for key in ("length", "width", "tread", "size", "depth", "wavelength"):
             value = getattr(self, key)
             require(finite(value) and value > 0, f"terrain.{key}", "must be positive and finite", value)
-        for key in ("start", "height", "gap", "amplitude"):
+        for key in ("start", "placement", "height", "gap", "amplitude"):
             value = getattr(self, key)
             require(finite(value) and value >= 0, f"terrain.{key}", "must be non-negative and finite", value)
         require(finite(self.angle) and abs(self.angle) < 45.0, "terrain.angle", "must be within (-45, 45) deg",
@@ -90,6 +95,9 @@ class Terrain:
         self.floor = 0.0  # the infinite plane's height (below every surface)
         self._heights: np.ndarray | None = None  # rough: the grid (nx, ny) and its origin
         self._origin = (0.0, 0.0)
+        placement = np.random.default_rng([seed, _STREAM, 1]).uniform(0.0, 1.0, 2)  # beside the heights' stream
+        self.start = cfg.start + cfg.placement * placement[0]  # slope, stairs, stones: where they begin
+        self._across = cfg.placement * (placement[1] - 0.5)  # stones: their rows' lateral shift
         getattr(self, f"_build_{cfg.kind.value}")()
         # The level boxes as arrays, so that a height is one vectorised test per point (500 Hz, ~200 blocks).
         level = [box for box in self.boxes if box.euler == (0.0, 0.0)]
@@ -109,19 +117,19 @@ class Terrain:
             self.boxes.append(_tilted(0.0, 0.0, 2 * _FAR, c.width, tilt, across=True))
             self.floor = -abs(math.tan(tilt)) * c.width - 1.0
             return
-        top = c.length * math.tan(tilt)
-        self._platform(-_FAR, c.start, 0.0)
-        self.boxes.append(_tilted(c.start, 0.0, c.length / math.cos(tilt), c.width, tilt))
-        self._platform(c.start + c.length, c.start + c.length + _FAR, top)
+        top, start = c.length * math.tan(tilt), self.start
+        self._platform(-_FAR, start, 0.0)
+        self.boxes.append(_tilted(start, 0.0, c.length / math.cos(tilt), c.width, tilt))
+        self._platform(start + c.length, start + c.length + _FAR, top)
         self.floor = min(0.0, top) - _THICKNESS
 
     def _build_stairs(self) -> None:
         c = self.cfg
-        self._platform(-_FAR, c.start, 0.0)
+        self._platform(-_FAR, self.start, 0.0)
         for i in range(1, c.steps + 1):
-            x0 = c.start + (i - 1) * c.tread
+            x0 = self.start + (i - 1) * c.tread
             self._platform(x0, x0 + c.tread, i * c.rise)
-        end = c.start + c.steps * c.tread
+        end = self.start + c.steps * c.tread
         self._platform(end, end + _FAR, c.steps * c.rise)
         self.floor = min(0.0, c.steps * c.rise) - _THICKNESS
 
@@ -137,15 +145,15 @@ class Terrain:
     def _build_stones(self) -> None:
         c = self.cfg
         pitch = c.size + c.gap
-        self._platform(-_FAR, c.start, 0.0)
+        self._platform(-_FAR, self.start, 0.0)
         count = max(1, int(math.floor((c.length + c.gap) / pitch)))
         rows = max(1, int(math.floor((c.width + c.gap) / pitch)))
         for i in range(count):
             for j in range(rows):
-                x = c.start + c.gap + i * pitch + c.size / 2
-                y = -((rows - 1) * pitch) / 2 + j * pitch
+                x = self.start + c.gap + i * pitch + c.size / 2
+                y = -((rows - 1) * pitch) / 2 + j * pitch + self._across
                 self.boxes.append(Box((x, y, -c.depth / 2), (c.size / 2, c.size / 2, c.depth / 2)))
-        end = c.start + c.gap + count * pitch
+        end = self.start + c.gap + count * pitch
         self._platform(end, end + _FAR, 0.0)
         self.floor = -c.depth
 
@@ -181,6 +189,15 @@ class Terrain:
             z = np.maximum(z, self._grid_height(x, y))
         return z
 
+    def support(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """The ground a trunk above (x, y) stands over [m]: the height, except on stepping stones, where a pit
+        is not ground: there the highest ground within a gap's width (so tilt and height are the stones')."""
+        if self.cfg.kind != TerrainKind.stones:
+            return self.height(x, y)
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        steps = self.cfg.gap * np.array([-1.0, 0.0, 1.0])
+        return np.max([self.height(x + dx, y + dy) for dx in steps for dy in steps], axis=0)
+
     def _grid_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Bilinear interpolation of the heightfield (MuJoCo's triangles agree to within the cell's curvature)."""
         heights = self._heights
@@ -195,13 +212,14 @@ class Terrain:
         """Add the ground to ``spec``; returns the names of its geoms (the plane first)."""
         names = ["floor"]
         floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                                        pos=[0, 0, self.floor])
+                                        pos=[0, 0, self.floor], group=GROUND_GROUP)
         _checker(spec, floor)
         for i, box in enumerate(self.boxes):
             roll, pitch = box.euler
             quat = [math.cos((roll + pitch) / 2), math.sin(roll / 2), math.sin(pitch / 2), 0.0]  # one axis at a time
             geom = spec.worldbody.add_geom(name=f"terrain_box_{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                                           pos=list(box.center), size=list(box.half), quat=quat, rgba=list(_COLOR))
+                                           pos=list(box.center), size=list(box.half), quat=quat, rgba=list(_COLOR),
+                                           group=GROUND_GROUP)
             names.append(geom.name)
         if self._heights is not None:
             low, high = float(self._heights.min()), float(self._heights.max())
@@ -212,7 +230,7 @@ class Terrain:
                             nrow=ny, ncol=nx, userdata=((self._heights - low) / span).T.reshape(-1).tolist())
             center = (self._origin[0] + (nx - 1) * _CELL / 2, self._origin[1] + (ny - 1) * _CELL / 2)
             geom = spec.worldbody.add_geom(name="terrain_rough", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="rough",
-                                           pos=[center[0], center[1], low], rgba=list(_COLOR))
+                                           pos=[center[0], center[1], low], rgba=list(_COLOR), group=GROUND_GROUP)
             names.append(geom.name)
         return names
 

@@ -11,7 +11,7 @@ from quadsbs.geometry import euler_zyx
 from quadsbs.legs.terrain import fit_plane
 from quadsbs.robots.description import RobotModel
 from quadsbs.sim.disturbances import TERMINATIONS
-from quadsbs.sim.terrain import Terrain, TerrainConfig
+from quadsbs.sim.terrain import GROUND_GROUP, Terrain, TerrainConfig
 from quadsbs.state import RobotState
 
 # MuJoCo's checks that reset the data when the state or acceleration diverges ("simulation is unstable"): a
@@ -22,6 +22,8 @@ _WARNING_KEYS = list(_INSTABILITY_WARNINGS)
 _WARNING_INDEX = np.array([int(w) for w in _WARNING_KEYS])
 _MAX_TILT = math.radians(60.0)  # roll or pitch that ends an episode
 _DIVERGED = 1e10  # a norm of qpos, qvel or qacc beyond this (MuJoCo's own mjMAXVAL) or non-finite: unstable
+_RAY_TOP = 100.0  # [m] where the height map's rays start, above any ground (the robot is not in their group)
+_GROUND_ONLY = np.array([g == GROUND_GROUP for g in range(mujoco.mjNGROUP)], dtype=np.uint8)
 
 
 class World:
@@ -42,6 +44,9 @@ class World:
         self._falls_on_pose = termination == "fall"
         spec = robot.mujoco_spec()
         spec.option.timestep = timestep
+        for geom in spec.geoms:  # the ground's group is the ground's alone, so that rays can skip the robot
+            if geom.group == GROUND_GROUP:
+                geom.group = 0
         self.terrain = terrain or Terrain(TerrainConfig())
         ground = self.terrain.add_to(spec)
         self.model = spec.compile()
@@ -69,6 +74,7 @@ class World:
         self._is_foot_geom = np.isin(m.geom_bodyid, self.foot_bodies)  # (ngeom,) mask
         self._foot_radius = float(m.geom_rbound[self._is_foot_geom].max())
         self._min_height = 0.4 * robot.nominal_height  # lower ends an episode
+        self._ray_geom = np.zeros(1, dtype=np.int32)
         self.wrench = np.zeros(6)  # world-frame force and torque on the base, held until changed
         self.reset()
 
@@ -102,6 +108,7 @@ class World:
             base_angular_velocity=qvel[bv + 3:bv + 6].copy(),
             joint_positions=qpos[self._qpos_index],
             joint_velocities=qvel[self._qvel_index],
+            foot_contact=self.foot_contacts(),
         )
 
     def step(self, torques: np.ndarray) -> None:
@@ -171,14 +178,27 @@ class World:
                     "beyond 60 deg")
         return None
 
+    def ground_heights(self, xy: np.ndarray) -> np.ndarray:
+        """The height map of ``perception``: the ground's height under world points (n, 2), as MuJoCo's ray casts
+        straight down see it, the robot's own geoms skipped; NaN where a ray meets nothing."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        heights = np.empty(len(xy))
+        origin, down, geom = np.array([0.0, 0.0, _RAY_TOP]), np.array([0.0, 0.0, -1.0]), self._ray_geom
+        m, d = self.model, self.data
+        for i, (x, y) in enumerate(xy.tolist()):
+            origin[0], origin[1] = x, y
+            distance = mujoco.mj_ray(m, d, origin, down, _GROUND_ONLY, 1, -1, geom)
+            heights[i] = _RAY_TOP - distance if distance >= 0 else math.nan
+        return heights
+
     def local_ground(self, pose: np.ndarray) -> tuple[float, float, float]:
         """The ground under the trunk at ``pose`` (x, y, z, quaternion w, x, y, z): the height [m] of the plane
-        through the ground under the four hips at the base, and that plane's roll and pitch [rad] in the
-        trunk's heading frame."""
+        through the ground under the four hips (``Terrain.support``: not a stepping stone's pit) at the base,
+        and that plane's roll and pitch [rad] in the trunk's heading frame."""
         yaw = euler_zyx(pose[3:7])[2]
         c, s = math.cos(yaw), math.sin(yaw)
         hips = self.robot.hip_positions[:, :2]
         x = pose[0] + c * hips[:, 0] - s * hips[:, 1]
         y = pose[1] + s * hips[:, 0] + c * hips[:, 1]
-        plane = fit_plane(np.column_stack([x, y, self.terrain.height(x, y)]), pose[:2])
+        plane = fit_plane(np.column_stack([x, y, self.terrain.support(x, y)]), pose[:2])
         return (plane.height, *plane.tilt(yaw))

@@ -1,0 +1,163 @@
+"""Perceptive footholds: a height map around each planned foothold, the foothold moved to the nearest safe
+cell, and a swing apex above the highest point of the swing's path.
+
+The map is whatever the plant can give as a function of world points: ``HeightMap``, (n, 2) x, y -> (n,)
+ground heights [m], NaN where nothing was seen. In our simulator it is MuJoCo's ray casts straight down
+that see only the ground (``World.ground_heights``); on a robot, a lookup in its elevation map.
+
+Like the paper's code (Quadruped-PyMPC's height-map footholds: one small grid per leg around the
+reference foothold, the foothold's height from the map), and further: a cell is safe when the ground
+within ``margin`` of it is level to ``edge_height`` (no edge under the foot) and within ``reach`` of the
+ground estimate (no gap, nothing out of the leg's reach); the foothold goes to the nearest safe cell.
+The choice is refreshed at the MPC rate and frozen once a swing is half done, so the foot never chases a
+target that jumps late in its swing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from quadsbs.legs.terrain import GroundPlane
+from quadsbs.validation import finite, require
+
+HeightMap = Callable[[np.ndarray], np.ndarray]  # world x, y (n, 2) -> ground heights (n,) [m], NaN: unseen
+
+
+@dataclass
+class PerceptionConfig:
+    """``perception``: footholds and swing apexes from a height map (off: blind)."""
+
+    enabled: bool = False
+    cells: int = 9  # the grid's side per leg (odd: the nominal foothold is its centre cell)
+    resolution: float = 0.03  # [m] between cells
+    margin: float = 0.03  # [m] around a cell that must be level: the foot's radius and its landing error
+    edge_height: float = 0.02  # [m] a height difference within ``margin`` beyond this is an edge
+    reach: float = 0.2  # [m] a cell further above or below the ground estimate is a gap or out of reach
+    # [m] behind a cell (towards the trunk, where the shank slopes down to the foot) no ground may stand
+    # higher than ``edge_height`` above it: stepping down, the shank would meet the edge left behind.
+    shank_clearance: float = 0.1
+    path_points: int = 8  # height samples along each swing's path for its apex
+    freeze_after: float = 0.5  # swing progress after which a leg's foothold is no longer moved
+    # A leg the gait puts down takes load only once its foot has found the ground (``touch_down.py``).
+    late_touch_down: bool = True
+    touch_down_tolerance: float = 0.01  # [m] of the foot's centre above its foothold that counts as landed
+    touch_down_wait: float = 0.1  # [s] after which a late leg is taken as down
+    reach_speed: float = 0.5  # [m/s] at which a late leg reaches on down
+
+    def __post_init__(self) -> None:
+        require(self.cells >= 1 and self.cells % 2 == 1, "perception.cells", "must be a positive odd integer",
+                self.cells)
+        require(self.path_points >= 2, "perception.path_points", "must be at least 2", self.path_points)
+        for key in ("resolution", "reach", "touch_down_tolerance", "touch_down_wait", "reach_speed"):
+            value = getattr(self, key)
+            require(finite(value) and value > 0, f"perception.{key}", "must be positive and finite", value)
+        for key in ("margin", "edge_height", "shank_clearance"):
+            value = getattr(self, key)
+            require(finite(value) and value >= 0, f"perception.{key}", "must be non-negative and finite", value)
+        require(finite(self.freeze_after) and 0 <= self.freeze_after <= 1, "perception.freeze_after",
+                "must be within [0, 1]", self.freeze_after)
+
+
+class PerceivedFootholds(NamedTuple):
+    footholds: np.ndarray  # (4, 3) touch-down targets of the feet's centres (world)
+    apex: np.ndarray  # (4,) each swing's apex height for the feet's centres (world)
+
+
+class FootholdPerception:
+    def __init__(self, cfg: PerceptionConfig, foot_radius: float, step_height: float):
+        self.cfg, self.foot_radius, self.step_height = cfg, foot_radius, step_height
+        half = cfg.cells // 2
+        offsets = cfg.resolution * np.arange(-half, half + 1)
+        gx, gy = np.meshgrid(offsets, offsets, indexing="ij")
+        # (cells^2, 2) about the grid's centre, in the heading frame: the first index runs forward.
+        self._grid = np.stack([gx.reshape(-1), gy.reshape(-1)], axis=1)
+        self._distance = np.hypot(gx, gy).reshape(-1)
+        self._half_width = half * cfg.resolution
+        self._margin_cells = int(math.ceil(cfg.margin / cfg.resolution - 1e-9))
+        self._shank_cells = int(math.ceil(cfg.shank_clearance / cfg.resolution - 1e-9))
+        self._path = np.linspace(0.0, 1.0, cfg.path_points)
+        self.reset()
+
+    def reset(self) -> None:
+        self.unsafe = 0  # foothold choices that found no safe cell in their grid (left at its centre)
+        self._target: np.ndarray | None = None  # (4, 2) the chosen footholds, held between refreshes (world)
+        self._height = np.zeros(4)  # their ground heights
+        self._apex = np.zeros(4)
+
+    def update(self, nominal: np.ndarray, yaw: float, velocity: np.ndarray, touch_down_in: np.ndarray,
+               ground: GroundPlane, swing_start: np.ndarray, swing_progress: np.ndarray, contact: np.ndarray,
+               height_map: HeightMap | None, refresh: bool = True) -> PerceivedFootholds:
+        """Footholds and apexes from the ``nominal`` footholds of now (4, 3), the trunk's heading ``yaw``, the
+        reference ``velocity`` (2,, world) the hips move at until each leg touches down, in ``touch_down_in``
+        (4,) [s], and where each swing starts (4, 3: the lift-off point, or the foot of a stance leg). Without
+        ``refresh`` (between two reads of the map) the last choice is held; legs in swing past
+        ``freeze_after`` keep theirs."""
+        if refresh or self._target is None:
+            if height_map is None:
+                raise RuntimeError("perception.enabled is true but no height map was given: set "
+                                   "LocomotionController.height_map (docs/integration.md)")
+            centre = nominal[:, :2] + velocity[None, :2] * touch_down_in[:, None]  # where the nominal will be
+            frozen = ~contact & (swing_progress > self.cfg.freeze_after)
+            self._refresh(centre, yaw, ground, swing_start, frozen, height_map)
+        footholds = np.column_stack([self._target, self._height + self.foot_radius])
+        return PerceivedFootholds(footholds, self._apex.copy())
+
+    def _refresh(self, centre: np.ndarray, yaw: float, ground: GroundPlane, start: np.ndarray, frozen: np.ndarray,
+                 height_map: HeightMap) -> None:
+        cfg, n = self.cfg, len(self._grid)
+        c, s = math.cos(yaw), math.sin(yaw)
+        grid_world = self._grid @ np.array([[c, s], [-s, c]])  # heading frame -> world
+        cells = centre[:, None, :] + grid_world[None]  # (4, cells^2, 2)
+        previous = centre if self._target is None else self._target
+        heights = np.asarray(height_map(np.concatenate([cells.reshape(-1, 2), previous])), dtype=float)
+        grid = heights[:4 * n].reshape(4, cfg.cells, cfg.cells)
+        safe = self._safe(grid, ground.at(cells).reshape(grid.shape)).reshape(4, n)
+        flat = grid.reshape(4, n)
+        target, height = np.empty((4, 2)), np.empty(4)
+        for leg in range(4):
+            if not safe[leg].any():
+                self.unsafe += 1
+                cell = n // 2
+            else:
+                cell = int(np.argmin(np.where(safe[leg], self._distance, np.inf)))
+            target[leg], height[leg] = cells[leg, cell], flat[leg, cell]
+            # Keep the last choice unless the new one is nearer by more than a cell, or it is no longer safe.
+            offset = None if self._target is None else np.array([[c, -s], [s, c]]).T @ (self._target[leg] - centre[leg])
+            if offset is not None and np.abs(offset).max() <= self._half_width:
+                kept = int(np.argmin(np.abs(self._grid - offset).sum(axis=1)))  # its cell (heading frame)
+                if safe[leg, kept] and np.hypot(*offset) <= self._distance[cell] + cfg.resolution:
+                    target[leg], height[leg] = self._target[leg], heights[4 * n + leg]
+            if not math.isfinite(height[leg]):  # nothing seen there: the ground estimate's
+                height[leg] = float(ground.at(target[leg])) - self.foot_radius
+        if self._target is not None:
+            target[frozen], height[frozen] = self._target[frozen], self._height[frozen]
+        # The swing's path from its start to the foothold, for an apex above the highest ground on the way.
+        path = start[:, None, :2] + self._path[None, :, None] * (target[:, None] - start[:, None, :2])
+        along = np.asarray(height_map(path.reshape(-1, 2)), dtype=float).reshape(4, -1)
+        top = np.maximum(np.where(np.isfinite(along), along, -np.inf).max(axis=1), height) + self.foot_radius
+        apex = np.maximum(start[:, 2], top) + self.step_height
+        self._apex = apex if self._target is None else np.where(frozen, self._apex, apex)
+        self._target, self._height = target, height
+
+    def _safe(self, grid: np.ndarray, plane: np.ndarray) -> np.ndarray:
+        """(4, cells, cells) cells with level ground within the margin, no higher ground where the shank
+        passes (behind: lower first index), near the ground estimate, seen."""
+        m, back, c = self._margin_cells, max(self._margin_cells, self._shank_cells), self.cfg.cells
+        padded = np.pad(grid, ((0, 0), (back, m), (m, m)), mode="edge")  # beyond the grid: as its border
+
+        def shifted(di: int, dj: int) -> np.ndarray:
+            return padded[:, back + di:back + di + c, m + dj:m + dj + c]
+
+        spread = np.zeros_like(grid)
+        for di in range(-m, m + 1):
+            for dj in range(-m, m + 1):
+                if di * di + dj * dj <= m * m:
+                    spread = np.maximum(spread, np.abs(shifted(di, dj) - grid))  # NaN: unsafe
+        for di in range(1, self._shank_cells + 1):
+            spread = np.maximum(spread, shifted(-di, 0) - grid)
+        return (spread <= self.cfg.edge_height) & (np.abs(grid - plane) <= self.cfg.reach)  # NaN compares false

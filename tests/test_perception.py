@@ -1,0 +1,157 @@
+"""Perceptive footholds: the height map the simulator gives is its ground, footholds leave edges, gaps and
+the shank's way, swings clear what lies on their path, a late foot takes no load in the air, and the
+perceptive controller walks up stairs a blind one cannot."""
+
+import numpy as np
+import pytest
+
+from quadsbs.legs.perception import FootholdPerception, PerceptionConfig
+from quadsbs.legs.swing import swing_reference
+from quadsbs.legs.terrain import FLAT, GroundPlane
+from quadsbs.legs.touch_down import TouchDown
+from quadsbs.sim.terrain import Terrain, TerrainConfig, TerrainKind
+from quadsbs.sim.world import World
+from quadsbs.validation import ConfigError
+from tests.conftest import _robot
+
+RADIUS, STEP = 0.02, 0.07
+STILL = np.zeros(2)
+
+
+def step_at(edge: float, rise: float):
+    """A height map (what a robot's elevation map gives): ground 0 before x = ``edge``, ``rise`` after."""
+    return lambda xy: np.where(np.asarray(xy)[:, 0] >= edge, rise, 0.0)
+
+
+def choose(height_map, nominal_x: float, yaw: float = 0.0, ground: GroundPlane = FLAT, **settings):
+    perception = FootholdPerception(PerceptionConfig(enabled=True, **settings), RADIUS, STEP)
+    nominal = np.array([[nominal_x, 0.15, RADIUS], [nominal_x, -0.15, RADIUS], [-1.0, 0.15, RADIUS],
+                        [-1.0, -0.15, RADIUS]])
+    start = nominal - [0.2, 0.0, 0.0]
+    return perception.update(nominal, yaw, STILL, np.zeros(4), ground, start, np.zeros(4), np.ones(4, dtype=bool),
+                             height_map)
+
+
+@pytest.mark.parametrize("robot", ["aliengo", "a1"])  # a1's geoms share MuJoCo's default group with the ground
+def test_the_simulated_height_map_is_the_ground_under_the_robot(robot):
+    world = World(_robot(robot), terrain=Terrain(TerrainConfig(kind=TerrainKind.stones), seed=2))
+    rng = np.random.default_rng(0)
+    xy = np.column_stack([rng.uniform(-0.4, 3.0, 400), rng.uniform(-0.3, 0.3, 400)])  # under the trunk and feet too
+    assert np.allclose(world.ground_heights(xy), world.terrain.height(xy[:, 0], xy[:, 1]), atol=1e-9)
+
+
+def test_flat_ground_leaves_the_nominal_foothold():
+    chosen = choose(lambda xy: np.zeros(len(xy)), 0.3)
+    assert np.allclose(chosen.footholds[:, 2], RADIUS) and np.allclose(chosen.footholds[:2, 0], 0.3)
+    assert np.allclose(chosen.apex, RADIUS + STEP)
+
+
+def test_a_foothold_on_an_edge_moves_off_it_by_the_margin():
+    up = choose(step_at(0.31, 0.12), 0.3, margin=0.03)  # 1 cm before a riser
+    x = up.footholds[:2, 0]
+    assert np.all((x <= 0.31 - 0.03 + 1e-9) | (x >= 0.31 + 0.03 - 1e-9))
+    assert np.all(np.abs(x - 0.3) <= 0.06 + 1e-9)  # the nearest safe cell, not any
+    over = choose(step_at(0.31, 0.12), 0.45)  # on the upper step: the swing's path crosses the riser
+    assert np.allclose(over.footholds[:2, 2], 0.12 + RADIUS) and np.allclose(over.apex[:2], 0.12 + RADIUS + STEP)
+
+
+def test_stepping_down_keeps_the_shank_clear_of_the_edge_behind_the_foot():
+    # Ground drops at x = 0.3: a foot just past it would have the upper edge against its shank.
+    down = choose(step_at(0.3, -0.12), 0.32, shank_clearance=0.1, margin=0.03)
+    x = down.footholds[:2, 0]
+    assert np.all((x <= 0.3 - 0.03 + 1e-9) | (x >= 0.3 + 0.1 - 1e-9))
+    # Facing the other way (yaw pi) the same drop lies ahead of the foot: no shank rule, only the margin.
+    back = choose(lambda xy: np.where(np.asarray(xy)[:, 0] <= 0.3, -0.12, 0.0), 0.34, yaw=np.pi,
+                  shank_clearance=0.1, margin=0.03)
+    assert np.all(np.abs(back.footholds[:2, 0] - 0.34) < 0.031)
+
+
+def test_a_foothold_over_a_gap_moves_onto_the_nearest_stone():
+    def stones(xy):  # stones of 0.2 m with 0.1 m gaps along x, a pit 0.3 m deep between
+        return np.where(np.mod(np.asarray(xy)[:, 0], 0.3) < 0.2, 0.0, -0.3)
+
+    chosen = choose(stones, 0.25)  # the middle of a gap
+    assert np.all(stones(chosen.footholds[:2]) == 0.0) and np.allclose(chosen.footholds[:2, 2], RADIUS)
+    assert np.allclose(chosen.apex[:2], RADIUS + STEP)  # the pit is not what the swing must clear
+
+
+def test_nothing_safe_leaves_the_foothold_and_counts_it():
+    perception = FootholdPerception(PerceptionConfig(enabled=True), RADIUS, STEP)
+    nominal = np.zeros((4, 3))
+
+    def checkerboard(xy):  # +-5 cm from one cell to the next
+        cell = np.round(np.asarray(xy) / 0.03).astype(int)
+        return np.where((cell[:, 0] + cell[:, 1]) % 2 == 0, 0.05, -0.05)
+
+    perception.update(nominal, 0.0, STILL, np.zeros(4), FLAT, nominal, np.zeros(4), np.ones(4, dtype=bool),
+                      checkerboard)
+    assert perception.unsafe == 4
+
+
+def test_a_held_choice_moves_with_nothing_and_frozen_swings_keep_theirs():
+    perception = FootholdPerception(PerceptionConfig(enabled=True), RADIUS, STEP)
+    nominal, contact = np.zeros((4, 3)), np.zeros(4, dtype=bool)
+    first = perception.update(nominal, 0.0, STILL, np.zeros(4), FLAT, nominal, np.full(4, 0.8), contact,
+                              step_at(10.0, 0.0))
+    moved = nominal + [0.2, 0.0, 0.0]
+    held = perception.update(moved, 0.0, STILL, np.zeros(4), FLAT, nominal, np.full(4, 0.9), contact, None,
+                             refresh=False)
+    assert np.array_equal(held.footholds, first.footholds)
+    frozen = perception.update(moved, 0.0, STILL, np.zeros(4), FLAT, nominal, np.full(4, 0.9), contact,
+                               step_at(10.0, 0.0))
+    assert np.array_equal(frozen.footholds, first.footholds)  # past half the swing: not moved
+    with pytest.raises(RuntimeError, match="height map"):
+        FootholdPerception(PerceptionConfig(enabled=True), RADIUS, STEP).update(
+            nominal, 0.0, STILL, np.zeros(4), FLAT, nominal, np.zeros(4), contact, None)
+
+
+def test_the_foothold_is_searched_where_the_hip_will_be_at_touch_down():
+    velocity, remaining = np.array([0.5, 0.0]), np.full(4, 0.2)
+    perception = FootholdPerception(PerceptionConfig(enabled=True), RADIUS, STEP)
+    nominal = np.zeros((4, 3))
+    chosen = perception.update(nominal, 0.0, velocity, remaining, FLAT, nominal, np.zeros(4),
+                               np.zeros(4, dtype=bool), lambda xy: np.zeros(len(xy)))
+    assert np.allclose(chosen.footholds[:, 0], 0.1)
+
+
+def test_impossible_perception_numbers_are_refused():
+    for bad in (dict(cells=8), dict(resolution=0.0), dict(reach=-1.0), dict(freeze_after=1.5)):
+        with pytest.raises(ConfigError, match=f"perception.{next(iter(bad))}"):
+            PerceptionConfig(**bad)
+
+
+def test_a_given_apex_is_the_height_at_mid_swing():
+    lift, land = np.array([[0.0, 0.0, 0.02]]), np.array([[0.3, 0.0, 0.14]])
+    position, velocity, _ = swing_reference(lift, land, 0.07, np.array([0.5]), 0.3, apex=np.array([0.3]))
+    assert position[0, 2] == pytest.approx(0.3) and velocity[0, 2] == pytest.approx(0.0)
+    end, _, _ = swing_reference(lift, land, 0.07, np.array([1.0]), 0.3, apex=np.array([0.3]))
+    assert np.allclose(end, land)
+
+
+def test_a_late_foot_takes_no_load_until_it_lands():
+    touch = TouchDown(tolerance=0.01, max_wait=0.1, reach_speed=0.5)
+    swing, stance = np.zeros(4, dtype=bool), np.ones(4, dtype=bool)
+    target = np.zeros(4)
+    touch.update(swing, np.full(4, 0.1), target, None, 0.002)  # all four in the air
+    high = np.array([0.05, 0.005, 0.05, 0.05])
+    state = touch.update(stance, high, target, None, 0.002)
+    assert state.contact.tolist() == [False, True, False, False] and touch.late == 3
+    state = touch.update(stance, high, target, np.array([True, False, False, False]), 0.01)  # a foot switch
+    assert state.contact.tolist() == [True, True, False, False]
+    assert state.reach[2] == pytest.approx(0.5 * 0.012)  # reaching down the longer it waits
+    for _ in range(20):
+        state = touch.update(stance, high, target, None, 0.01)
+    assert state.contact.all()  # taken as down after max_wait
+
+
+def test_the_perceptive_controller_climbs_stairs_the_blind_one_cannot():
+    """12 cm stairs: the blind convex MPC falls on them (docs/results.md); with the height map it climbs."""
+    from quadsbs.config import load_config
+    from quadsbs.experiments.episode import run_episode
+
+    stairs = ["terrain=stairs", "terrain.rise=0.12", "terrain.start=0.4", "terrain.placement=0.0", "command.vx=0.3",
+              "duration=4"]
+    perceptive = run_episode(load_config(["controller=convex_mpc", *stairs, "perception.enabled=true"]))
+    assert perceptive.fall_reason is None
+    assert perceptive.log.arrays()["ground"][-1, 0] >= 0.24 - 1e-6  # two steps up at least
+    assert perceptive.counts.unsafe_footholds == 0
