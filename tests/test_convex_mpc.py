@@ -291,3 +291,28 @@ def test_an_unknown_qp_solver_is_refused_with_the_installed_ones_listed(config):
         config("controller.qp_solver=nosuchsolver")
     for name in qpsolvers.available_solvers:
         assert name in str(error.value)
+
+
+@pytest.mark.parametrize("qp_solver", ["osqp", "daqp"])
+def test_the_pyramid_about_the_ground_normal_holds_on_a_slope(config, robot_named, qp_solver):
+    """On a 20 deg slope, braking a robot that runs up it: every force within the pyramid about the
+    slope's normal (tangents t_1, t_2), and not all within world z's (the tilt is used); the persistent
+    OSQP workspace takes a new normal."""
+    if qp_solver not in qpsolvers.available_solvers:
+        pytest.skip(f"{qp_solver} is not installed")
+    from quadsbs.mpc.convex import pyramid_block
+
+    robot = robot_named("aliengo")
+    cfg = config("controller.model.friction_normal=ground", f"controller.qp_solver={qp_solver}")
+    mpc = ConvexMPC(cfg.controller, robot.mass, robot.lumped_inertia)
+    tilt = np.deg2rad(20.0)
+    normal = np.array([-np.sin(tilt), 0.0, np.cos(tilt)])  # rising towards +x
+    problem = dataclasses.replace(standing_problem(robot, velocity=(1.0, 0.0, 0.0)), ground_normal=normal)
+    for ground in (np.array([0.0, 0.0, 1.0]), normal):  # the workspace is set up, then updated
+        solution = mpc.solve(dataclasses.replace(problem, ground_normal=ground))
+        assert not solution.fallback, solution.status
+    block = pyramid_block(cfg.controller.model.friction_coefficient, normal)
+    tol = 1e-3 * robot.mass * GRAVITY
+    assert np.all(solution.force_plan @ block.T <= tol)
+    world = pyramid_block(cfg.controller.model.friction_coefficient)
+    assert np.any(solution.force_plan @ world.T > tol)

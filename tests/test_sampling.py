@@ -9,7 +9,12 @@ from quadsbs.mpc.problem import MPCProblem, Reference, RigidBodyState
 from quadsbs.mpc.registry import make_predictive_controller
 from quadsbs.mpc.sampling.noise import NoiseStream
 from quadsbs.mpc.sampling.optimizers import MPPIOptimizer, NaiveOptimizer
-from quadsbs.mpc.sampling.spline import clip_to_friction_box, project_to_friction_cone, spline_matrix
+from quadsbs.mpc.sampling.spline import (
+    clip_to_friction_box,
+    project_to_friction_cone,
+    project_to_tilted_friction_cone,
+    spline_matrix,
+)
 from quadsbs.validation import ConfigError
 
 MU, F_MIN, F_MAX = 0.5, 5.0, 240.0
@@ -63,6 +68,39 @@ def test_cone_projection_is_never_farther_than_a_brute_force_search():
     brute = torch.cdist(forces, grid).min(dim=1).values
     ours = torch.linalg.vector_norm(projected - forces, dim=1)
     assert torch.all(ours <= brute + 1e-9)
+
+
+def test_the_cone_about_a_tilted_normal_is_the_world_cone_rotated():
+    """Projecting about a normal n is rotating into n's frame, projecting about z and rotating back; about
+    world z it is the world projection exactly."""
+    forces = random_forces(2000, seed=2)
+    up = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
+    assert torch.equal(stacked(lambda *f: project_to_tilted_friction_cone(*f[:3], up, *f[3:]), forces, MU, F_MIN,
+                               F_MAX), stacked(project_to_friction_cone, forces, MU, F_MIN, F_MAX))
+    tilt, turn = 0.35, 0.8  # a 20 deg slope, its fall line 46 deg off x
+    rotation = torch.tensor([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0.0, 0.0, 1.0]],
+                            dtype=torch.float64) @ torch.tensor(
+        [[np.cos(tilt), 0.0, np.sin(tilt)], [0.0, 1.0, 0.0], [-np.sin(tilt), 0.0, np.cos(tilt)]], dtype=torch.float64)
+    normal = rotation[:, 2]
+    tilted = stacked(lambda *f: project_to_tilted_friction_cone(*f[:3], normal, *f[3:]), forces, MU, F_MIN, F_MAX)
+    rotated = stacked(project_to_friction_cone, forces @ rotation, MU, F_MIN, F_MAX) @ rotation.T
+    torch.testing.assert_close(tilted, rotated)
+    assert feasible(tilted @ rotation).all()
+
+
+def test_a_planner_with_the_ground_cone_keeps_its_forces_in_it(config, robot_named):
+    robot = robot_named("aliengo")
+    cfg = config("controller=naive", "controller.num_samples=256", "controller.model.friction_normal=ground")
+    mpc = make_predictive_controller(cfg.controller, robot.mass, robot.lumped_inertia, seed=0)
+    normal = np.array([-np.sin(0.35), 0.0, np.cos(0.35)])
+    p = problem(robot, cfg)
+    p.ground_normal = normal
+    plan = mpc.solve(p).force_plan.reshape(-1, 3)
+    normal_part = plan @ normal
+    tangential = np.linalg.norm(plan - normal_part[:, None] * normal, axis=1)
+    assert np.all(tangential <= cfg.controller.model.friction_coefficient * normal_part + 1e-3)
+    with pytest.raises(ConfigError, match="controller.model.friction_normal"):
+        config("controller=naive", "controller.model.friction_model=box", "controller.model.friction_normal=ground")
 
 
 def problem(robot, cfg):

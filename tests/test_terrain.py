@@ -106,6 +106,9 @@ def test_the_ground_estimate_is_the_plane_through_the_stance_feet():
     assert plane.height == pytest.approx(0.5) and np.allclose(plane.slope, slope)
     roll, pitch = plane.tilt(0.0)
     assert pitch == pytest.approx(-np.deg2rad(10.0)) and roll == pytest.approx(np.arctan(-0.05))
+    normal = plane.normal()  # unit, up, at right angles to the plane's directions
+    assert np.linalg.norm(normal) == pytest.approx(1.0) and normal[2] > 0
+    assert abs(normal @ [1.0, 0.0, slope[0]]) < 1e-12 and abs(normal @ [0.0, 1.0, slope[1]]) < 1e-12
     lifted = feet + [0.0, 0.0, 0.3]  # swing feet do not move the estimate
     assert estimator.update(lifted, np.zeros(4, dtype=bool), np.zeros(2), 0.01).height == pytest.approx(0.5)
     higher = estimator.update(feet + [0.0, 0.0, 0.1], np.ones(4, dtype=bool), np.zeros(2), 0.05)
@@ -140,3 +143,19 @@ def test_the_torque_rate_plane_fit_is_least_squares():
     on_a_line = np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 2.0], [2.0, 2.0, 3.0], [3.0, 3.0, 1.0]])
     level = fit_plane(on_a_line, np.zeros(2))
     assert level.height == pytest.approx(1.75) and np.all(level.slope == 0.0)
+
+
+def test_a_regular_terrain_is_placed_per_seed_so_seeds_are_not_copies():
+    starts = {Terrain(TerrainConfig(kind=TerrainKind.stairs), seed).start for seed in range(5)}
+    assert len(starts) == 5 and all(1.0 <= s <= 1.3 for s in starts)
+    assert Terrain(TerrainConfig(kind=TerrainKind.stairs, placement=0.0), 7).start == 1.0
+    a, b = (Terrain(TerrainConfig(**CASES["stones"]), seed) for seed in (1, 2))
+    assert not np.array_equal(a.height(1.6, np.linspace(-0.5, 0.5, 50)), b.height(1.6, np.linspace(-0.5, 0.5, 50)))
+
+
+def test_a_stepping_stones_pit_is_not_the_ground_the_trunk_is_measured_against():
+    world = World(_robot("aliengo"), terrain=Terrain(TerrainConfig(**CASES["stones"], placement=0.0), 0))
+    pose = np.array([2.0, 0.0, 0.32, 1.0, 0.0, 0.0, 0.0])  # hips over stones and gaps alike
+    ground, roll, pitch = world.local_ground(pose)
+    assert ground == pytest.approx(0.0) and roll == pytest.approx(0.0) and pitch == pytest.approx(0.0)
+    assert world.terrain.height(1.25, 0.0) == pytest.approx(-0.3)  # while the pit itself is 0.3 m down

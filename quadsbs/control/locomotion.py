@@ -251,7 +251,8 @@ class LocomotionController:
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
             feet = np.where(contact[:, None], dynamics.foot_positions, targets)
             self.threads.update()
-            solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference, wrench))
+            solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference, wrench,
+                                                 None if ground is None else ground.normal()))
             self.scheduler.submit(time, solution)
             if solution.step_frequency is not None:
                 gait.request_step_frequency(solution.step_frequency)

@@ -48,6 +48,11 @@ class GroundPlane:
         """Heights of the plane at points (..., 2)."""
         return self.height + (np.asarray(xy)[..., :2] - self.origin) @ self.slope
 
+    def normal(self) -> np.ndarray:
+        """(3,) the plane's unit normal, pointing up (world)."""
+        n = np.array([-self.slope[0], -self.slope[1], 1.0])
+        return n / math.sqrt(float(n @ n))
+
     def tilt(self, yaw: float) -> tuple[float, float]:
         """(roll, pitch) [rad] of a trunk lying on the plane with heading ``yaw`` (ZYX Euler angles)."""
         c, s = math.cos(yaw), math.sin(yaw)

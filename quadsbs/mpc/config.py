@@ -29,12 +29,20 @@ def _is_non_negative_number(text: str) -> bool:
         return False
 
 
+class FrictionNormal(StrEnum):
+    """The axis of the friction cone or pyramid."""
+
+    world = "world"  # world z, as the paper's code has it
+    ground = "ground"  # the estimated ground's normal (the plane through the feet)
+
+
 @dataclass
 class ModelConfig:
     """What the prediction assumes of the robot and the ground (``controller.model``)."""
 
     inertia: Inertia = Inertia.composite
     friction_coefficient: float = 0.5  # mu of the friction pyramid/cone the controller enforces
+    friction_normal: FrictionNormal = FrictionNormal.world
     force_min: float = 0.0  # normal force bounds per stance leg [N]
     force_max_ratio: float = 1.0  # normal force upper bound, as a multiple of m g
 

@@ -22,7 +22,7 @@ import scipy.sparse as sp
 
 from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_euler, skew, yaw_matrix
-from quadsbs.mpc.config import CostWeights, Inertia, ModelConfig, PredictiveConfig
+from quadsbs.mpc.config import CostWeights, FrictionNormal, Inertia, ModelConfig, PredictiveConfig
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, reference_states
 from quadsbs.validation import finite, require
 
@@ -63,6 +63,7 @@ class Pyramid(StrEnum):
 
 
 PYRAMIDS = {Pyramid.pyramid: 1.0, Pyramid.inscribed_pyramid: 1.0 / np.sqrt(2.0)}  # scale of mu
+_UP = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass
@@ -125,10 +126,33 @@ def condensed_cost(a: np.ndarray, b: np.ndarray, state_weights: np.ndarray, x0: 
     return hessian, gradient
 
 
-def pyramid_matrix(horizon: int, mu: float) -> sp.csc_matrix:
-    """(16 N, 12 N) the friction pyramid of every force: +-f_x - mu f_z <= 0, +-f_y - mu f_z <= 0."""
-    pyramid = np.array([[1.0, 0.0, -mu], [-1.0, 0.0, -mu], [0.0, 1.0, -mu], [0.0, -1.0, -mu]])
-    return sp.kron(sp.eye(4 * horizon), pyramid, format="csc")
+def pyramid_block(mu: float, normal: np.ndarray | None = None) -> np.ndarray:
+    """(4, 3) one force's friction pyramid, rows . f <= 0: +-t_1 . f - mu n . f and +-t_2 . f - mu n . f with
+    n world z, or the ground's unit ``normal`` and t_1, t_2 its tangents (t_1 along world x's projection)."""
+    if normal is None:
+        return np.array([[1.0, 0.0, -mu], [-1.0, 0.0, -mu], [0.0, 1.0, -mu], [0.0, -1.0, -mu]])
+    n = np.asarray(normal, dtype=float)
+    t1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(n, t1)
+    return np.stack([t1 - mu * n, -t1 - mu * n, t2 - mu * n, -t2 - mu * n])
+
+
+def pyramid_matrix(horizon: int, mu: float, normal: np.ndarray | None = None) -> sp.csc_matrix:
+    """(16 N, 12 N) the friction pyramid of every force (:func:`pyramid_block`). About a ``normal`` every
+    block's 12 entries are kept, zeros too, so that the pattern stays when the normal changes."""
+    block = pyramid_block(mu, normal)
+    if normal is None:
+        return sp.kron(sp.eye(4 * horizon), block, format="csc")
+    return _dense_blocks(horizon, np.tile(block.ravel(), 4 * horizon))
+
+
+def _dense_blocks(horizon: int, values: np.ndarray) -> sp.csc_matrix:
+    """(16 N, 12 N) block diagonal of 4 x 3 blocks, ``values`` block by block, row-major, zeros kept."""
+    count = 4 * horizon
+    force, row, component = np.meshgrid(np.arange(count), np.arange(4), np.arange(3), indexing="ij")
+    return sp.csc_matrix((values, ((4 * force + row).ravel(), (3 * force + component).ravel())),
+                         shape=(4 * count, 3 * count))
 
 
 def dynamics_masks() -> tuple[np.ndarray, np.ndarray]:
@@ -160,8 +184,8 @@ class SparseQP:
     (:meth:`ConvexMPC.condensed_program`)."""
 
     def __init__(self, horizon: int, mu: float, state_weights: np.ndarray, force_weights: np.ndarray,
-                 force_unit: float):
-        self.horizon, self.mu, self.force_unit = horizon, mu, force_unit
+                 force_unit: float, tilted: bool = False):
+        self.horizon, self.mu, self.force_unit, self.tilted = horizon, mu, force_unit, tilted
         self.num_states, num_forces = NS * horizon, 12 * horizon
         self.state_weights = state_weights[:NS]
         self.hessian = sp.diags(2.0 * np.concatenate([np.tile(self.state_weights, horizon),
@@ -171,7 +195,12 @@ class SparseQP:
         self._a_mask, self._b_mask = a_mask, b_mask
         (a_rows, a_cols), (b_rows, b_cols) = np.nonzero(a_mask), np.nonzero(b_mask)
         step = np.arange(horizon)[:, None]
-        pyramid = pyramid_matrix(horizon, mu).tocoo()
+        # About the ground's normal the pyramid's values change with it: number its entries by their place
+        # in a block, to write a new normal's block into them.
+        pyramid = pyramid_matrix(horizon, mu, _UP if tilted else None).tocoo()
+        if tilted:
+            numbered = _dense_blocks(horizon, np.tile(np.arange(1.0, 13.0), 4 * horizon)).tocoo()
+            self._block_entry = (numbered.data - 1).astype(int)
         state_rows, force_rows = np.arange(self.num_states), np.arange(num_forces)
         # (rows, columns, values) of C's blocks; A and B's values are filled in by set_dynamics
         blocks = [(state_rows, state_rows, np.ones(self.num_states)),
@@ -193,14 +222,20 @@ class SparseQP:
                 self.constraints.data[where] = values
         self._a_places = places[1].reshape(horizon - 1, len(a_rows))
         self._b_places = places[2].reshape(horizon, len(b_rows))
-        self.dynamics_places = np.sort(np.concatenate([places[1], places[2]]))  # what set_dynamics changes
+        self._pyramid_places = places[3]
+        changing = [places[1], places[2], places[3]] if tilted else [places[1], places[2]]
+        self.dynamics_places = np.sort(np.concatenate(changing))  # what set_dynamics changes
         self._pyramid_lower, self._pyramid_upper = np.full(pyramid.shape[0], -np.inf), np.zeros(pyramid.shape[0])
 
-    def set_dynamics(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Write A (NX, NX) and B (NX, 12) into C; returns the values at :attr:`dynamics_places`."""
+    def set_dynamics(self, a: np.ndarray, b: np.ndarray, normal: np.ndarray | None = None) -> np.ndarray:
+        """Write A (NX, NX) and B (NX, 12) into C, and the pyramids about the ground's ``normal`` (3,) if it is
+        tilted; returns the values at :attr:`dynamics_places`."""
         data = self.constraints.data
         data[self._a_places] = -a[:NS, :NS][self._a_mask]
         data[self._b_places] = -self.force_unit * b[:NS][self._b_mask]
+        if self.tilted:
+            data[self._pyramid_places] = pyramid_block(self.mu, _UP if normal is None else normal).ravel()[
+                self._block_entry]
         return data[self.dynamics_places]
 
     def vectors(self, a: np.ndarray, x0: np.ndarray, x_ref: np.ndarray, lb: np.ndarray,
@@ -238,6 +273,12 @@ class ConvexMPC(PredictiveController):
     def mu(self) -> float:
         """The friction pyramid's coefficient."""
         return self.cfg.model.friction_coefficient * PYRAMIDS[self.cfg.model.friction_model]
+
+    def _normal(self, problem: MPCProblem) -> np.ndarray | None:
+        """The pyramids' axis: None for world z, else the ground's normal (world z until there is one)."""
+        if self.cfg.model.friction_normal != FrictionNormal.ground:
+            return None
+        return _UP if problem.ground_normal is None else problem.ground_normal
 
     def linear_dynamics(self, problem: MPCProblem) -> tuple[np.ndarray, np.ndarray]:
         """Discrete (A, B) with B mapping the 12 leg forces, explicit Euler over ``cfg.dt``."""
@@ -280,7 +321,7 @@ class ConvexMPC(PredictiveController):
         state_hessian, state_gradient = condensed_cost(*self.linear_dynamics(problem), self.state_weights, x0, x_ref)
         hessian = 2.0 * state_hessian
         hessian[np.diag_indices_from(hessian)] += 2.0 * np.tile(self.force_weights, 4 * self.cfg.horizon)
-        return hessian, 2.0 * state_gradient, pyramid_matrix(self.cfg.horizon, self.mu)
+        return hessian, 2.0 * state_gradient, pyramid_matrix(self.cfg.horizon, self.mu, self._normal(problem))
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         n = self.cfg.horizon
@@ -306,9 +347,9 @@ class ConvexMPC(PredictiveController):
         qp = self._sparse_qp
         if qp is None or (qp.horizon, qp.mu) != (cfg.horizon, self.mu):
             qp = self._sparse_qp = SparseQP(cfg.horizon, self.mu, self.state_weights, self.force_weights,
-                                            self.mass * GRAVITY)
+                                            self.mass * GRAVITY, tilted=self._normal(problem) is not None)
             self._workspace = None
-        dynamics = qp.set_dynamics(a, b)
+        dynamics = qp.set_dynamics(a, b, self._normal(problem))
         q, lower, upper = qp.vectors(a, x0, x_ref, lb, ub)
         if self._workspace is None:
             self._workspace = osqp.OSQP()

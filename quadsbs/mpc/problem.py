@@ -69,6 +69,7 @@ class MPCProblem:
     schedule: ContactSchedule  # which legs push when; controllers with gait adaptation vary its frequency
     reference: Reference
     external_wrench: np.ndarray | None = None  # (6,) world force at the CoM and torque about it, held over the horizon
+    ground_normal: np.ndarray | None = None  # (3,) unit normal of the estimated ground (world), when there is one
 
 
 @dataclass

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from quadsbs.constants import MAX_STEP_FREQUENCY
-from quadsbs.mpc.config import CostWeights, ModelConfig, PredictiveConfig, SolveConfig
+from quadsbs.mpc.config import CostWeights, FrictionNormal, ModelConfig, PredictiveConfig, SolveConfig
 from quadsbs.validation import finite, require
 
 
@@ -19,6 +19,12 @@ class FrictionModel(StrEnum):
 @dataclass
 class SamplingModelConfig(ModelConfig):
     friction_model: FrictionModel = FrictionModel.cone  # how each sampled force is made feasible
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require(self.friction_normal == FrictionNormal.world or self.friction_model == FrictionModel.cone,
+                "controller.model.friction_normal", "=ground needs controller.model.friction_model=cone",
+                self.friction_normal)
 
 
 @dataclass

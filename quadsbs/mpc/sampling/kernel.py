@@ -29,6 +29,7 @@ class RolloutBatch(NamedTuple):
     phases: torch.Tensor | None  # (4,) leg phases now; with gait adaptation only
     duty_factor: float
     wrench: torch.Tensor | None = None  # (6,) estimated external wrench (world force, torque about the CoM)
+    normal: torch.Tensor | None = None  # (3,) the friction cone's axis (the ground's normal), if not world z
 
 
 def contact_sequences(phases: torch.Tensor, step_frequencies: torch.Tensor, duty_factor: float, horizon: int,
@@ -58,10 +59,10 @@ class RolloutKernel:
         ``fused``: every force as components summed leg by leg (one loop once compiled); else the eager
         arrangement, the forces as whole (N, 4, 3, K) tensors (the same arithmetic in far fewer ops)."""
         if fused:
-            step_forces = list(self.spline.step_forces(params, contact))
+            step_forces = list(self.spline.step_forces(params, contact, batch.normal))
             wrenches = leg_wrenches(step_forces, batch.feet)
         else:
-            forces = self.spline.forces(params, contact)
+            forces = self.spline.forces(params, contact, batch.normal)
             step_forces, wrenches = list(leg_forces(forces)), stacked_wrenches(forces, batch.feet)
         steps = rigid_body_rollout_steps(self.body, batch.x0, wrenches, self.dt, batch.wrench)
         for reference, legs, components in zip(batch.reference, step_forces, steps, strict=True):

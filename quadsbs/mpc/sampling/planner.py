@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from quadsbs.dynamics.srbd import RigidBody
+from quadsbs.mpc.config import FrictionNormal
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, reference_states
 from quadsbs.mpc.sampling.compiled import BackgroundCompile, KernelSpec
 from quadsbs.mpc.sampling.config import SamplingConfig
@@ -40,6 +41,7 @@ from quadsbs.mpc.sampling.spline import ForceSpline
 log = logging.getLogger(__name__)
 
 _MAX_ITERATIONS = 100  # with a time budget
+_UP = np.array([0.0, 0.0, 1.0])
 _EXAMPLE_SAMPLES = 97  # the sample count the functions are exported with: any count runs (a prime: no other size)
 
 
@@ -102,18 +104,23 @@ class SamplingMPC(PredictiveController):
 
     def batch(self, problem: MPCProblem) -> RolloutBatch:
         """The problem as tensors on this controller's device; the wrench is there exactly when the
-        observer is on (zero until it has an estimate), so that the compiled functions see one layout."""
+        observer is on (zero until it has an estimate), and the ground's normal exactly when the friction
+        cone is about it (world z until there is one), so that the compiled functions see one layout."""
         cfg, schedule = self.cfg, problem.schedule
         wrench = problem.external_wrench
         if cfg.observer.enabled and wrench is None:
             wrench = np.zeros(6)
+        normal = None
+        if cfg.model.friction_normal == FrictionNormal.ground:
+            normal = _UP if problem.ground_normal is None else problem.ground_normal
         return RolloutBatch(
             x0=self._tensor(problem.state.as_vector()), feet=self._tensor(problem.foot_positions),
             contact=torch.as_tensor(schedule.contact_sequence(cfg.horizon, cfg.dt), device=self.device),
             reference=self._tensor(reference_states(problem.reference, cfg.horizon, cfg.dt)),
             phases=self._tensor(schedule.phases),
             duty_factor=self._tensor(schedule.duty_factor),
-            wrench=None if wrench is None else self._tensor(wrench))
+            wrench=None if wrench is None else self._tensor(wrench),
+            normal=None if normal is None else self._tensor(normal))
 
     def sample(self, key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The strata's draw around the optimizers' current state, by the functions in use."""
@@ -154,7 +161,7 @@ class SamplingMPC(PredictiveController):
 
     def solution_forces(self, mean: torch.Tensor, batch: RolloutBatch, step_frequency: torch.Tensor) -> torch.Tensor:
         """(N, 4, 3) forces of the solution ``mean`` under the strata's contacts at ``step_frequency``."""
-        return self.spline.forces(mean[None], self.strata.contact(batch, step_frequency))[..., 0]
+        return self.spline.forces(mean[None], self.strata.contact(batch, step_frequency), batch.normal)[..., 0]
 
     def _iterations_fit(self, done: int, start: float) -> bool:
         """Whether one more iteration is expected to end within the time budget (the mean so far)."""

@@ -40,17 +40,15 @@ def spline_matrix(num_knots: int, times: np.ndarray, knot_span: tuple[float, flo
     return spline(np.clip(times, knots[0], knots[-1]))
 
 
-def project_to_friction_cone(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, mu: float, f_min: float,
-                             f_max: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Exact Euclidean projection of forces, given by their components, onto
-    {f_min <= f_z <= f_max, |f_xy| <= mu f_z}.
+def _onto_cone(radius: torch.Tensor, z: torch.Tensor, mu: float, f_min: float,
+               f_max: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """The projection of (radius, normal component) pairs onto {f_min <= f_n <= f_max, r <= mu f_n}: the
+    factor on the tangential part and the new normal component.
 
-    The projection keeps the horizontal direction, so it is computed on (radius, f_z) pairs. It lies on
-    the cone's side or on one of the two disks that cut the cone: the cone-side candidate is the answer
-    when its f_z is within bounds, otherwise the nearer of the two disk projections is. Divisions by
+    It lies on the cone's side or on one of the two disks that cut the cone: the cone-side candidate is the
+    answer when its f_n is within bounds, otherwise the nearer of the two disk projections is. Divisions by
     constants are products with their reciprocals: vector division is slow, and these run per force.
     """
-    radius = torch.sqrt(x * x + y * y)
     # Onto the cone's side: radius a and height a / mu with a = mu (mu r + z) / (mu^2 + 1), or the apex.
     a = ((mu / (mu * mu + 1.0)) * (mu * radius + z)).clamp_min(0.0)
     inside = radius <= mu * z
@@ -65,8 +63,28 @@ def project_to_friction_cone(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, 
     disk_z = torch.where(bottom_nearer, f_min, f_max)
     new_radius = torch.where(side_ok, side_radius, disk_radius)
     new_z = torch.where(side_ok, side_z, disk_z)
-    scale = new_radius / radius.clamp_min(1e-12)
+    return new_radius / radius.clamp_min(1e-12), new_z
+
+
+def project_to_friction_cone(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, mu: float, f_min: float,
+                             f_max: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Exact Euclidean projection of forces, given by their components, onto
+    {f_min <= f_z <= f_max, |f_xy| <= mu f_z}. The projection keeps the horizontal direction, so it is
+    computed on (radius, f_z) pairs."""
+    scale, new_z = _onto_cone(torch.sqrt(x * x + y * y), z, mu, f_min, f_max)
     return x * scale, y * scale, new_z
+
+
+def project_to_tilted_friction_cone(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, normal: torch.Tensor,
+                                    mu: float, f_min: float,
+                                    f_max: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The same projection about the unit ``normal`` (3,) of the ground instead of world z: onto
+    {f_min <= f.n <= f_max, |f - (f.n) n| <= mu f.n}."""
+    nx, ny, nz = normal.unbind(0)
+    f_n = nx * x + ny * y + nz * z
+    tx, ty, tz = x - f_n * nx, y - f_n * ny, z - f_n * nz
+    scale, new_n = _onto_cone(torch.sqrt(tx * tx + ty * ty + tz * tz), f_n, mu, f_min, f_max)
+    return tx * scale + new_n * nx, ty * scale + new_n * ny, tz * scale + new_n * nz
 
 
 def clip_to_friction_box(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, mu: float, f_min: float,
@@ -105,15 +123,23 @@ class ForceSpline:
         scale = torch.tensor([horizontal_scale, horizontal_scale, 1.0], device=self.device, dtype=self.dtype)
         return scale[None, :, None].expand(4, 3, self.num_knots).reshape(-1)
 
-    def step_forces(self, params: torch.Tensor, contact: torch.Tensor) -> Iterator[LegForces]:
+    def _feasible_about(self, normal: torch.Tensor | None):
+        """The feasibility of each force: about world z, or about the ground's ``normal`` (3,)."""
+        if normal is None:
+            return self._feasible
+        return lambda x, y, z, mu, f_min, f_max: project_to_tilted_friction_cone(x, y, z, normal, mu, f_min, f_max)
+
+    def step_forces(self, params: torch.Tensor, contact: torch.Tensor,
+                    normal: torch.Tensor | None = None) -> Iterator[LegForces]:
         """Per step the four legs' feasible forces (x, y, z), each (K,), of (K, D) parameters; ``contact``
-        (N, 4) flags shared by all samples or (N, 4, K), one sequence per sample.
+        (N, 4) flags shared by all samples or (N, 4, K), one sequence per sample; ``normal`` (3,): the
+        friction cone's axis, if not world z.
 
         Every force is a sum of P knots times constants, so torch.compile computes it where the rollout
         uses it and the (N, 4, 3, K) forces never exist in memory. The parameters should be stored
         samples last (``params.T`` contiguous), so that each knot's K values are read contiguously.
         """
-        p = self.num_knots
+        p, feasible = self.num_knots, self._feasible_about(normal)
         rows = params.T.unbind(0)
         knots = [rows[i * p:(i + 1) * p] for i in range(4 * 3)]  # per (leg, component), leg-major
         for weights, stance_now in zip(self.step_weights, contact.to(self.dtype).unbind(0), strict=True):
@@ -123,11 +149,11 @@ class ForceSpline:
             for leg in range(4):
                 x, y, z = (sum(w * knot for w, knot in zip(weights, knots[3 * leg + c], strict=True) if w != 0.0)
                            for c in range(3))
-                x, y, z = self._feasible(x, y, z + share * stance[leg], self.mu, self.f_min, self.f_max)
+                x, y, z = feasible(x, y, z + share * stance[leg], self.mu, self.f_min, self.f_max)
                 legs.append((x * stance[leg], y * stance[leg], z * stance[leg]))
             yield legs
 
-    def forces(self, params: torch.Tensor, contact: torch.Tensor) -> torch.Tensor:
+    def forces(self, params: torch.Tensor, contact: torch.Tensor, normal: torch.Tensor | None = None) -> torch.Tensor:
         """(N, 4, 3, K) feasible forces of (K, D) parameters: :meth:`step_forces`' arithmetic on whole
         tensors (one product for the spline, the projection over every leg and step at once), the eager
         path's arrangement."""
@@ -137,8 +163,8 @@ class ForceSpline:
         stance = contact.to(self.dtype)
         stance = stance if stance.dim() == 3 else stance[..., None]  # (N, 4, K) or (N, 4, 1)
         share = self.weight / stance.sum(dim=1, keepdim=True).clamp_min(1.0)  # m g / n_stance
-        x, y, z = self._feasible(raw[:, :, 0], raw[:, :, 1], raw[:, :, 2] + share * stance, self.mu, self.f_min,
-                                 self.f_max)
+        x, y, z = self._feasible_about(normal)(raw[:, :, 0], raw[:, :, 1], raw[:, :, 2] + share * stance, self.mu,
+                                               self.f_min, self.f_max)
         return torch.stack([x * stance, y * stance, z * stance], dim=2)
 
     def shift(self, params: torch.Tensor) -> torch.Tensor:
