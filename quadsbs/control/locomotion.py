@@ -37,7 +37,7 @@ from quadsbs.gait import GaitConfig, GaitSchedule
 from quadsbs.geometry import euler_zyx
 from quadsbs.legs.controller import LegController
 from quadsbs.legs.perception import FootholdPerception, HeightMap, PerceptionConfig
-from quadsbs.legs.terrain import FLAT, TerrainEstimateConfig, TerrainEstimator
+from quadsbs.legs.terrain import FLAT, GroundPlane, TerrainEstimateConfig, TerrainEstimator
 from quadsbs.legs.touch_down import TouchDown
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
@@ -232,14 +232,7 @@ class LocomotionController:
         due = self.scheduler.due(time)
         apex, waiting = None, None
         if self.perception is not None:  # the map is read when the MPC is: its footholds are what it plans on
-            progress = gait.swing_progress()
-            start = np.where(contact[:, None], dynamics.foot_positions, self.legs.lift_off)
-            swing = gait.swing_duration if math.isfinite(gait.swing_duration) else 0.0  # a standing gait never swings
-            touch_down_in = np.where(contact, 1.0, 1.0 - progress) * swing  # a stance leg's: were it to lift now
-            targets, apex = self.perception.update(targets, euler[2], reference.velocity[:2], touch_down_in,
-                                                   ground or FLAT,
-                                                   start, progress, contact, self.height_map, refresh=due)
-            self._perceived = targets
+            targets, apex = self._perceive(targets, contact, dynamics, euler[2], reference.velocity, ground, due)
         if self.touch_down is not None:
             landing = self.touch_down.update(contact, dynamics.foot_positions[:, 2], targets[:, 2], state.foot_contact,
                                              elapsed)
@@ -272,6 +265,19 @@ class LocomotionController:
                                 mpc=solution, torque_fallback=command.fell_back, step_frequency=gait.step_frequency,
                                 wrench_estimate=wrench)
         return command.torques
+
+    def _perceive(self, nominal: np.ndarray, contact: np.ndarray, dynamics: LegDynamics, yaw: float,
+                  velocity: np.ndarray, ground: GroundPlane | None, refresh: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Footholds (4, 3) and swing apexes (4,) from the height map, around the ``nominal`` footholds."""
+        gait = self.gait
+        progress = gait.swing_progress()
+        start = np.where(contact[:, None], dynamics.foot_positions, self.legs.lift_off)
+        swing = gait.swing_duration if math.isfinite(gait.swing_duration) else 0.0  # a standing gait never swings
+        touch_down_in = np.where(contact, 1.0, 1.0 - progress) * swing  # a stance leg's: were it to lift now
+        footholds, apex = self.perception.update(nominal, yaw, velocity[:2], touch_down_in, ground or FLAT, start,
+                                                 progress, contact, self.height_map, refresh)
+        self._perceived = footholds
+        return footholds, apex
 
     @property
     def counts(self) -> ControlCounts:
