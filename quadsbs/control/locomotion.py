@@ -61,6 +61,7 @@ class ControlCounts:
     rejected_samples: int = 0  # calls with a bad sample, answered with the held forces
     time_resyncs: int = 0  # calls whose time went back or jumped ahead, where the clock restarted
     unsafe_footholds: int = 0  # perceptive foothold choices that found no safe cell (left at the nominal)
+    late_touch_downs: int = 0  # legs the gait put down before their foot had found the ground (perception)
 
 
 @dataclass
@@ -285,7 +286,8 @@ class LocomotionController:
         return ControlCounts(mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
                              overruns=self.scheduler.overruns, rejected_samples=self.rejected_samples,
                              time_resyncs=self.time_resyncs,
-                             unsafe_footholds=0 if self.perception is None else self.perception.unsafe)
+                             unsafe_footholds=0 if self.perception is None else self.perception.unsafe,
+                             late_touch_downs=0 if self.touch_down is None else self.touch_down.late)
 
     def _reject(self) -> np.ndarray:
         """Answer a bad sample without using it: the last good tick's stance forces through its Jacobians

@@ -6,11 +6,13 @@ ground heights [m], NaN where nothing was seen. In our simulator it is MuJoCo's 
 that see only the ground (``World.ground_heights``); on a robot, a lookup in its elevation map.
 
 Like the paper's code (Quadruped-PyMPC's height-map footholds: one small grid per leg around the
-reference foothold, the foothold's height from the map), and further: a cell is safe when the ground
-within ``margin`` of it is level to ``edge_height`` (no edge under the foot) and within ``reach`` of the
-ground estimate (no gap, nothing out of the leg's reach); the foothold goes to the nearest safe cell.
-The choice is refreshed at the MPC rate and frozen once a swing is half done, so the foot never chases a
-target that jumps late in its swing.
+reference foothold, the foothold's height from the map), and further: the grid is centred where the hip
+will be at touch-down; a cell is safe when the ground within ``margin`` of it is level to ``edge_height``
+(no edge under the foot), no ground behind it within ``shank_clearance`` stands higher (no edge under the
+shank), and it lies within ``reach`` of the ground estimate (no gap, nothing out of the leg's reach); the
+foothold goes to the nearest safe cell. The choice is refreshed at the MPC rate, kept unless a new one is
+nearer by more than a cell, and frozen once a swing is half done, so the foot never chases a target that
+jumps late in its swing.
 """
 
 from __future__ import annotations
