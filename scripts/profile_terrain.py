@@ -1,8 +1,9 @@
 """Per-call cost of the terrain work on the 500 Hz path: ``python scripts/profile_terrain.py``.
 
-Times ``World.termination()`` (which measures against the local ground every simulation step) on flat
-ground and on blocks, and ``LocomotionController.compute_torques`` (the ground estimate inside) with the
-convex MPC between its solves, median of many calls.
+Times what the plant does around every simulation step, ``World.state()`` and ``World.termination()``
+(the ground contacts read once per step and shared; height and tilt measured against the local ground),
+on flat ground, blocks and stepping stones, and ``LocomotionController.compute_torques`` (the ground
+estimate inside) with the convex MPC between its solves, median of many calls.
 """
 
 from profile_tick import median_ms  # scripts/ is on the path of a script
@@ -19,12 +20,18 @@ def median_us(function, repeats: int = 2000) -> float:
 
 
 def main() -> None:
-    for terrain in ("flat", "blocks"):
+    for terrain in ("flat", "blocks", "stones"):
         cfg = load_config([f"terrain={terrain}"])
         robot = load_robot(cfg.robot)
         world = World(robot, terrain=Terrain(cfg.terrain, 0))
-        world.reset(x=2.0)
-        print(f"{terrain}: World.termination {median_us(world.termination):.1f} us")
+        world.reset(x=2.0 if terrain == "blocks" else 0.0)
+
+        def around_a_step(world: World = world) -> None:
+            world._contacts = None  # as after World.step: the contacts are read anew
+            world.state()
+            world.termination()
+
+        print(f"{terrain}: World.state + World.termination {median_us(around_a_step):.1f} us")
     cfg = load_config(["terrain=flat"])
     robot = load_robot(cfg.robot)
     world, controller = World(robot), LocomotionController.from_config(cfg, robot)

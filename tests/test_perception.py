@@ -145,13 +145,35 @@ def test_a_late_foot_takes_no_load_until_it_lands():
 
 
 def test_the_perceptive_controller_climbs_stairs_the_blind_one_cannot():
-    """12 cm stairs: the blind convex MPC falls on them (docs/results.md); with the height map it climbs."""
+    """12 cm stairs: the blind convex MPC falls on them, even with a high swing; with the height map it climbs."""
     from quadsbs.config import load_config
     from quadsbs.experiments.episode import run_episode
 
     stairs = ["terrain=stairs", "terrain.rise=0.12", "terrain.start=0.4", "terrain.placement=0.0", "command.vx=0.3",
               "duration=4"]
+    blind = run_episode(load_config(["controller=convex_mpc", *stairs, "robot.step_height=0.12"]))
+    assert blind.fall_reason is not None
     perceptive = run_episode(load_config(["controller=convex_mpc", *stairs, "perception.enabled=true"]))
     assert perceptive.fall_reason is None
     assert perceptive.log.arrays()["ground"][-1, 0] >= 0.24 - 1e-6  # two steps up at least
     assert perceptive.counts.unsafe_footholds == 0
+
+
+def test_the_measured_contact_flags_follow_the_simulation_step_by_step(config):
+    """The state's foot contacts, read once per step and shared with the termination rules, are the
+    contacts MuJoCo has after that step, while a trot lifts and puts down its feet."""
+    from quadsbs.control.locomotion import LocomotionController
+
+    cfg = config()
+    world = World(_robot("aliengo"))
+    controller = LocomotionController.from_config(cfg, world.robot)
+    seen = set()
+    for step in range(300):
+        state = world.state()
+        assert world.termination() is None
+        geoms = world.data.contact.geom.reshape(-1)  # read afresh, not through the World
+        touching = set(world.model.geom_bodyid[geoms].tolist())
+        assert state.foot_contact.tolist() == [int(b) in touching for b in world.foot_bodies]
+        seen.add(tuple(state.foot_contact.tolist()))
+        world.step(controller.compute_torques(state, cfg.command, step * cfg.sim_dt))
+    assert len(seen) >= 3  # four down, and diagonal pairs in the air

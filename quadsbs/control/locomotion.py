@@ -72,7 +72,6 @@ class ControlTick:
     forces: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # acting on the stance legs (world)
     foot_positions: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # measured (world)
     footholds: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))  # touch-down targets (world)
-    swing_apex: np.ndarray | None = None  # (4,) each swing's apex height, when perception sets it (world)
     mpc: MPCSolution | None = None  # set on the calls where the MPC was solved
     torque_fallback: bool = False
     step_frequency: float = 0.0  # [Hz] of the gait after this call
@@ -168,7 +167,6 @@ class LocomotionController:
             self.perception.reset()
         if self.touch_down is not None:
             self.touch_down.reset()
-        self._perceived: np.ndarray | None = None  # (4, 3) the last perceived footholds
         self._dynamics: LegDynamics | None = None  # the legs' at the last good sample
         self.rejected_samples = self.time_resyncs = 0
         if self.observer is not None:
@@ -222,10 +220,10 @@ class LocomotionController:
         if self.terrain is not None:
             # With a height map the plane runs through where the swing feet will land, not where they were:
             # on stairs the trunk then rises with the step ahead instead of a step late.
-            seen = self.perception is not None and self._perceived is not None
-            feet = np.where(contact[:, None], dynamics.foot_positions, self._perceived) if seen else (
-                dynamics.foot_positions)
-            ground = self.terrain.update(feet, contact | seen, state.base_position[:2], elapsed)
+            perceived = None if self.perception is None else self.perception.footholds
+            feet = dynamics.foot_positions if perceived is None else np.where(contact[:, None],
+                                                                               dynamics.foot_positions, perceived)
+            ground = self.terrain.update(feet, contact | (perceived is not None), state.base_position[:2], elapsed)
         reference = self.reference.update(command, body, state.base_linear_velocity, elapsed, ground or FLAT)
         wrench = None if self.observer is None else self.observer.update(body, elapsed).copy()
         targets = self.legs.footholds(state.base_position, euler[2], gait.stance_duration, reference.velocity,
@@ -262,8 +260,8 @@ class LocomotionController:
                                 body.position)
         self._dynamics = dynamics
         self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0),
-                                foot_positions=dynamics.foot_positions, footholds=targets, swing_apex=apex,
-                                mpc=solution, torque_fallback=command.fell_back, step_frequency=gait.step_frequency,
+                                foot_positions=dynamics.foot_positions, footholds=targets, mpc=solution,
+                                torque_fallback=command.fell_back, step_frequency=gait.step_frequency,
                                 wrench_estimate=wrench)
         return command.torques
 
@@ -275,10 +273,8 @@ class LocomotionController:
         start = np.where(contact[:, None], dynamics.foot_positions, self.legs.lift_off)
         swing = gait.swing_duration if math.isfinite(gait.swing_duration) else 0.0  # a standing gait never swings
         touch_down_in = np.where(contact, 1.0, 1.0 - progress) * swing  # a stance leg's: were it to lift now
-        footholds, apex = self.perception.update(nominal, yaw, velocity[:2], touch_down_in, ground or FLAT, start,
-                                                 progress, contact, self.height_map, refresh)
-        self._perceived = footholds
-        return footholds, apex
+        return self.perception.update(nominal, yaw, velocity[:2], touch_down_in, ground or FLAT, start, progress,
+                                      contact, self.height_map, refresh)
 
     @property
     def counts(self) -> ControlCounts:

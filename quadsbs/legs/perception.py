@@ -106,15 +106,21 @@ class FootholdPerception:
             centre = nominal[:, :2] + velocity[None, :2] * touch_down_in[:, None]  # where the nominal will be
             frozen = ~contact & (swing_progress > self.cfg.freeze_after)
             self._refresh(centre, yaw, ground, swing_start, frozen, height_map)
-        footholds = np.column_stack([self._target, self._height + self.foot_radius])
-        return PerceivedFootholds(footholds, self._apex.copy())
+        return PerceivedFootholds(self.footholds, self._apex.copy())
+
+    @property
+    def footholds(self) -> np.ndarray | None:
+        """(4, 3) the footholds last chosen (the feet's centres, world); None before the first choice."""
+        if self._target is None:
+            return None
+        return np.column_stack([self._target, self._height + self.foot_radius])
 
     def _refresh(self, centre: np.ndarray, yaw: float, ground: GroundPlane, start: np.ndarray, frozen: np.ndarray,
                  height_map: HeightMap) -> None:
         cfg, n = self.cfg, len(self._grid)
         c, s = math.cos(yaw), math.sin(yaw)
-        grid_world = self._grid @ np.array([[c, s], [-s, c]])  # heading frame -> world
-        cells = centre[:, None, :] + grid_world[None]  # (4, cells^2, 2)
+        to_heading = np.array([[c, s], [-s, c]])  # world -> heading frame; its transpose the other way
+        cells = centre[:, None, :] + (self._grid @ to_heading)[None]  # (4, cells^2, 2)
         previous = centre if self._target is None else self._target
         heights = np.asarray(height_map(np.concatenate([cells.reshape(-1, 2), previous])), dtype=float)
         grid = heights[:4 * n].reshape(4, cfg.cells, cfg.cells)
@@ -129,10 +135,10 @@ class FootholdPerception:
                 cell = int(np.argmin(np.where(safe[leg], self._distance, np.inf)))
             target[leg], height[leg] = cells[leg, cell], flat[leg, cell]
             # Keep the last choice unless the new one is nearer by more than a cell, or it is no longer safe.
-            offset = None if self._target is None else np.array([[c, -s], [s, c]]).T @ (self._target[leg] - centre[leg])
+            offset = None if self._target is None else to_heading @ (self._target[leg] - centre[leg])
             if offset is not None and np.abs(offset).max() <= self._half_width:
-                kept = int(np.argmin(np.abs(self._grid - offset).sum(axis=1)))  # its cell (heading frame)
-                if safe[leg, kept] and np.hypot(*offset) <= self._distance[cell] + cfg.resolution:
+                i, j = np.rint(offset / cfg.resolution).astype(int) + cfg.cells // 2  # its cell
+                if safe[leg, i * cfg.cells + j] and math.hypot(*offset) <= self._distance[cell] + cfg.resolution:
                     target[leg], height[leg] = self._target[leg], heights[4 * n + leg]
             if not math.isfinite(height[leg]):  # nothing seen there: the ground estimate's
                 height[leg] = float(ground.at(target[leg])) - self.foot_radius

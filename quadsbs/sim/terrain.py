@@ -194,9 +194,10 @@ class Terrain:
         is not ground: there the highest ground within a gap's width (so tilt and height are the stones')."""
         if self.cfg.kind != TerrainKind.stones:
             return self.height(x, y)
-        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         steps = self.cfg.gap * np.array([-1.0, 0.0, 1.0])
-        return np.max([self.height(x + dx, y + dy) for dx in steps for dy in steps], axis=0)
+        dx, dy = (offset.reshape(-1) for offset in np.meshgrid(steps, steps))
+        x, y = np.asarray(x, dtype=float)[..., None], np.asarray(y, dtype=float)[..., None]
+        return self.height(x + dx, y + dy).max(axis=-1)  # the nine offsets in one vectorised height
 
     def _grid_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Bilinear interpolation of the heightfield (MuJoCo's triangles agree to within the cell's curvature)."""

@@ -96,6 +96,7 @@ class World:
         self.wrench[:] = 0.0
         self.instability: str | None = None  # why the simulation diverged, once it has
         mujoco.mj_forward(self.model, self.data)
+        self._contacts: tuple[np.ndarray, np.ndarray] | None = None  # this step's ground contacts, once read
 
     def state(self) -> RobotState:
         d, b, bv = self.data, self._base_qpos, self._base_qvel
@@ -121,6 +122,7 @@ class World:
         d.xfrc_applied[self.base_body] = self.wrench
         time, counts = d.time, d.warning.number[_WARNING_INDEX]  # one read of all the counters
         mujoco.mj_step(self.model, d)
+        self._contacts = None
         if self.instability is not None:
             return
         grown = d.warning.number[_WARNING_INDEX] > counts
@@ -136,12 +138,14 @@ class World:
 
     def _ground_contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """Robot geoms touching the ground (n,) and a mask of those contacts in ``data.contact`` (ncon,), read as arrays
-        (no Python loop)."""
-        geom = self.data.contact.geom  # (ncon, 2), read once: each read builds the contact list anew
-        first, second = geom[:, 0], geom[:, 1]
-        first_is_ground = self._is_ground_geom[first]
-        on_ground = first_is_ground | self._is_ground_geom[second]
-        return np.where(first_is_ground, second, first)[on_ground], on_ground
+        (no Python loop), once per step: the state's contact flags and the termination rules share them."""
+        if self._contacts is None:
+            geom = self.data.contact.geom  # (ncon, 2), read once: each read builds the contact list anew
+            first, second = geom[:, 0], geom[:, 1]
+            first_is_ground = self._is_ground_geom[first]
+            on_ground = first_is_ground | self._is_ground_geom[second]
+            self._contacts = np.where(first_is_ground, second, first)[on_ground], on_ground
+        return self._contacts
 
     def foot_contacts(self) -> np.ndarray:
         """(4,) whether each foot touches the ground."""
