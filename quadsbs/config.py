@@ -92,6 +92,22 @@ class Config:
 
 
 @dataclass
+class RayConfig:
+    """``executor=ray``: where the Ray cluster is and how an episode is retried."""
+
+    address: str | None = None  # a running cluster ("auto", "ray://host:10001"); None: start one here
+    num_cpus: int = 0  # a Ray started here: its CPUs (0: all of this machine's)
+    max_retries: int = 3  # runs of an episode whose worker died, after the first
+
+    def __post_init__(self) -> None:
+        require(self.num_cpus >= 0, "ray.num_cpus", "must be a non-negative integer (0: all)", self.num_cpus)
+        require(self.max_retries >= 0, "ray.max_retries", "must be a non-negative integer", self.max_retries)
+
+
+EXECUTORS = ("local", "ray")
+
+
+@dataclass
 class EvaluationConfig(Config):
     """``python -m quadsbs.evaluate``: ``episodes`` seeded episodes of each of ``controllers``.
 
@@ -101,7 +117,10 @@ class EvaluationConfig(Config):
 
     episodes: int = 50
     controllers: list[str] = field(default_factory=lambda: ["convex_mpc", "naive", "naive_adaptive"])
-    workers: int = 1  # episodes run in parallel processes; torch threads are shared out between them
+    workers: int = 1  # executor=local: episodes run in parallel processes; torch threads are shared out between them
+    # local: this machine's processes (workers); ray: one Ray task of one CPU per episode (pip install quadsbs[cluster])
+    executor: str = "local"
+    ray: RayConfig = field(default_factory=RayConfig)
 
     def __post_init__(self) -> None:
         self._check_run()
@@ -112,6 +131,66 @@ class EvaluationConfig(Config):
         require(len(set(self.controllers)) == len(self.controllers), "controllers", "must not repeat",
                 self.controllers)
         require(self.workers > 0, "workers", "must be positive", self.workers)
+        require(self.executor in EXECUTORS, "executor", f"must be one of {', '.join(EXECUTORS)}", self.executor)
+
+
+@dataclass
+class SearchParameter:
+    """One setting of the tuned preset: ``controller.<key>``, drawn from [low, high]."""
+
+    key: str = MISSING  # dotted, within the controller: observer.time_constant
+    low: float = MISSING
+    high: float = MISSING
+    log: bool = False  # drawn uniformly in log(value)
+    integer: bool = False
+
+    def __post_init__(self) -> None:
+        require(finite(self.low) and finite(self.high) and self.low < self.high, f"tune.space[{self.key}]",
+                "needs finite low < high", (self.low, self.high))
+        require(not self.log or self.low > 0, f"tune.space[{self.key}]", "log needs low > 0", self.low)
+
+
+@dataclass
+class TuningConfig:
+    """``python -m quadsbs.tune``: an Optuna study of ``preset``'s settings ``space`` for success on the
+    training seeds, then the best against ``preset`` on validation seeds disjoint from them."""
+
+    preset: str = "naive_adaptive_gn_observer"  # the controller config tuned (conf/controller/)
+    space: list[SearchParameter] = field(default_factory=list)
+    trials: int = 8  # finished trials (complete or pruned) the study holds at the end
+    train_seed: int = 1000  # training episodes: seeds train_seed ... + train_episodes - 1
+    train_episodes: int = 20
+    prune_after: int = 10  # a trial below the median of the others after this many episodes stops (0: never)
+    validation_seed: int = 2000
+    validation_episodes: int = 40  # 0: no validation
+    name: str = ""  # of the preset written to conf/controller/ ("": <preset>_tuned)
+    storage: str = ""  # Optuna RDB URL shared by the study's processes ("": sqlite in the output folder)
+    sampler_seed: int = 0  # TPE's
+
+    def __post_init__(self) -> None:
+        require(self.trials > 0, "tune.trials", "must be positive", self.trials)
+        require(self.train_episodes > 0, "tune.train_episodes", "must be positive", self.train_episodes)
+        require(0 <= self.prune_after <= self.train_episodes, "tune.prune_after",
+                "must be in [0, tune.train_episodes]", self.prune_after)
+        require(self.validation_episodes >= 0, "tune.validation_episodes", "must be non-negative",
+                self.validation_episodes)
+        train = range(self.train_seed, self.train_seed + self.train_episodes)
+        validation = range(self.validation_seed, self.validation_seed + self.validation_episodes)
+        require(not set(train) & set(validation), "tune.validation_seed",
+                f"must give seeds disjoint from the training seeds {train.start}-{train.stop - 1}",
+                self.validation_seed)
+
+
+@dataclass
+class TuneConfig(EvaluationConfig):
+    """``python -m quadsbs.tune``: the evaluation's settings (robot, scenario, executor, workers...) and the
+    study's (``tune``); ``controllers``, ``episodes`` and ``seed`` are set by the study."""
+
+    tune: TuningConfig = field(default_factory=TuningConfig)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require(bool(self.tune.space), "tune.space", "must name at least one setting", self.tune.space)
 
 
 def _merged_schema(name: str, classes: list[type]) -> type:
@@ -162,6 +241,7 @@ def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="quadsbs_schema", node=Config)
     cs.store(name="quadsbs_evaluation_schema", node=EvaluationConfig)
+    cs.store(name="quadsbs_tune_schema", node=TuneConfig)
     for name, entry in CONTROLLERS.items():
         cs.store(group="schema/controller", name=name, node=entry.config)
     cs.store(group="schema/evaluation", name="any_controller", node=any_controller_schema())

@@ -21,7 +21,6 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import hydra
@@ -40,12 +39,11 @@ from quadsbs.config import (
     run_with_upgraded_keys,
     to_config,
 )
-from quadsbs.control.locomotion import LocomotionController
-from quadsbs.experiments.episode import episode_file, run_episode
-from quadsbs.experiments.metrics import episode_metrics, wilson_interval
+from quadsbs.experiments.episode import episode_file
+from quadsbs.experiments.executors import EpisodeOutput, local_episodes, ray_episodes
+from quadsbs.experiments.metrics import wilson_interval
 from quadsbs.experiments.progress import progress_bar
 from quadsbs.files import write_json, write_npz, write_text
-from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.validation import ConfigError
 
 log = logging.getLogger("quadsbs")
@@ -149,46 +147,13 @@ def pending_episodes(out_dir: Path, controllers: list[str], seeds: list[int],
     return [(c, s) for s in seeds for c in controllers if (c, s) not in finished]
 
 
-class EpisodeRunner:
-    """Runs an evaluation's episodes and writes their files; builds each controller once, at its first
-    episode (torch.compile then compiles once per controller)."""
-
-    def __init__(self, configs: dict[str, Config], out_dir: Path):
-        self.configs, self.out_dir = configs, Path(out_dir)
-        self.built: dict[str, tuple[RobotModel, LocomotionController]] = {}
-
-    def run(self, name: str, seed: int) -> EpisodeRow:
-        """Run controller ``name``'s episode ``seed``; writes its ``.npz``, then its ``.json``."""
-        cfg = dataclasses.replace(self.configs[name], seed=seed)
-        if name not in self.built:
-            robot = load_robot(cfg.robot)
-            self.built[name] = robot, LocomotionController.from_config(cfg, robot)
-        robot, controller = self.built[name]
-        result = run_episode(cfg, robot, controller=controller)
-        metrics = episode_metrics(result, cfg, robot.nominal_height)
-        path = episode_file(self.out_dir, name, seed)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        a = result.log.arrays()
-        write_npz(path.with_suffix(".npz"), **{k: a[k] for k in ("time", "base_position", "base_velocity_yaw",
-                                                                 "command", "mpc_time", "step_frequency",
-                                                                 "disturbance")})
-        write_json(path, metrics)  # last: its presence marks the episode as finished
-        return EpisodeRow.from_metrics(name, seed, metrics)
-
-
-# A pool's task gets only its arguments: a worker process keeps the runner its initializer built here,
-# so that its controllers are built once, not once per episode.
-_worker_runner: EpisodeRunner | None = None
-
-
-def _start_worker(configs: dict[str, Config], out_dir: Path) -> None:
-    global _worker_runner
-    _worker_runner = EpisodeRunner(configs, out_dir)
-
-
-def _run_in_worker(name: str, seed: int) -> EpisodeRow:
-    assert _worker_runner is not None, "set by _start_worker"
-    return _worker_runner.run(name, seed)
+def store_episode(out_dir: Path, output: EpisodeOutput) -> EpisodeRow:
+    """Write an episode's ``.npz``, then its ``.json`` (whose presence marks it finished); its row."""
+    path = episode_file(out_dir, output.controller, output.seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_npz(path.with_suffix(".npz"), **output.series)
+    write_json(path, output.metrics)
+    return EpisodeRow.from_metrics(output.controller, output.seed, output.metrics)
 
 
 def load_rows(out_dir: Path, controllers: list[str], seeds: list[int]) -> dict[tuple[str, int], EpisodeRow]:
@@ -310,22 +275,18 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
         return write_tables(out_dir, ordered, evaluation.controllers, extra)
 
     start = time.perf_counter()
-    workers = min(evaluation.workers, max(len(todo), 1))
-    if workers > 1 and evaluation.threads == 0:
-        # Parallel episodes are each other's load by design: the cores are shared out between them.
-        threads = max(1, (os.cpu_count() or 1) // workers)
-        configs = {name: dataclasses.replace(cfg, threads=threads) for name, cfg in configs.items()}
-    if workers == 1:
-        runner = EpisodeRunner(configs, out_dir)
-        _consume((runner.run(c, s) for c, s in todo), rows, write, done, total, start)
+    if evaluation.executor == "ray":
+        # One CPU per task: torch runs one thread in each.
+        configs = {name: dataclasses.replace(cfg, threads=1) for name, cfg in configs.items()}
+        outputs = ray_episodes(configs, todo, evaluation.ray)
     else:
-        import multiprocessing
-
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
-                                 initargs=(configs, out_dir)) as pool:
-            futures = [pool.submit(_run_in_worker, c, s) for c, s in todo]
-            _consume((f.result() for f in as_completed(futures)), rows, write, done, total, start)
+        workers = min(evaluation.workers, max(len(todo), 1))
+        if workers > 1 and evaluation.threads == 0:
+            # Parallel episodes are each other's load by design: the cores are shared out between them.
+            threads = max(1, (os.cpu_count() or 1) // workers)
+            configs = {name: dataclasses.replace(cfg, threads=threads) for name, cfg in configs.items()}
+        outputs = local_episodes(configs, todo, workers)
+    _consume((store_episode(out_dir, output) for output in outputs), rows, write, done, total, start)
     summary = write()
     if evaluation.plots:
         from quadsbs.experiments.figures import evaluation_figures

@@ -10,7 +10,6 @@ import pytest
 from quadsbs.config import EvaluationConfig
 from quadsbs.evaluate import (
     EpisodeRow,
-    EpisodeRunner,
     controller_configs,
     pending_episodes,
     run_evaluation,
@@ -18,6 +17,7 @@ from quadsbs.evaluate import (
     summary_markdown,
 )
 from quadsbs.experiments.episode import run_episode
+from quadsbs.experiments.executors import EpisodeRunner
 from quadsbs.experiments.metrics import episode_metrics, tracking_cost, wilson_interval
 from quadsbs.files import atomic_write, write_json
 from quadsbs.sim.disturbances import Disturbance, ScenarioConfig
