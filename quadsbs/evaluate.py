@@ -40,7 +40,7 @@ from quadsbs.config import (
     to_config,
 )
 from quadsbs.experiments.episode import episode_file
-from quadsbs.experiments.executors import EpisodeOutput, local_episodes, ray_episodes
+from quadsbs.experiments.executors import EpisodeOutput, local_episodes, ray_episodes, settings_yaml
 from quadsbs.experiments.metrics import wilson_interval
 from quadsbs.experiments.progress import progress_bar
 from quadsbs.files import write_json, write_npz, write_text
@@ -72,6 +72,10 @@ class EpisodeRow:
     # Gait adaptation only (empty otherwise).
     share_at_nominal_step_frequency: float | None = None
     max_step_frequency_during_push: float | None = None
+    # What ran: the digest of configs/<controller>.yaml (executors.settings_digest) and the code's version
+    # (empty in episodes written before they were recorded).
+    settings: str = ""
+    code_version: str = ""
 
     @classmethod
     def from_metrics(cls, controller: str, seed: int, metrics: dict) -> EpisodeRow:
@@ -85,7 +89,8 @@ class EpisodeRow:
             mpc_median_ms=timing["median"], mpc_p90_ms=timing["p90"], fallbacks=m["fallbacks"],
             friction_cone_violations=m["friction_cone_violations"], mpc_overruns=m["mpc_overruns"],
             wall_time=m["wall_time"], share_at_nominal_step_frequency=step_frequency.get("share_at_nominal"),
-            max_step_frequency_during_push=step_frequency.get("max_during_push"))
+            max_step_frequency_during_push=step_frequency.get("max_during_push"),
+            settings=m.get("settings", ""), code_version=m.get("code_version", ""))
 
 
 def _nan_if_none(value: float | None) -> float:
@@ -119,18 +124,13 @@ def controller_configs(evaluation: EvaluationConfig, overrides: list[str]) -> di
     return configs
 
 
-def _config_yaml(cfg: Config) -> str:
-    """What must match for episodes to be comparable (plots, videos and the viewer do not change an episode)."""
-    return OmegaConf.to_yaml(OmegaConf.structured(dataclasses.replace(cfg, plots=True, render=False, viewer=False)))
-
-
 def check_folder(out_dir: Path, configs: dict[str, Config]) -> None:
     """Record each controller's config; refuse to resume into a folder made with another one."""
     folder = out_dir / "configs"
     folder.mkdir(parents=True, exist_ok=True)
     for name, cfg in configs.items():
         path = folder / f"{name}.yaml"
-        text = _config_yaml(cfg)
+        text = settings_yaml(cfg)
         if path.exists() and path.read_text() != text:
             raise ConfigError(
                 f"{out_dir} holds episodes of '{name}' under another configuration ({path}); "
@@ -198,8 +198,18 @@ def summarize(rows: list[EpisodeRow], controllers: list[str]) -> dict[str, dict]
             "fallbacks": int(sum(r.fallbacks for r in mine)),
             "friction_cone_violations": float(np.mean([r.friction_cone_violations for r in mine])),
             "wall_time_s": float(sum(r.wall_time for r in mine)),
+            "settings": sorted({r.settings for r in mine if r.settings}),
+            "code_versions": sorted({r.code_version for r in mine if r.code_version}),
+            "identical_episodes": identical_episodes(mine),
         }
     return summary
+
+
+def identical_episodes(rows: list[EpisodeRow]) -> int:
+    """How many of ``rows`` repeat another's outcome to the digit (success, fall time, cost, errors): the
+    seed then did not change the episode, and the rows are one result counted several times."""
+    outcomes = {(r.success, r.fall_time, r.mean_cost, r.mean_abs_vx_error, r.mean_abs_vy_error) for r in rows}
+    return len(rows) - len(outcomes)
 
 
 def _mean_or_none(values: Iterable[float | None]) -> float | None:
@@ -233,6 +243,11 @@ def summary_markdown(summary: dict[str, dict]) -> str:
     lines = [line(["controller", *(header for header, _ in MARKDOWN_COLUMNS)]),
              "|" + "---|" * (1 + len(MARKDOWN_COLUMNS))]
     lines += [line([name, *(cell(s) for _, cell in MARKDOWN_COLUMNS)]) for name, s in summary.items()]
+    repeats = [f"{name}: {s['identical_episodes']} of {s['episodes']}" for name, s in summary.items()
+               if s.get("identical_episodes")]
+    if repeats:
+        lines += ["", f"Episodes that repeat another's outcome exactly ({'; '.join(repeats)}): the scenario does not "
+                  "vary with the seed for them, so they are not independent trials."]
     return "\n".join(lines) + "\n"
 
 

@@ -84,7 +84,8 @@ def hydra_main(dict_cfg: DictConfig) -> None:
         adaptive = "" if adaptation is None else " + gait adaptation"
         title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}{adaptive}"
         nominal_frequency = None if adaptation is None else adaptation.nominal
-        plot_episode(result.log, out_dir, title, robot.nominal_height, push_interval(cfg.scenario), nominal_frequency)
+        push = push_interval(cfg.scenario, cfg.seed)
+        plot_episode(result.log, out_dir, title, robot.nominal_height, push, nominal_frequency)
     log.info(summary(metrics))
     log.info("outputs in %s", out_dir)
 

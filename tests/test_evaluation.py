@@ -1,13 +1,16 @@
+import csv
 import dataclasses
+import hashlib
 import json
 import subprocess
 import sys
+from importlib.metadata import version
 
 import mujoco
 import numpy as np
 import pytest
 
-from quadsbs.config import EvaluationConfig
+from quadsbs.config import EvaluationConfig, load_config
 from quadsbs.evaluate import (
     EpisodeRow,
     controller_configs,
@@ -147,7 +150,19 @@ def test_an_interrupted_evaluation_resumes_without_repeating_or_losing_episodes(
     assert len(lines) == 1 + 4
     assert lines[0] == ("controller,seed,success,fall_time,fall_reason,duration,mean_cost,mean_abs_vx_error,"
                         "mean_abs_vy_error,mpc_median_ms,mpc_p90_ms,fallbacks,friction_cone_violations,mpc_overruns,"
-                        "wall_time,share_at_nominal_step_frequency,max_step_frequency_during_push")
+                        "wall_time,share_at_nominal_step_frequency,max_step_frequency_during_push,settings,"
+                        "code_version")
+
+
+def test_each_episode_row_names_the_settings_file_and_code_it_ran_with(tmp_path, config):
+    run_evaluation(_evaluation(tmp_path, config, 2), [], tmp_path)
+    recorded = hashlib.sha256((tmp_path / "configs" / "convex_mpc.yaml").read_bytes()).hexdigest()[:12]
+    with open(tmp_path / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["settings"] for r in rows} == {recorded}
+    assert all(r["code_version"].startswith(version("quadsbs")) for r in rows)
+    summary = json.loads((tmp_path / "summary.json").read_text())["controllers"]["convex_mpc"]
+    assert summary["settings"] == [recorded] and summary["code_versions"] == [rows[0]["code_version"]]
 
 
 def test_a_truncated_episode_file_is_named_and_its_episode_runs_again(tmp_path, config, monkeypatch, caplog):
@@ -227,16 +242,17 @@ def test_controller_overrides_apply_to_every_controller_of_an_evaluation(tmp_pat
         controller_configs(evaluation, ["controller.optimizer.temperature=2.0"])
 
 
-def test_summary_averages_the_step_frequency_share_only_over_adaptive_episodes():
-    def row(controller, success, vy, share):
-        return EpisodeRow(controller=controller, seed=0, success=success, fall_time=None if success else 3.0,
-                          fall_reason=None if success else "base height", duration=10.0, mean_cost=1.0,
-                          mean_abs_vx_error=0.1, mean_abs_vy_error=vy, mpc_median_ms=5.0, mpc_p90_ms=6.0,
-                          fallbacks=0, friction_cone_violations=0.0, mpc_overruns=0, wall_time=1.0,
-                          share_at_nominal_step_frequency=share)
+def _row(controller, success, vy, share=None, seed=0):
+    return EpisodeRow(controller=controller, seed=seed, success=success, fall_time=None if success else 3.0,
+                      fall_reason=None if success else "base height", duration=10.0, mean_cost=1.0,
+                      mean_abs_vx_error=0.1, mean_abs_vy_error=vy, mpc_median_ms=5.0, mpc_p90_ms=6.0,
+                      fallbacks=0, friction_cone_violations=0.0, mpc_overruns=0, wall_time=1.0,
+                      share_at_nominal_step_frequency=share)
 
-    rows = [row("fixed", True, 0.1, None), row("fixed", False, 0.3, None),
-            row("adaptive", True, 0.2, 0.9), row("adaptive", True, 0.4, 0.7)]
+
+def test_summary_averages_the_step_frequency_share_only_over_adaptive_episodes():
+    rows = [_row("fixed", True, 0.1), _row("fixed", False, 0.3),
+            _row("adaptive", True, 0.2, 0.9), _row("adaptive", True, 0.4, 0.7)]
     summary = summarize(rows, ["fixed", "adaptive"])
     assert summary["fixed"]["share_at_nominal_step_frequency"] is None
     assert summary["adaptive"]["share_at_nominal_step_frequency"] == pytest.approx(0.8)
@@ -245,6 +261,30 @@ def test_summary_averages_the_step_frequency_share_only_over_adaptive_episodes()
     table = summary_markdown(summary)
     assert "| fixed | 2 | 50 |" in table and table.splitlines()[2].endswith("| - |")
     assert table.splitlines()[3].endswith("| 80.0 |")
+    assert "repeat" not in table
+
+
+def test_the_summary_flags_episodes_that_repeat_another_exactly():
+    rows = [_row("same", False, 0.3, seed=s) for s in range(3)] + [_row("varied", False, 0.1 * s, seed=s)
+                                                                  for s in range(3)]
+    summary = summarize(rows, ["same", "varied"])
+    assert summary["same"]["identical_episodes"] == 2 and summary["varied"]["identical_episodes"] == 0
+    assert "(same: 2 of 3)" in summary_markdown(summary)
+
+
+def test_the_varied_push_moves_its_onset_and_direction_with_the_seed_and_keeps_its_size():
+    paper = load_config(["scenario=lateral_push"]).scenario
+    assert {Disturbance(paper, s, 10.0).push for s in range(5)} == {(2.0, 5.0)}
+    varied = load_config(["scenario=lateral_push_varied"]).scenario
+    pushes = [Disturbance(varied, s, 10.0) for s in range(50)]
+    starts = np.array([d.push[0] for d in pushes])
+    turns = np.degrees([np.arctan2(-d.push_wrench[0], d.push_wrench[1]) for d in pushes])
+    assert 2.0 <= starts.min() and starts.max() <= 2.5 and np.ptp(starts) > 0.4
+    assert np.abs(turns).max() <= 20.0 and np.ptp(turns) > 30.0
+    np.testing.assert_allclose([np.linalg.norm(d.push_wrench[:3]) for d in pushes], 40.0)
+    d = pushes[0]
+    np.testing.assert_array_equal(d.wrench(d.push[0] + 0.1), d.push_wrench)
+    assert not d.wrench(d.push[0] - 0.01).any()
 
 
 def test_json_outputs_hold_null_for_non_finite_numbers_and_are_world_readable(tmp_path):
@@ -267,3 +307,17 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
         atomic_write(path, fail)
     assert path.read_text() == "old"
     assert list(tmp_path.iterdir()) == [path]
+
+
+def test_a_multirun_sweep_runs_through_the_submitit_launcher(tmp_path):
+    """What runs on SLURM with hydra/launcher=submitit_slurm, here with submitit's local executor."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    run = subprocess.run([sys.executable, "-m", "quadsbs.evaluate", "--multirun", "hydra/launcher=submitit_local",
+                          "hydra.launcher.timeout_min=5", "controllers=[convex_mpc]", "episodes=1", "duration=0.3",
+                          "plots=false", "scenario.random_wrench_bound=5,10", f"hydra.sweep.dir={tmp_path}",
+                          "hydra.sweep.subdir=bound_${scenario.random_wrench_bound}"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    for bound in (5.0, 10.0):
+        summary = json.loads((tmp_path / f"bound_{bound}" / "summary.json").read_text())
+        assert summary["random_wrench_bound"] == bound and summary["controllers"]["convex_mpc"]["episodes"] == 1

@@ -14,11 +14,16 @@ import hashlib
 import logging
 import os
 import pickle
+import subprocess
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from functools import cache
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 
 import numpy as np
+from omegaconf import OmegaConf
 
 from quadsbs.config import Config, RayConfig
 from quadsbs.control.locomotion import LocomotionController
@@ -42,6 +47,37 @@ class EpisodeOutput:
     series: dict[str, np.ndarray]
 
 
+@cache
+def code_version() -> str:
+    """The quadsbs that runs here: its version, and in a git checkout the commit (``+dirty`` with changes
+    to the package or its configs), so that every episode says what code made it."""
+    try:
+        release = version("quadsbs")
+    except PackageNotFoundError:
+        release = "unknown"
+    source = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(["git", "-C", str(source), "rev-parse", "--short=10", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        changed = subprocess.run(["git", "-C", str(source), "status", "--porcelain", "--", "quadsbs", "conf"],
+                                 capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return release
+    return f"{release}+g{commit}{'.dirty' if changed else ''}"
+
+
+def settings_yaml(cfg: Config) -> str:
+    """What must match for episodes to be comparable, as YAML: plots, videos, the viewer and the thread
+    count (how many cores ran it, which each executor sets) do not change an episode."""
+    return OmegaConf.to_yaml(OmegaConf.structured(dataclasses.replace(cfg, plots=True, render=False, viewer=False,
+                                                                      threads=0)))
+
+
+def settings_digest(cfg: Config) -> str:
+    """A short name of :func:`settings_yaml`: episodes with one digest ran the same settings."""
+    return hashlib.sha256(settings_yaml(cfg).encode()).hexdigest()[:12]
+
+
 class EpisodeRunner:
     """Runs episodes of the evaluation's controllers; builds each controller once, at its first episode
     (torch.compile then compiles once per controller and process)."""
@@ -59,8 +95,9 @@ class EpisodeRunner:
         robot, controller = self.built[name]
         result = run_episode(cfg, robot, controller=controller)
         a = result.log.arrays()
-        return EpisodeOutput(name, seed, episode_metrics(result, cfg, robot.nominal_height),
-                             {k: a[k] for k in SERIES})
+        metrics = {**episode_metrics(result, cfg, robot.nominal_height),
+                   "settings": settings_digest(self.configs[name]), "code_version": code_version()}
+        return EpisodeOutput(name, seed, metrics, {k: a[k] for k in SERIES})
 
 
 def local_episodes(configs: dict[str, Config], todo: list[tuple[str, int]], workers: int,
@@ -85,8 +122,17 @@ _worker_runner: EpisodeRunner | None = None
 _worker_key: str | None = None
 
 
+def _log_from_worker() -> None:
+    """A worker's own log lines (the compile's progress, warnings) to its stderr, which the driver's
+    terminal shows: a spawned process starts without the driver's logging setup."""
+    if not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.INFO,
+                            format="[%(asctime)s][%(name)s][%(levelname)s] worker %(process)d - %(message)s")
+
+
 def _start_worker(configs: dict[str, Config]) -> None:
     global _worker_runner
+    _log_from_worker()
     _worker_runner = EpisodeRunner(configs)
 
 
@@ -99,6 +145,7 @@ def _ray_episode(configs: dict[str, Config], key: str, name: str, seed: int) -> 
     """A Ray task: one episode, on the worker's runner for these configs (``key`` names them)."""
     global _worker_runner, _worker_key
     if _worker_key != key:
+        _log_from_worker()
         _worker_runner, _worker_key = EpisodeRunner(configs), key
     assert _worker_runner is not None
     return _worker_runner.run(name, seed)
@@ -115,10 +162,9 @@ def ray_session(ray_cfg: RayConfig) -> Iterator[None]:
         yield
         return
     if ray_cfg.address:
-        ray.init(address=ray_cfg.address, log_to_driver=False)
+        ray.init(address=ray_cfg.address)
     else:
-        ray.init(num_cpus=ray_cfg.num_cpus or os.cpu_count(), _node_ip_address="127.0.0.1", include_dashboard=False,
-                 log_to_driver=False)
+        ray.init(num_cpus=ray_cfg.num_cpus or os.cpu_count(), _node_ip_address="127.0.0.1", include_dashboard=False)
     log.info("ray: %g CPUs", ray.cluster_resources().get("CPU", 0))
     try:
         yield

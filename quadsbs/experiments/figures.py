@@ -68,7 +68,7 @@ def evaluation_figures(out_dir: Path, summary: dict[str, dict], seeds: list[int]
     paths.append(out_dir / "success_rate.png")
     save_figure(fig, paths[-1])
 
-    push = push_interval(scenario)
+    push = push_interval(scenario, seeds[0])
     if push is not None:
         fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
         for i, c in enumerate(names):

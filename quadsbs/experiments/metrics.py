@@ -122,7 +122,7 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
     adaptation = cfg.controller.step_frequency_adaptation
     if adaptation is not None and len(a["time"]):
         metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"], adaptation.nominal,
-                                                           push_interval(cfg.scenario))
+                                                           push_interval(cfg.scenario, cfg.seed))
     return metrics
 
 

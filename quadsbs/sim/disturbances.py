@@ -15,6 +15,7 @@ from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.validation import finite, require
 
 _STREAM = 0xD157  # keeps the disturbance stream apart from other uses of the episode seed
+_PUSH_STREAM = 0x9054  # the push's draws, apart from the random wrenches' (which stay as they were)
 TORQUE_FRAMES = ("world", "body")
 TERMINATIONS = ("fall", "ground_contact")
 
@@ -28,6 +29,11 @@ class ScenarioConfig:
     wrench: list[float] = field(default_factory=lambda: [0.0] * 6)  # constant world-frame force, torque on the base
     wrench_start: float = 0.0  # [s]
     wrench_duration: float = 0.0  # [s]; 0: no wrench
+    # Per seed (0: the same push in every episode, as the paper's): the push starts uniform in
+    # [wrench_start, wrench_start + wrench_start_jitter] and is turned about world z by an angle uniform
+    # in +-wrench_direction_jitter [deg].
+    wrench_start_jitter: float = 0.0  # [s]
+    wrench_direction_jitter: float = 0.0  # [deg]
     # Random wrenches (the paper's Fig. 3 and Table I): from random_wrench_start, every
     # random_wrench_period a new wrench, each component uniform in +-random_wrench_bound [N, N m],
     # acting for random_wrench_hold. Drawn from the episode seed: every controller meets the same ones.
@@ -52,7 +58,7 @@ class ScenarioConfig:
                 list(self.wrench))
         for key in ("wrench_start", "random_wrench_start"):
             require(finite(getattr(self, key)), f"scenario.{key}", "must be finite", getattr(self, key))
-        for key in ("wrench_duration", "random_wrench_bound"):
+        for key in ("wrench_duration", "random_wrench_bound", "wrench_start_jitter", "wrench_direction_jitter"):
             value = getattr(self, key)
             require(finite(value) and value >= 0, f"scenario.{key}", "must be non-negative and finite", value)
         require(finite(self.random_wrench_period) and self.random_wrench_period > 0, "scenario.random_wrench_period",
@@ -71,11 +77,21 @@ class ScenarioConfig:
                 self.termination)
 
 
-def push_interval(scenario: ScenarioConfig) -> tuple[float, float] | None:
-    """(start, end) [s] of the scheduled push, or None when there is none."""
+def _push_draws(scenario: ScenarioConfig, seed: int) -> tuple[float, float]:
+    """The seed's push onset delay [s] and turn about world z [rad] (zeros without jitter)."""
+    if scenario.wrench_start_jitter == 0 and scenario.wrench_direction_jitter == 0:
+        return 0.0, 0.0
+    delay, turn = np.random.default_rng([seed, _PUSH_STREAM]).uniform(-1.0, 1.0, size=2)
+    return (0.5 * (delay + 1.0) * scenario.wrench_start_jitter,
+            float(np.radians(turn * scenario.wrench_direction_jitter)))
+
+
+def push_interval(scenario: ScenarioConfig, seed: int = 0) -> tuple[float, float] | None:
+    """(start, end) [s] of episode ``seed``'s scheduled push, or None when there is none."""
     if scenario.wrench_duration <= 0:
         return None
-    return scenario.wrench_start, scenario.wrench_start + scenario.wrench_duration
+    start = scenario.wrench_start + _push_draws(scenario, seed)[0]
+    return start, start + scenario.wrench_duration
 
 
 class Disturbance:
@@ -83,7 +99,12 @@ class Disturbance:
 
     def __init__(self, scenario: ScenarioConfig, seed: int, duration: float):
         self.scenario = scenario
-        self.push = push_interval(scenario)
+        self.push = push_interval(scenario, seed)
+        turn = _push_draws(scenario, seed)[1]
+        c, s_ = np.cos(turn), np.sin(turn)
+        about_z = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        pushed = np.asarray(scenario.wrench, dtype=float)
+        self.push_wrench = np.concatenate([about_z @ pushed[:3], about_z @ pushed[3:]])
         s = scenario
         bound = s.random_wrench_bound
         variable = s.random_wrench_hold_max > 0
@@ -109,7 +130,7 @@ class Disturbance:
         """
         total = np.zeros(6)
         if self.push is not None and self.push[0] <= time < self.push[1]:
-            total += np.asarray(self.scenario.wrench, dtype=float)
+            total += self.push_wrench
         s = self.scenario
         if len(self.random_wrenches) and time >= s.random_wrench_start:
             if s.random_wrench_hold_max > 0:
