@@ -24,6 +24,7 @@ import torch
 from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from quadsbs.estimation.kinematic_inertial import EstimatorConfig
 from quadsbs.gait import GaitConfig
 from quadsbs.legs.perception import PerceptionConfig
 from quadsbs.legs.terrain import TerrainEstimateConfig
@@ -48,6 +49,8 @@ class Config:
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     terrain_estimate: TerrainEstimateConfig = field(default_factory=TerrainEstimateConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    # The controller's base position and velocity from the kinematic-inertial filter (off: the plant's)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     command: VelocityCommand = field(default_factory=VelocityCommand)
     duration: float = 10.0  # simulated time [s]
     seed: int = 0

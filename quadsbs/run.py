@@ -42,7 +42,16 @@ def summary(metrics: dict) -> str:
             f"mean height {metrics['mean_base_height']:.3f} m (nominal {metrics['nominal_height']:.3f})\n"
             f"  MPC {timing}; fallbacks {metrics['fallbacks']}"
             + (f"\n  step frequency: {metrics['step_frequency']}" if "step_frequency" in metrics else "")
-            + _compile_summary(metrics))
+            + _estimation_summary(metrics) + _compile_summary(metrics))
+
+
+def _estimation_summary(metrics: dict) -> str:
+    if "estimation" not in metrics:
+        return ""
+    e = metrics["estimation"]
+    rms = ", ".join(f"{v:.3f}" for v in e["velocity_rms_m_s"])
+    drift = ", ".join(f"{v:.3f}" for v in e["position_error_final_m"])
+    return f"\n  state estimate: velocity error rms ({rms}) m/s, final position error ({drift}) m"
 
 
 def _compile_summary(metrics: dict) -> str:

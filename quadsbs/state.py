@@ -63,3 +63,17 @@ class VelocityCommand:
     def __post_init__(self) -> None:
         for key in ("vx", "vy", "yaw_rate"):
             require(math.isfinite(getattr(self, key)), f"command.{key}", "must be finite", getattr(self, key))
+
+
+@dataclass
+class SensorReadings:
+    """One read of a robot's own sensors, what a state estimator starts from (quadsbs.estimation). Leg
+    order FL, FR, RL, RR; joints hip, thigh, knee."""
+
+    time: float  # [s] when the reading was taken
+    orientation: np.ndarray  # (4,) w, x, y, z: body to world, from the IMU's attitude filter
+    angular_velocity: np.ndarray  # (3,) body [rad/s], the gyroscope
+    specific_force: np.ndarray  # (3,) body [m/s^2], the accelerometer: R^T (a - g)
+    joint_positions: np.ndarray  # (12,) [rad]
+    joint_velocities: np.ndarray  # (12,) [rad/s]
+    foot_contact: np.ndarray | None = None  # (4,) bool, where the plant has contact sensing

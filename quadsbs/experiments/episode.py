@@ -11,11 +11,14 @@ import numpy as np
 
 from quadsbs.config import Config
 from quadsbs.control.locomotion import ControlCounts, LocomotionController
+from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.sim.disturbances import Disturbance
+from quadsbs.sim.sensors import Sensors
 from quadsbs.sim.terrain import Terrain
 from quadsbs.sim.world import World
+from quadsbs.state import RobotState
 
 
 class EpisodeLog:
@@ -42,6 +45,8 @@ class EpisodeLog:
         "disturbance": ((6,), float),  # external wrench on the base, world
         "wrench_estimate": ((6,), float),  # the observer's (NaN without one)
         "ground": ((3,), float),  # the local ground under the trunk: height, roll, pitch (World.local_ground)
+        # what the controller saw less the truth: base position, then world velocity (NaN: it saw the truth)
+        "estimate_error": ((6,), float),
     }
 
     def __init__(self, capacity: int):
@@ -81,6 +86,31 @@ class EpisodeResult:
 _NO_ESTIMATE = np.full(6, np.nan)
 
 
+class MeasuredState:
+    """The state the controller gets when the robot's sensors (``scenario.sensors``) or the estimator
+    (``estimator``) are on: the IMU's orientation and angular velocity and the encoders' joints, and the
+    base position and velocity from the estimator (the plant's without it). Termination and the log's
+    base motion stay the plant's true state."""
+
+    def __init__(self, cfg: Config, robot: RobotModel, seed: int):
+        self.sensors = Sensors(cfg.scenario.sensors, seed)
+        self.estimator = KinematicInertialEstimator(robot, cfg.estimator) if cfg.estimator.enabled else None
+        self.measured_contact = cfg.estimator.contact == "measured"
+
+    def __call__(self, world: World, state: RobotState, planned_contact: np.ndarray) -> RobotState:
+        readings = self.sensors.read(world.time, state.base_quaternion, state.base_angular_velocity,
+                                     world.base_acceleration(), state.joint_positions, state.joint_velocities,
+                                     state.foot_contact)
+        if self.estimator is None:
+            return RobotState(state.base_position, readings.orientation, state.base_linear_velocity,
+                              readings.angular_velocity, readings.joint_positions, readings.joint_velocities,
+                              readings.foot_contact)
+        if self.estimator.time is None:
+            self.estimator.reset(state.base_position, readings)  # the robot knows where it starts
+        contact = readings.foot_contact if self.measured_contact else planned_contact
+        return self.estimator.update(readings, contact)
+
+
 def episode_file(out_dir: Path, controller: str, seed: int, suffix: str = ".json") -> Path:
     """Where an evaluation keeps one episode: its metrics (``.json``) or time series (``.npz``)."""
     return Path(out_dir) / "episodes" / controller / f"seed_{seed:04d}{suffix}"
@@ -115,6 +145,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     steps = int(round(cfg.duration / cfg.sim_dt))
     log = EpisodeLog(capacity=int(np.ceil(cfg.duration * cfg.controller.solve.frequency)) + 2)
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
+    measured = MeasuredState(cfg, robot, cfg.seed) if cfg.estimator.enabled or cfg.scenario.sensors.enabled else None
     fall_reason = None
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
     with ExitStack() as outputs:  # closed (a video discarded) however the loop ends
@@ -137,11 +168,12 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                     break
                 command = live.command
             state = world.state()
-            torques = controller.compute_torques(state, command, t)
+            seen = state if measured is None else measured(world, state, controller.last.contact)
+            torques = controller.compute_torques(seen, command, t)
             world.wrench = disturbance.wrench(t, state.base_quaternion)
             info = controller.last
             if info.mpc is not None:
-                _record(log, t, state, command, info, world)
+                _record(log, t, state, command, info, world, None if measured is None else seen)
                 if progress is not None and len(log) % 100 == 0:
                     progress(t)
             world.step(torques)
@@ -159,7 +191,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                          viewer_frames=0 if live is None else live.frames)
 
 
-def _record(log: EpisodeLog, t: float, state, command, info, world: World) -> None:
+def _record(log: EpisodeLog, t: float, state, command, info, world: World, seen: RobotState | None) -> None:
     """One row of the episode log at an MPC solve: base motion in the yaw-aligned frame, forces, timing."""
     yaw = euler_zyx(state.base_quaternion)
     c, s = np.cos(yaw[2]), np.sin(yaw[2])
@@ -172,4 +204,6 @@ def _record(log: EpisodeLog, t: float, state, command, info, world: World) -> No
                forces=info.forces, mpc_time=info.mpc.solve_time, mpc_iterations=info.mpc.iterations,
                step_frequency=info.step_frequency, disturbance=world.wrench,
                wrench_estimate=_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate,
-               ground=world.local_ground(np.concatenate([state.base_position, state.base_quaternion])))
+               ground=world.local_ground(np.concatenate([state.base_position, state.base_quaternion])),
+               estimate_error=_NO_ESTIMATE if seen is None else np.concatenate([
+                   seen.base_position - state.base_position, seen.base_linear_velocity - v]))

@@ -119,6 +119,13 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         if len(a["forces"]) else 0.0,
         "latency": cfg.controller.solve.latency,
     }
+    error = a["estimate_error"]
+    if len(error) and np.isfinite(error).all():  # the controller saw an estimate
+        metrics["estimation"] = {
+            "velocity_rms_m_s": np.sqrt((error[:, 3:] ** 2).mean(axis=0)).tolist(),  # world x, y, z
+            "position_error_final_m": error[-1, :3].tolist(),
+            "position_error_max_m": float(np.linalg.norm(error[:, :3], axis=1).max()),
+        }
     adaptation = cfg.controller.step_frequency_adaptation
     if adaptation is not None and len(a["time"]):
         metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"], adaptation.nominal,

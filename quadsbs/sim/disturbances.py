@@ -12,6 +12,7 @@ import numpy as np
 from omegaconf import MISSING
 
 from quadsbs.geometry import rotation_from_quaternion
+from quadsbs.sim.sensors import SensorConfig
 from quadsbs.validation import finite, require
 
 _STREAM = 0xD157  # keeps the disturbance stream apart from other uses of the episode seed
@@ -50,6 +51,7 @@ class ScenarioConfig:
     random_wrench_hold_max: float = 0.0  # [s]; 0: every wrench held random_wrench_hold
     random_torque_frame: str = "world"  # world | body
     termination: str = "fall"  # fall: any of World's checks | ground_contact: a non-foot body on the ground
+    sensors: SensorConfig = field(default_factory=SensorConfig)  # the robot's IMU and encoders (off: exact)
 
     def __post_init__(self) -> None:
         require(finite(self.friction) and self.friction > 0, "scenario.friction", "must be positive and finite",

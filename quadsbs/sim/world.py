@@ -112,6 +112,11 @@ class World:
             foot_contact=self.foot_contacts(),
         )
 
+    def base_acceleration(self) -> np.ndarray:
+        """(3,) world linear acceleration of the base frame's origin over the last step [m/s^2] (what an
+        accelerometer there would feel, less gravity)."""
+        return self.data.qacc[self._base_qvel:self._base_qvel + 3].copy()
+
     def step(self, torques: np.ndarray) -> None:
         """Apply joint torques (clipped to the motors' limits) and the current wrench for one step."""
         torques = np.asarray(torques, dtype=float)

@@ -1,0 +1,159 @@
+"""Base position and world velocity from an IMU and leg kinematics: a linear Kalman filter over the base
+and the four feet, after the MIT Cheetah 3's (Bledt et al., IROS 2018), as legged robots use it.
+
+State (world frame): base position p, base velocity v and the four foot positions. Prediction: the
+accelerometer's specific force rotated by the IMU's orientation, plus gravity, drives v; a stance foot
+stays where it is (a small random walk for slip), a swing foot may go anywhere. Measurements, per leg:
+the foot relative to the base from the joint encoders (Pinocchio forward kinematics, rotated to the world
+by the IMU's orientation), and, for a stance foot, the base velocity that keeps the foot still
+(v = -R (w x r + J qdot), less the rolling of the round foot: its centre moves while the point on the
+ground stays). A swing leg's measurements get a very large variance, so the filter ignores
+them and lets its foot follow the kinematics. Which legs stand comes from the gait schedule (what the
+controller planned) or from measured contact flags.
+
+Orientation and angular velocity are the IMU's (its attitude filter and gyroscope), passed through.
+Absolute position is not observable from these sensors: the estimate starts where it is told
+(:meth:`reset`) and drifts slowly; the controller uses heights relative to the stance feet, so a drift
+moves the whole picture, not the robot's height above its feet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from quadsbs.constants import GRAVITY
+from quadsbs.geometry import rotation_from_quaternion, skew
+from quadsbs.robots.description import RobotModel
+from quadsbs.state import RobotState, SensorReadings
+from quadsbs.validation import finite, require
+
+CONTACT_SOURCES = ("schedule", "measured")
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass
+class EstimatorConfig:
+    """``estimator``: the controller's base position and velocity from this filter instead of the plant's
+    true state. Noise terms are standard deviations: process noise per sqrt(second), measurements per read."""
+
+    enabled: bool = False
+    contact: str = "schedule"  # which legs stand: the gait's plan, or the state's measured foot_contact
+    accelerometer_noise: float = 0.5  # [m/s^2/sqrt(s)] drives the velocity's uncertainty
+    position_noise: float = 0.01  # [m/sqrt(s)]
+    stance_foot_noise: float = 0.02  # [m/sqrt(s)] a stance foot's slip
+    swing_foot_noise: float = 100.0  # [m/sqrt(s)]
+    kinematics_noise: float = 0.005  # [m] a foot's position relative to the base, from the joints
+    foot_velocity_noise: float = 0.1  # [m/s] the base velocity that keeps a stance foot still
+    swing_noise_factor: float = 1e4  # a swing leg's measurement noise, as a multiple of the stance leg's
+
+    def __post_init__(self) -> None:
+        require(self.contact in CONTACT_SOURCES, "estimator.contact", f"must be one of {list(CONTACT_SOURCES)}",
+                self.contact)
+        for key in ("accelerometer_noise", "position_noise", "stance_foot_noise", "swing_foot_noise",
+                    "kinematics_noise", "foot_velocity_noise"):
+            value = getattr(self, key)
+            require(finite(value) and value > 0, f"estimator.{key}", "must be positive and finite", value)
+        require(finite(self.swing_noise_factor) and self.swing_noise_factor >= 1, "estimator.swing_noise_factor",
+                "must be at least 1", self.swing_noise_factor)
+
+
+class KinematicInertialEstimator:
+    """The filter of the module docstring for one robot. Call :meth:`reset` with the starting pose, then
+    :meth:`update` with every sensor reading (at the torque rate)."""
+
+    P, V = slice(0, 3), slice(3, 6)  # the base's blocks of the state; foot i at 6 + 3 i
+
+    def __init__(self, robot: RobotModel, cfg: EstimatorConfig):
+        self.cfg = cfg
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        joints = [self.model.joints[self.model.getJointId(n)] for n in robot.config.joints]
+        self._q_index = np.array([j.idx_q for j in joints])
+        self._v_index = np.array([j.idx_v for j in joints])
+        self._feet = [self.model.getFrameId(n) for n in robot.config.feet]
+        self._foot_radius = robot.foot_radius
+        self._q = pin.neutral(self.model)  # base at the origin, unrotated: kinematics in the body frame
+        self._v = np.zeros(self.model.nv)
+        # Measurement model: rows 0-11 the feet relative to the base (f_i - p), rows 12-23 the base
+        # velocity from each stance foot (v).
+        h = np.zeros((24, 18))
+        for i in range(4):
+            h[3 * i:3 * i + 3, self.P] = -np.eye(3)
+            h[3 * i:3 * i + 3, 6 + 3 * i:9 + 3 * i] = np.eye(3)
+            h[12 + 3 * i:15 + 3 * i, self.V] = np.eye(3)
+        self._h = h
+        self.x = np.zeros(18)
+        self.p = np.eye(18)
+        self.time: float | None = None
+        self.innovation = np.zeros(24)  # of the last update, stance rows only (swing rows zero)
+
+    def reset(self, position: np.ndarray, readings: SensorReadings) -> None:
+        """Start at base ``position`` (world), at rest, the feet where the kinematics put them."""
+        rotation = rotation_from_quaternion(readings.orientation)
+        feet, _, _ = self._kinematics(readings)
+        self.x = np.concatenate([position, np.zeros(3), (np.asarray(position) + feet @ rotation.T).ravel()])
+        self.p = np.diag([1e-6] * 3 + [1e-4] * 3 + [1e-4] * 12)
+        self.time = readings.time
+
+    def _kinematics(self, readings: SensorReadings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Feet relative to the base, their linear and angular velocities from the joints alone, body frame,
+        (4, 3) each."""
+        self._q[self._q_index] = readings.joint_positions
+        self._v[self._v_index] = readings.joint_velocities
+        pin.forwardKinematics(self.model, self.data, self._q, self._v)
+        pin.updateFramePlacements(self.model, self.data)
+        positions = np.array([self.data.oMf[f].translation for f in self._feet])
+        twists = [pin.getFrameVelocity(self.model, self.data, f, _WORLD_ALIGNED) for f in self._feet]
+        return positions, np.array([t.linear for t in twists]), np.array([t.angular for t in twists])
+
+    def update(self, readings: SensorReadings, contact: np.ndarray) -> RobotState:
+        """Fold in one reading; ``contact`` (4,) bool: the legs in stance (the gait's plan or measured).
+        Returns the state the controller is to use."""
+        if self.time is None:
+            raise RuntimeError("call reset() with the starting pose first")
+        cfg = self.cfg
+        dt = readings.time - self.time
+        self.time = readings.time
+        stance = np.asarray(contact, dtype=bool)
+        rotation = rotation_from_quaternion(readings.orientation)
+        if dt > 0:
+            acceleration = rotation @ readings.specific_force - np.array([0.0, 0.0, GRAVITY])
+            self.x[self.P] += self.x[self.V] * dt + 0.5 * acceleration * dt * dt
+            self.x[self.V] += acceleration * dt
+            f = np.eye(18)
+            f[self.P, self.V] = dt * np.eye(3)
+            foot = np.where(stance, cfg.stance_foot_noise, cfg.swing_foot_noise)
+            q = np.concatenate([[cfg.position_noise] * 3, [cfg.accelerometer_noise] * 3, np.repeat(foot, 3)]) ** 2 * dt
+            self.p = f @ self.p @ f.T + np.diag(q)
+        feet, foot_velocities, foot_rates = self._kinematics(readings)
+        omega = readings.angular_velocity
+        relative = feet @ rotation.T  # (4, 3) world
+        centre = (foot_velocities + feet @ skew(omega).T) @ rotation.T  # foot centre's velocity less the base's
+        # The point of the foot on the ground, r below its centre, is the one that stays still.
+        rolling = np.cross((foot_rates + omega) @ rotation.T, [0.0, 0.0, -self._foot_radius])
+        still = -(centre + rolling)  # the base velocity that keeps each foot's ground point still
+        z = np.concatenate([relative.ravel(), still.ravel()])
+        factor = np.where(stance, 1.0, cfg.swing_noise_factor)
+        r = np.concatenate([np.repeat(factor * cfg.kinematics_noise, 3),
+                            np.repeat(factor * cfg.foot_velocity_noise, 3)]) ** 2
+        h = self._h
+        innovation = z - h @ self.x
+        s = h @ self.p @ h.T + np.diag(r)
+        gain = np.linalg.solve(s, h @ self.p).T  # P H^T S^-1, S and P symmetric
+        self.x += gain @ innovation
+        self.p = (np.eye(18) - gain @ h) @ self.p
+        self.p = 0.5 * (self.p + self.p.T)
+        rows = np.concatenate([np.repeat(stance, 3), np.repeat(stance, 3)])
+        self.innovation = np.where(rows, innovation, 0.0)
+        return RobotState(base_position=self.x[self.P].copy(), base_quaternion=np.array(readings.orientation),
+                          base_linear_velocity=self.x[self.V].copy(), base_angular_velocity=np.array(omega),
+                          joint_positions=np.array(readings.joint_positions),
+                          joint_velocities=np.array(readings.joint_velocities), foot_contact=readings.foot_contact)
+
+    @property
+    def foot_positions(self) -> np.ndarray:
+        """(4, 3) world: where the filter holds the feet."""
+        return self.x[6:].reshape(4, 3).copy()
