@@ -18,7 +18,8 @@ LAYERS = {
     "quadsbs.legs": 2, "quadsbs.mpc": 2, "quadsbs.sim": 2, "quadsbs.estimation": 2,
     "quadsbs.config": 3,
     "quadsbs.control": 4,
-    "quadsbs.experiments": 5, "quadsbs.run": 5, "quadsbs.evaluate": 5, "quadsbs.bench": 5, "quadsbs.tune": 5,
+    "quadsbs.experiments": 5, "quadsbs.ros": 5, "quadsbs.run": 5, "quadsbs.evaluate": 5, "quadsbs.bench": 5,
+    "quadsbs.tune": 5,
     "quadsbs": 6,
 }
 

@@ -23,6 +23,7 @@ import dataclasses
 import logging
 import math
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from time import perf_counter
 from typing import Any
@@ -113,7 +114,23 @@ class LocomotionController:
         adaptation = mpc.cfg.step_frequency_adaptation
         # A chosen step frequency re-times the swings in progress (else it waits for full stance).
         self._switch_in_swing = adaptation is not None and adaptation.switch == FrequencySwitch.immediate
+        self._solver: ThreadPoolExecutor | None = None  # set by solve_in_background()
+        self._in_flight: tuple[float, Future[MPCSolution]] | None = None
         self.reset()
+
+    def solve_in_background(self) -> None:
+        """From now on, run each MPC solve in a thread beside the torque loop, as on a robot: a call of
+        :meth:`compute_torques` that finds a solve due starts it and returns at once, the legs keep the
+        previous forces until it finishes, and its forces act from the first call after (at its start time
+        plus its wall time, the ``controller.solve.latency=measured`` model in real time). Results then
+        depend on the machine's timing; simulations that must reproduce leave this off."""
+        if self._solver is None:
+            self._solver = ThreadPoolExecutor(1, thread_name_prefix="quadsbs-mpc")
+            self.scheduler.latency = None  # a solve's forces land when it has finished
+
+    def _solve(self, problem: MPCProblem) -> MPCSolution:
+        self.threads.update()
+        return self.mpc.solve(problem)
 
     @classmethod
     def create(cls, robot: str = "aliengo", controller: str = "convex_mpc", sim_dt: float = 0.002, gait: str = "trot",
@@ -171,6 +188,9 @@ class LocomotionController:
         self.rejected_samples = self.time_resyncs = 0
         if self.observer is not None:
             self.observer.reset()
+        if self._in_flight is not None:
+            self._in_flight[1].result()  # a solve of the old episode finishes before the MPC restarts
+            self._in_flight = None
         self.mpc.start_episode(seed)
         self.last = ControlTick(step_frequency=self.gait.step_frequency)
 
@@ -239,15 +259,23 @@ class LocomotionController:
             contact, targets = landing.contact, targets.copy()
             targets[:, 2] -= landing.reach
         solution = None
-        if due:
+        if due and self._in_flight is None:
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
             feet = np.where(contact[:, None], dynamics.foot_positions, targets)
-            self.threads.update()
-            solution = self.mpc.solve(MPCProblem(body, feet, gait.schedule(), reference, wrench,
-                                                 None if ground is None else ground.normal()))
-            self.scheduler.submit(time, solution)
-            if solution.step_frequency is not None:
-                gait.request_step_frequency(solution.step_frequency)
+            problem = MPCProblem(body, feet, gait.schedule(), reference, wrench,
+                                 None if ground is None else ground.normal())
+            if self._solver is None:
+                solution = self._solve(problem)
+                self.scheduler.submit(time, solution)
+            else:
+                self._in_flight = (time, self._solver.submit(self._solve, problem))
+        if self._in_flight is not None and self._in_flight[1].done():
+            started, future = self._in_flight
+            self._in_flight = None
+            solution = future.result()
+            self.scheduler.submit(started, solution)
+        if solution is not None and solution.step_frequency is not None:
+            gait.request_step_frequency(solution.step_frequency)
         gait.apply_requested_step_frequency(self._switch_in_swing)
         forces = self.scheduler.forces
         progress = gait.swing_progress()  # after a step-frequency switch has re-timed the swings

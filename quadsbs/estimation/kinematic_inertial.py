@@ -93,12 +93,12 @@ class KinematicInertialEstimator:
     def reset(self, position: np.ndarray, readings: SensorReadings) -> None:
         """Start at base ``position`` (world), at rest, the feet where the kinematics put them."""
         rotation = rotation_from_quaternion(readings.orientation)
-        feet, _, _ = self._kinematics(readings)
+        feet, _, _ = self.kinematics(readings)
         self.x = np.concatenate([position, np.zeros(3), (np.asarray(position) + feet @ rotation.T).ravel()])
         self.p = np.diag([1e-6] * 3 + [1e-4] * 3 + [1e-4] * 12)
         self.time = readings.time
 
-    def _kinematics(self, readings: SensorReadings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def kinematics(self, readings: SensorReadings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Feet relative to the base, their linear and angular velocities from the joints alone, body frame,
         (4, 3) each."""
         self._q[self._q_index] = readings.joint_positions
@@ -128,7 +128,7 @@ class KinematicInertialEstimator:
             foot = np.where(stance, cfg.stance_foot_noise, cfg.swing_foot_noise)
             q = np.concatenate([[cfg.position_noise] * 3, [cfg.accelerometer_noise] * 3, np.repeat(foot, 3)]) ** 2 * dt
             self.p = f @ self.p @ f.T + np.diag(q)
-        feet, foot_velocities, foot_rates = self._kinematics(readings)
+        feet, foot_velocities, foot_rates = self.kinematics(readings)
         omega = readings.angular_velocity
         relative = feet @ rotation.T  # (4, 3) world
         centre = (foot_velocities + feet @ skew(omega).T) @ rotation.T  # foot centre's velocity less the base's

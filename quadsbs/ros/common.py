@@ -1,0 +1,72 @@
+"""What both ROS 2 nodes share: discovery kept on this machine unless the environment says otherwise, the
+Hydra configs from ROS parameters, the topics' QoS, and a node's main loop."""
+
+from __future__ import annotations
+
+import logging
+import os
+import shlex
+from collections.abc import Callable, MutableMapping
+
+from quadsbs.config import Config, load_config
+from quadsbs.validation import ConfigError
+
+log = logging.getLogger("quadsbs")
+
+DISCOVERY_VARIABLES = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")
+
+
+def localhost_discovery(environ: MutableMapping[str, str] = os.environ) -> dict[str, str]:
+    """Keep DDS discovery on this machine unless ``environ`` already chooses a range (a sourced ROS 2 setup
+    with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` for a robot on the network, say); returns what it set.
+    Must run before ``rclpy.init``: without it DDS multicasts beyond the machine."""
+    if any(name in environ for name in DISCOVERY_VARIABLES):
+        return {}
+    environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+def config_from_parameters(node, defaults: dict[str, str]) -> Config:
+    """The composed config from the node's parameters: one per config group named in ``defaults``
+    (``robot``, ``controller``, ...) and ``overrides``, a string of Hydra overrides
+    (``"controller.num_samples=1000 terrain=stairs"``), checked by the same classes as the command line."""
+    groups = {name: node.declare_parameter(name, value).value for name, value in defaults.items()}
+    overrides = shlex.split(node.declare_parameter("overrides", "").value)
+    return load_config([f"{name}={value}" for name, value in groups.items()] + overrides)
+
+
+def sensor_qos():
+    """Best effort, latest few: matches a reliable or a best-effort publisher (an IMU driver's, say)."""
+    from rclpy.qos import qos_profile_sensor_data
+
+    return qos_profile_sensor_data
+
+
+def run_node(make: Callable[[], object], spin: Callable[[object], None] | None = None) -> None:
+    """``rclpy.init``, build the node with ``make`` (a ConfigError ends the process with status 2, the
+    message logged), spin it (or ``spin(node)``) until Ctrl-C or shutdown, then clean up."""
+    changed = localhost_discovery()
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    rclpy.init()
+    node = None
+    try:
+        node = make()
+        range_ = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "as the environment sets it")
+        node.get_logger().info(f"discovery range: {range_}" + (" (set by quadsbs)" if changed else ""))
+        if spin is None:
+            rclpy.spin(node)
+        else:
+            spin(node)
+    except ConfigError as error:
+        log.error("invalid configuration: %s", error)
+        raise SystemExit(2) from None
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()

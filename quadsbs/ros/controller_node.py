@@ -1,0 +1,215 @@
+"""``quadsbs-ros-controller``: the locomotion controller as a ROS 2 node (docs/ros2.md).
+
+Subscribes ``joint_states`` (sensor_msgs/JointState, joints mapped by name), ``imu`` (sensor_msgs/Imu),
+optionally ``odom`` (nav_msgs/Odometry: base pose and twist from an external estimator; without fresh
+odometry the node's own kinematic-inertial filter gives them) and ``cmd_vel`` (geometry_msgs/Twist).
+Publishes the 12 joint efforts on ``joint_efforts`` (std_msgs/Float64MultiArray, our joint order, what
+ros2_control's forward command controller takes) at the torque rate (``1 / sim_dt`` of the config),
+and ``diagnostics`` (diagnostic_msgs/DiagnosticArray) once a second.
+
+The torque loop never waits for a solve: with ``background_solve`` (default) the MPC runs in a thread
+beside it and its forces act when it finishes. ``trigger:=joint_states`` computes one torque per
+JointState instead of on a timer, for a simulator in lock-step (quadsbs-ros-sim) or a driver that
+publishes at the torque rate.
+
+Safety: joint states or IMU older than ``stale_after`` seconds (or none yet) -> a damped stand-down
+(each joint's torque -``stand_down_damping`` x its velocity), logged once per outage; a message with a
+non-finite value, the wrong length or unknown joint names -> rejected and counted, never used; no
+``cmd_vel`` for ``command_timeout`` seconds -> a zero velocity command.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+
+from quadsbs.control.locomotion import LocomotionController
+from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
+from quadsbs.geometry import rotation_from_quaternion
+from quadsbs.robots.description import load_robot
+from quadsbs.ros.common import config_from_parameters, run_node, sensor_qos
+from quadsbs.ros.messages import JointMap, RejectedMessage, read_command, read_imu, read_odometry, seconds
+from quadsbs.state import RobotState, SensorReadings, VelocityCommand
+
+TRIGGERS = ("timer", "joint_states")
+
+
+def _node_class():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    class ControllerNode(Node):
+        def __init__(self, **node_options):
+            super().__init__("quadsbs_controller", **node_options)
+            cfg = config_from_parameters(self, {"robot": "aliengo", "controller": "convex_mpc", "gait": "trot"})
+            self.trigger = self.declare_parameter("trigger", "timer").value
+            if self.trigger not in TRIGGERS:
+                from quadsbs.validation import ConfigError
+
+                raise ConfigError(f"trigger must be one of {list(TRIGGERS)} (got {self.trigger!r})")
+            self.stale_after = float(self.declare_parameter("stale_after", 0.05).value)
+            self.command_timeout = float(self.declare_parameter("command_timeout", 0.5).value)
+            self.damping = float(self.declare_parameter("stand_down_damping", 2.0).value)
+            background = bool(self.declare_parameter("background_solve", True).value)
+            self.robot = load_robot(cfg.robot)
+            self.controller = LocomotionController.from_config(cfg, self.robot)
+            self.get_logger().info(f"{cfg.robot.name}, {cfg.controller.name}: warming up (a first compile of a "
+                                   "sampling controller takes minutes; cached after)")
+            self.get_logger().info(f"warm-up took {self.controller.warm_up():.1f} s")
+            if background:
+                self.controller.solve_in_background()
+            self.estimator = KinematicInertialEstimator(self.robot, cfg.estimator)
+            self.joints = JointMap(cfg.robot.joints)
+            self.joint_state: tuple[float, np.ndarray, np.ndarray] | None = None  # (received, q, qd)
+            self.imu: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+            self.odometry: tuple[float, np.ndarray, np.ndarray] | None = None  # (received, position, velocity)
+            self.command, self.command_time = VelocityCommand(), -np.inf
+            self.rejected: collections.Counter[str] = collections.Counter()
+            self.stand_downs = self.ticks = 0
+            self.standing_down = True
+            self.solve_times: collections.deque[float] = collections.deque(maxlen=200)
+            self.source = "none yet"
+
+            qos = sensor_qos()
+            self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+            self.create_subscription(Imu, "imu", self._on_imu, qos)
+            self.create_subscription(Odometry, "odom", self._on_odometry, qos)
+            self.create_subscription(Twist, "cmd_vel", self._on_command, 10)
+            self.efforts = self.create_publisher(Float64MultiArray, "joint_efforts", 10)
+            self.diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+            self._effort_msg = Float64MultiArray()
+            self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=12, stride=12)]
+            if self.trigger == "timer":
+                self.create_timer(cfg.sim_dt, self._on_timer)
+            self.create_timer(1.0, self._publish_diagnostics)
+            self._diagnostic_types = DiagnosticArray, DiagnosticStatus, KeyValue
+            self.get_logger().info(f"publishing joint_efforts every {cfg.sim_dt * 1e3:g} ms ({self.trigger}); "
+                                   f"joint order {cfg.robot.joints}")
+
+        def _now(self) -> float:
+            return self.get_clock().now().nanoseconds * 1e-9
+
+        def _reject(self, topic: str, error: RejectedMessage) -> None:
+            if not self.rejected[topic]:
+                self.get_logger().warning(f"{topic}: message rejected: {error} (further ones counted)")
+            self.rejected[topic] += 1
+
+        def _on_joint_state(self, msg) -> None:
+            try:
+                q, qd = self.joints.read(msg)
+            except RejectedMessage as error:
+                self._reject("joint_states", error)
+                return
+            self.joint_state = (self._now(), q, qd)
+            if self.trigger == "joint_states":
+                self.tick(seconds(msg.header.stamp))
+
+        def _on_imu(self, msg) -> None:
+            try:
+                self.imu = (self._now(), *read_imu(msg))
+            except RejectedMessage as error:
+                self._reject("imu", error)
+
+        def _on_odometry(self, msg) -> None:
+            try:
+                position, _, velocity, _ = read_odometry(msg)
+            except RejectedMessage as error:
+                self._reject("odom", error)
+                return
+            self.odometry = (self._now(), position, velocity)
+
+        def _on_command(self, msg) -> None:
+            try:
+                self.command, self.command_time = read_command(msg), self._now()
+            except RejectedMessage as error:
+                self._reject("cmd_vel", error)
+
+        def _on_timer(self) -> None:
+            self.tick(self._now())
+
+        def tick(self, now: float) -> None:
+            """One torque period: the controller's torques, or a damped stand-down without fresh sensors."""
+            torques = self.torques(now)
+            self._effort_msg.data = torques.tolist()
+            self.efforts.publish(self._effort_msg)
+
+        def torques(self, now: float) -> np.ndarray:
+            received = self._now()
+            fresh = (self.joint_state is not None and self.imu is not None
+                     and received - self.joint_state[0] <= self.stale_after
+                     and received - self.imu[0] <= self.stale_after)
+            if not fresh:
+                if not self.standing_down:
+                    self.stand_downs += 1
+                    self.get_logger().error("joint states or IMU stale or missing: damped stand-down")
+                self.standing_down = True
+                velocities = np.zeros(12) if self.joint_state is None else self.joint_state[2]
+                return -self.damping * velocities
+            if self.standing_down:
+                self.get_logger().info("sensors fresh: controlling")
+                self.standing_down = False
+            _, q, qd = self.joint_state
+            _, orientation, angular_velocity, specific_force = self.imu
+            readings = SensorReadings(now, orientation, angular_velocity, specific_force, q, qd)
+            if self.estimator.time is None:
+                self.estimator.reset(self._start_position(readings), readings)
+            state = self.estimator.update(readings, self.controller.last.contact)
+            self.source = "kinematic-inertial estimator"
+            if self.odometry is not None and received - self.odometry[0] <= self.stale_after:
+                state = RobotState(self.odometry[1], orientation, self.odometry[2], angular_velocity, q, qd)
+                self.source = "odometry"
+            command = self.command if received - self.command_time <= self.command_timeout else VelocityCommand()
+            torques = self.controller.compute_torques(state, command, now)
+            if self.controller.last.mpc is not None:
+                self.solve_times.append(self.controller.last.mpc.solve_time)
+            self.ticks += 1
+            return torques
+
+        def _start_position(self, readings: SensorReadings) -> np.ndarray:
+            """Where the estimate starts: above the odometry frame's origin, the lowest foot on z = 0."""
+            feet, _, _ = self.estimator.kinematics(readings)
+            lowest = (feet @ rotation_from_quaternion(readings.orientation).T)[:, 2].min()
+            return np.array([0.0, 0.0, self.robot.foot_radius - lowest])
+
+        def _publish_diagnostics(self) -> None:
+            array_type, status_type, pair = self._diagnostic_types
+            counts = self.controller.counts
+            solves = np.array(self.solve_times) * 1e3
+            values = {
+                "ticks": self.ticks, "state source": self.source,
+                "solve median ms": f"{np.median(solves):.2f}" if len(solves) else "-",
+                "solve p90 ms": f"{np.percentile(solves, 90):.2f}" if len(solves) else "-",
+                "overruns": counts.overruns, "mpc fallbacks": counts.mpc_fallbacks,
+                "torque fallbacks": counts.torque_fallbacks, "rejected samples": counts.rejected_samples,
+                "rejected messages": sum(self.rejected.values()),
+                **{f"rejected {topic}": n for topic, n in self.rejected.items()},
+                "stand-downs": self.stand_downs,
+                "estimator innovation rms m": f"{np.sqrt(np.mean(self.estimator.innovation[:12] ** 2)):.4f}",
+            }
+            status = status_type(name="quadsbs controller", hardware_id=self.robot.name,
+                                 level=status_type.ERROR if self.standing_down else status_type.OK,
+                                 message="stand-down: stale or missing sensors" if self.standing_down else "ok",
+                                 values=[pair(key=k, value=str(v)) for k, v in values.items()])
+            msg = array_type(status=[status])
+            msg.header.stamp = self.get_clock().now().to_msg()
+            self.diagnostics.publish(msg)
+
+    return ControllerNode
+
+
+def make_node(**node_options):
+    """A ControllerNode (``rclpy.init`` first); ``node_options`` as rclpy's Node takes them."""
+    return _node_class()(**node_options)
+
+
+def main() -> None:
+    run_node(make_node)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,101 @@
+"""ROS 2 messages to and from quadsbs's types, checked: a message that cannot be used raises
+:class:`RejectedMessage` saying why (the nodes count it and carry on; it never reaches the controller).
+
+Frames follow REP 103/105: ``sensor_msgs/Imu`` orientation body to world (x, y, z, w), angular velocity
+and linear acceleration (specific force: +g up at rest) in the body frame; ``nav_msgs/Odometry`` pose in
+its ``header.frame_id`` (the world / odom frame), twist in its ``child_frame_id`` (the body frame);
+``geometry_msgs/Twist`` on ``cmd_vel`` in the yaw-aligned base frame (linear.x, linear.y, angular.z).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadsbs.geometry import rotation_from_quaternion
+from quadsbs.state import VelocityCommand
+
+
+class RejectedMessage(ValueError):
+    """A message that cannot be used, and why."""
+
+
+def seconds(stamp) -> float:
+    """A ``builtin_interfaces/Time`` in seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def _finite(values: np.ndarray, what: str) -> np.ndarray:
+    if not np.isfinite(values).all():
+        raise RejectedMessage(f"{what} holds a non-finite value")
+    return values
+
+
+def _unit_quaternion(q, what: str) -> np.ndarray:
+    """(w, x, y, z) of a geometry_msgs/Quaternion, normalised; refused unless its norm is within 10 % of 1."""
+    wxyz = _finite(np.array([q.w, q.x, q.y, q.z], dtype=float), what)
+    norm = float(np.linalg.norm(wxyz))
+    if not 0.9 <= norm <= 1.1:
+        raise RejectedMessage(f"{what} is not a unit quaternion (norm {norm:.3g})")
+    return wxyz / norm
+
+
+def _vector(v, what: str) -> np.ndarray:
+    return _finite(np.array([v.x, v.y, v.z], dtype=float), what)
+
+
+class JointMap:
+    """Joint names of a message to our 12 joints (leg order FL, FR, RL, RR; hip, thigh, knee), by name."""
+
+    def __init__(self, joints: list[str]):
+        self.joints = list(joints)
+        self._cache: tuple[tuple[str, ...], np.ndarray] | None = None
+
+    def index(self, names: list[str]) -> np.ndarray:
+        """Where each of our joints is in ``names``; a name we do not know, or one of ours missing, refuses."""
+        key = tuple(names)
+        if self._cache is None or self._cache[0] != key:
+            unknown = sorted(set(names) - set(self.joints))
+            if unknown:
+                raise RejectedMessage(f"unknown joint names {unknown} (this robot's: {self.joints})")
+            missing = [j for j in self.joints if j not in names]
+            if missing:
+                raise RejectedMessage(f"joints missing: {missing}")
+            self._cache = key, np.array([names.index(j) for j in self.joints])
+        return self._cache[1]
+
+    def read(self, msg) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities (12,) each, in our joint order, from a ``sensor_msgs/JointState``."""
+        names = list(msg.name)
+        if len(msg.position) != len(names) or len(msg.velocity) != len(names):
+            raise RejectedMessage(f"{len(names)} names but {len(msg.position)} positions and {len(msg.velocity)} "
+                                  "velocities")
+        index = self.index(names)
+        positions = _finite(np.asarray(msg.position, dtype=float)[index], "joint positions")
+        velocities = _finite(np.asarray(msg.velocity, dtype=float)[index], "joint velocities")
+        return positions, velocities
+
+
+def read_imu(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(orientation w, x, y, z; angular velocity, body; specific force, body) of a ``sensor_msgs/Imu``."""
+    return (_unit_quaternion(msg.orientation, "imu orientation"), _vector(msg.angular_velocity, "imu angular velocity"),
+            _vector(msg.linear_acceleration, "imu linear acceleration"))
+
+
+def read_odometry(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(position world, orientation w, x, y, z, linear velocity world, angular velocity body) of a
+    ``nav_msgs/Odometry`` whose twist is in the body frame (REP 105)."""
+    pose, twist = msg.pose.pose, msg.twist.twist
+    orientation = _unit_quaternion(pose.orientation, "odometry orientation")
+    linear_body = _vector(twist.linear, "odometry linear velocity")
+    return (_vector(pose.position, "odometry position"), orientation,
+            rotation_from_quaternion(orientation) @ linear_body, _vector(twist.angular, "odometry angular velocity"))
+
+
+def read_command(msg) -> VelocityCommand:
+    """The velocity command of a ``geometry_msgs/Twist``."""
+    vx, vy, yaw_rate = msg.linear.x, msg.linear.y, msg.angular.z
+    if not all(math.isfinite(v) for v in (vx, vy, yaw_rate)):
+        raise RejectedMessage("cmd_vel holds a non-finite value")
+    return VelocityCommand(vx=float(vx), vy=float(vy), yaw_rate=float(yaw_rate))

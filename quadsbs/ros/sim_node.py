@@ -1,0 +1,194 @@
+"""``quadsbs-ros-sim``: our MuJoCo world behind the controller node's topics (docs/ros2.md).
+
+Publishes ``joint_states``, ``imu`` (through ``scenario.sensors``: noise, bias, delay when enabled),
+ground-truth ``odom`` (``odometry:=false`` leaves it out, so that the controller estimates its state) and
+``/clock`` (sim time), every simulation step; applies the efforts it receives on ``joint_efforts``; the
+scenario's disturbances and terrain act as in ``quadsbs.run``. It steps only once the first efforts
+have arrived.
+
+``mode:=lockstep`` (default): each step waits for the efforts answering its state (the controller with
+``trigger:=joint_states``), so a run reproduces whatever the machine's speed; if none come within
+``effort_timeout`` seconds of wall time the state is sent again (counted). ``mode:=realtime``: a step every
+``sim_dt`` of wall time with the latest efforts, as a robot would run.
+
+``duration`` (sim seconds, 0: until stopped) ends the run, as does a fall; ``summary`` names a JSON file
+for the run's outcome (fall, distance, messages).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from quadsbs.geometry import rotation_from_quaternion
+from quadsbs.robots.description import load_robot
+from quadsbs.ros.common import config_from_parameters, run_node
+from quadsbs.sim.disturbances import Disturbance
+from quadsbs.sim.sensors import Sensors
+from quadsbs.sim.terrain import Terrain
+from quadsbs.sim.world import World
+
+MODES = ("lockstep", "realtime")
+
+
+def _node_class():
+    from builtin_interfaces.msg import Time
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import Float64MultiArray
+
+    class SimNode(Node):
+        def __init__(self, **node_options):
+            super().__init__("quadsbs_sim", **node_options)
+            cfg = config_from_parameters(self, {"robot": "aliengo"})
+            self.mode = self.declare_parameter("mode", "lockstep").value
+            if self.mode not in MODES:
+                from quadsbs.validation import ConfigError
+
+                raise ConfigError(f"mode must be one of {list(MODES)} (got {self.mode!r})")
+            self.duration = float(self.declare_parameter("duration", 0.0).value)
+            self.with_odometry = bool(self.declare_parameter("odometry", True).value)
+            self.effort_timeout = float(self.declare_parameter("effort_timeout", 1.0).value)
+            self.summary_path = self.declare_parameter("summary", "").value
+            self.cfg = cfg
+            robot = load_robot(cfg.robot)
+            self.world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction,
+                               termination=cfg.scenario.termination, terrain=Terrain(cfg.terrain, cfg.seed))
+            self.disturbance = Disturbance(cfg.scenario, cfg.seed, self.duration or 3600.0)
+            self.sensors = Sensors(cfg.scenario.sensors, cfg.seed)
+            self.joint_names = list(cfg.robot.joints)
+            self.efforts: np.ndarray | None = None
+            self.received = self.rejected = self.resends = 0
+            self.fall_reason: str | None = None
+            self.start = self.world.state().base_position.copy()
+            self.clock = self.create_publisher(Clock, "/clock", 10)
+            self.joint_states = self.create_publisher(JointState, "joint_states", 10)
+            self.imu = self.create_publisher(Imu, "imu", 10)
+            self.odom = self.create_publisher(Odometry, "odom", 10)
+            self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, 10)
+            self._types = Time, Clock, JointState, Imu, Odometry
+            if self.mode == "realtime":
+                self.create_timer(cfg.sim_dt, self._realtime_step)
+            self.get_logger().info(f"{robot.name} on {cfg.terrain.name}, scenario {cfg.scenario.name}, {self.mode}, "
+                                   f"step {cfg.sim_dt * 1e3:g} ms")
+
+        def _on_efforts(self, msg) -> None:
+            data = np.asarray(msg.data, dtype=float)
+            if data.shape != (12,) or not np.isfinite(data).all():
+                self.rejected += 1
+                return
+            self.efforts = data
+            self.received += 1
+
+        def _stamp(self):
+            t = self.world.time
+            sec = int(t)
+            return self._types[0](sec=sec, nanosec=int(round((t - sec) * 1e9)))
+
+        def publish_state(self) -> None:
+            _, clock_type, joint_type, imu_type, odometry_type = self._types
+            world, stamp = self.world, self._stamp()
+            state = world.state()
+            self.clock.publish(clock_type(clock=stamp))
+            reading = self.sensors.read(world.time, state.base_quaternion, state.base_angular_velocity,
+                                        world.base_acceleration(), state.joint_positions, state.joint_velocities)
+            imu = imu_type()
+            imu.header.stamp, imu.header.frame_id = stamp, "base"
+            w, x, y, z = reading.orientation
+            imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = w, x, y, z
+            imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = reading.angular_velocity
+            imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = reading.specific_force
+            self.imu.publish(imu)
+            if self.with_odometry:
+                odom = odometry_type()
+                odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "world", "base"
+                p, q = odom.pose.pose.position, odom.pose.pose.orientation
+                p.x, p.y, p.z = state.base_position
+                q.w, q.x, q.y, q.z = state.base_quaternion
+                linear_body = rotation_from_quaternion(state.base_quaternion).T @ state.base_linear_velocity
+                odom.twist.twist.linear.x, odom.twist.twist.linear.y, odom.twist.twist.linear.z = linear_body
+                odom.twist.twist.angular.x, odom.twist.twist.angular.y, odom.twist.twist.angular.z = (
+                    state.base_angular_velocity)
+                self.odom.publish(odom)
+            joints = joint_type(name=self.joint_names, position=reading.joint_positions.tolist(),
+                                velocity=reading.joint_velocities.tolist())
+            joints.header.stamp = stamp
+            self.joint_states.publish(joints)  # last: a lock-step controller answers it
+
+        def step(self) -> None:
+            world = self.world
+            world.wrench = self.disturbance.wrench(world.time, world.state().base_quaternion)
+            world.step(self.efforts)
+            self.fall_reason = world.termination()
+
+        def finished(self) -> bool:
+            return self.fall_reason is not None or (self.duration > 0 and self.world.time >= self.duration - 1e-9)
+
+        def _realtime_step(self) -> None:
+            if self.finished():
+                raise SystemExit(0)
+            if self.efforts is not None:
+                self.step()
+            self.publish_state()
+
+        def run_lockstep(self) -> None:
+            import rclpy
+
+            while rclpy.ok() and not self.finished():
+                before = self.received
+                self.publish_state()
+                sent = time.monotonic()
+                while self.received == before and rclpy.ok():
+                    rclpy.spin_once(self, timeout_sec=0.05)
+                    if self.received == before and time.monotonic() - sent > self.effort_timeout:
+                        self.resends += 1
+                        self.publish_state()
+                        sent = time.monotonic()
+                self.step()
+
+        def write_summary(self) -> None:
+            if not self.summary_path:
+                return
+            end = self.world.state().base_position
+            outcome = {"sim_time": self.world.time, "fell": self.fall_reason is not None,
+                       "fall_reason": self.fall_reason, "start": self.start.tolist(), "end": end.tolist(),
+                       "efforts_received": self.received, "efforts_rejected": self.rejected,
+                       "states_resent": self.resends}
+            with open(self.summary_path, "w") as f:
+                json.dump(outcome, f, indent=2)
+            self.get_logger().info(f"summary: {outcome}")
+
+    return SimNode
+
+
+def make_node(**node_options):
+    return _node_class()(**node_options)
+
+
+def _spin(node) -> None:
+    import rclpy
+
+    try:
+        if node.mode == "lockstep":
+            node.run_lockstep()
+        else:
+            try:
+                rclpy.spin(node)
+            except SystemExit:
+                pass
+        if node.fall_reason is not None:
+            node.get_logger().error(f"the robot fell: {node.fall_reason} at {node.world.time:.2f} s")
+    finally:
+        node.write_summary()
+
+
+def main() -> None:
+    run_node(make_node, _spin)
+
+
+if __name__ == "__main__":
+    main()
