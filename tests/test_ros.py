@@ -85,47 +85,81 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
         node._on_joint_state(bad)
         node._on_joint_state(JointState(name=["x"], position=[0.0], velocity=[0.0]))
         assert node.rejected["joint_states"] == 2 and node.joint_state is None
-        node.joint_state = (node._now() - 1.0, np.zeros(12), np.full(12, 0.3))  # a second old
-        node.imu = (node._now(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
+        node.joint_state = (node._wall() - 1.0, np.zeros(12), np.full(12, 0.3))  # a second old
+        node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
         np.testing.assert_allclose(node.torques(0.0), -node.damping * 0.3)  # damped stand-down
     finally:
         node.destroy_node()
 
 
-def _walk(tmp_path: Path, *sim_parameters: str) -> dict:
-    """The simulator node and the controller node in lock-step for 2 s of sim time, this process sending
-    cmd_vel 0.5 m/s; returns the simulator's summary."""
-    summary = tmp_path / "summary.json"
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    controller = subprocess.Popen([str(BIN / "quadsbs-ros-controller"), "--ros-args", "-p", "trigger:=joint_states",
-                                   "-p", "use_sim_time:=true", "-p", "background_solve:=false"],
-                                  env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    sim = subprocess.Popen([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=2.0", "-p",
-                            f"summary:={summary}", *sim_parameters],
-                           env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    node = rclpy.create_node("quadsbs_test_command")
-    publisher = node.create_publisher(Twist, "cmd_vel", 10)
-    command = Twist()
-    command.linear.x = 0.5
+CONTROLLER = [str(BIN / "quadsbs-ros-controller"), "--ros-args", "-p", "trigger:=joint_states", "-p",
+              "use_sim_time:=true", "-p", "background_solve:=false"]
+
+
+def _start(command: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(command, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _stop(*processes: subprocess.Popen) -> list[str]:
+    """Their output, once ended (SIGTERM: rclpy shuts down cleanly)."""
+    for process in processes:
+        if process.poll() is None:
+            process.terminate()
+    return [process.communicate(timeout=30)[0] for process in processes]
+
+
+def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(tmp_path, ros_context):
+    """Lock-step, 5 s at 0.5 m/s: with ground-truth odometry, then with the controller's own estimator
+    on noisy sensors (no odometry)."""
+    noisy = ["-p", "odometry:=false", "-p", "overrides:=scenario.sensors.enabled=true"]
+    for name, parameters in (("odometry", []), ("estimator", noisy)):
+        summary = tmp_path / f"{name}.json"
+        controller = _start(CONTROLLER)
+        sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=5.0", "-p", f"summary:={summary}",
+                      *parameters])
+        node = rclpy.create_node("quadsbs_test_command")
+        publisher = node.create_publisher(Twist, "cmd_vel", 10)
+        command = Twist()
+        command.linear.x = 0.5
+        try:
+            deadline = time.monotonic() + 180
+            while sim.poll() is None and time.monotonic() < deadline:
+                publisher.publish(command)
+                rclpy.spin_once(node, timeout_sec=0.02)
+        finally:
+            sim_log, _ = _stop(sim, controller)
+            node.destroy_node()
+        assert sim.returncode == 0, sim_log[-3000:]
+        outcome = json.loads(summary.read_text())
+        assert not outcome["fell"] and outcome["sim_time"] == pytest.approx(5.0), name
+        assert outcome["efforts_received"] == 2500 and outcome["efforts_rejected"] == 0
+        assert outcome["end"][0] - outcome["start"][0] >= 2.0, name  # 0.5 m/s for 5 s, from standing
+
+
+def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the_stale_limit(ros_context):
+    from std_msgs.msg import Float64MultiArray
+
+    controller = _start([*CONTROLLER, "-p", "stale_after:=0.05"])
+    sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=0.0"])
+    node = rclpy.create_node("quadsbs_test_listener")
+    efforts: list[float] = []
+    node.create_subscription(Float64MultiArray, "joint_efforts", lambda msg: efforts.append(time.monotonic()), 10)
     try:
         deadline = time.monotonic() + 120
-        while sim.poll() is None and time.monotonic() < deadline:
-            publisher.publish(command)
+        while len(efforts) < 200 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.02)
-        assert sim.poll() == 0, sim.communicate(timeout=10)[0][-3000:]
+        assert len(efforts) >= 200, "the pair never ran"
+        sim.kill()
+        killed = time.monotonic()
+        sim.wait(timeout=10)
+        while time.monotonic() < killed + 1.0:
+            rclpy.spin_once(node, timeout_sec=0.01)
     finally:
-        for process in (sim, controller):
-            process.terminate()
-            process.wait(timeout=30)
+        controller_log = _stop(controller)[0]
         node.destroy_node()
-    return json.loads(summary.read_text())
-
-
-@pytest.mark.parametrize("odometry", ["true", "false"])
-def test_the_controller_node_walks_the_simulator_node_in_lock_step(tmp_path, ros_context, odometry):
-    """With ground-truth odometry, and without it (the controller's own state estimator)."""
-    outcome = _walk(tmp_path, "-p", f"odometry:={odometry}")
-    assert not outcome["fell"] and outcome["sim_time"] == pytest.approx(2.0)
-    assert outcome["efforts_received"] == 1000 and outcome["efforts_rejected"] == 0
-    distance = outcome["end"][0] - outcome["start"][0]
-    assert 0.5 < distance < 1.2  # 0.5 m/s for 2 s, from standing
+    after = [t - killed for t in efforts if t > killed + 0.01]  # past what was in flight
+    assert after, "no stand-down efforts after the simulator died"
+    assert after[0] < 0.05 + 0.025 + 0.1  # the stale limit, a watchdog period, scheduling
+    assert len(after) > 10  # and they keep coming
+    assert "damped stand-down" in controller_log

@@ -12,15 +12,20 @@ beside it and its forces act when it finishes. ``trigger:=joint_states`` compute
 JointState instead of on a timer, for a simulator in lock-step (quadsbs-ros-sim) or a driver that
 publishes at the torque rate.
 
-Safety: joint states or IMU older than ``stale_after`` seconds (or none yet) -> a damped stand-down
-(each joint's torque -``stand_down_damping`` x its velocity), logged once per outage; a message with a
-non-finite value, the wrong length or unknown joint names -> rejected and counted, never used; no
-``cmd_vel`` for ``command_timeout`` seconds -> a zero velocity command.
+Safety: joint states or IMU older than ``stale_after`` seconds of wall time (or none yet) -> a damped
+stand-down (each joint's torque -``stand_down_damping`` x its velocity), logged once per outage; a
+watchdog on the wall clock publishes it even when no message and no /clock tick comes any more (a dead
+simulator or driver). A message with a non-finite value, the wrong length or unknown joint names ->
+rejected and counted, never used; no ``cmd_vel`` for ``command_timeout`` seconds -> a zero velocity
+command. ``stats`` names a JSON file written at shutdown: the torque loop's period and the age of the
+joint state each effort was computed from (wall clock), as percentiles.
 """
 
 from __future__ import annotations
 
 import collections
+import json
+import time
 
 import numpy as np
 
@@ -74,6 +79,10 @@ def _node_class():
             self.standing_down = True
             self.solve_times: collections.deque[float] = collections.deque(maxlen=200)
             self.source = "none yet"
+            self.stats_path = self.declare_parameter("stats", "").value
+            self.periods: list[float] = []  # wall time between controlled ticks [s]
+            self.state_ages: list[float] = []  # wall time from a joint state's arrival to its efforts [s]
+            self._last_tick: float | None = None
 
             qos = sensor_qos()
             self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
@@ -86,13 +95,23 @@ def _node_class():
             self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=12, stride=12)]
             if self.trigger == "timer":
                 self.create_timer(cfg.sim_dt, self._on_timer)
-            self.create_timer(1.0, self._publish_diagnostics)
+            from rclpy.clock import Clock, ClockType
+
+            wall = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(min(self.stale_after / 2, 0.02), self._watchdog, clock=wall)
+            self.create_timer(1.0, self._publish_diagnostics, clock=wall)
             self._diagnostic_types = DiagnosticArray, DiagnosticStatus, KeyValue
             self.get_logger().info(f"publishing joint_efforts every {cfg.sim_dt * 1e3:g} ms ({self.trigger}); "
                                    f"joint order {cfg.robot.joints}")
 
         def _now(self) -> float:
+            """The node's clock (sim time with use_sim_time): the controller's time."""
             return self.get_clock().now().nanoseconds * 1e-9
+
+        @staticmethod
+        def _wall() -> float:
+            """Steady wall time: what staleness is measured in, whatever the node's clock does."""
+            return time.monotonic()
 
         def _reject(self, topic: str, error: RejectedMessage) -> None:
             if not self.rejected[topic]:
@@ -105,13 +124,13 @@ def _node_class():
             except RejectedMessage as error:
                 self._reject("joint_states", error)
                 return
-            self.joint_state = (self._now(), q, qd)
+            self.joint_state = (self._wall(), q, qd)
             if self.trigger == "joint_states":
                 self.tick(seconds(msg.header.stamp))
 
         def _on_imu(self, msg) -> None:
             try:
-                self.imu = (self._now(), *read_imu(msg))
+                self.imu = (self._wall(), *read_imu(msg))
             except RejectedMessage as error:
                 self._reject("imu", error)
 
@@ -121,16 +140,26 @@ def _node_class():
             except RejectedMessage as error:
                 self._reject("odom", error)
                 return
-            self.odometry = (self._now(), position, velocity)
+            self.odometry = (self._wall(), position, velocity)
 
         def _on_command(self, msg) -> None:
             try:
-                self.command, self.command_time = read_command(msg), self._now()
+                self.command, self.command_time = read_command(msg), self._wall()
             except RejectedMessage as error:
                 self._reject("cmd_vel", error)
 
         def _on_timer(self) -> None:
             self.tick(self._now())
+
+        def _fresh(self) -> bool:
+            wall = self._wall()
+            return (self.joint_state is not None and self.imu is not None
+                    and wall - self.joint_state[0] <= self.stale_after and wall - self.imu[0] <= self.stale_after)
+
+        def _watchdog(self) -> None:
+            """Stand down even when nothing else runs the loop any more (no messages, no /clock)."""
+            if not self._fresh():
+                self.tick(self._now())
 
         def tick(self, now: float) -> None:
             """One torque period: the controller's torques, or a damped stand-down without fresh sensors."""
@@ -139,11 +168,8 @@ def _node_class():
             self.efforts.publish(self._effort_msg)
 
         def torques(self, now: float) -> np.ndarray:
-            received = self._now()
-            fresh = (self.joint_state is not None and self.imu is not None
-                     and received - self.joint_state[0] <= self.stale_after
-                     and received - self.imu[0] <= self.stale_after)
-            if not fresh:
+            wall = self._wall()
+            if not self._fresh():
                 if not self.standing_down:
                     self.stand_downs += 1
                     self.get_logger().error("joint states or IMU stale or missing: damped stand-down")
@@ -160,14 +186,19 @@ def _node_class():
                 self.estimator.reset(self._start_position(readings), readings)
             state = self.estimator.update(readings, self.controller.last.contact)
             self.source = "kinematic-inertial estimator"
-            if self.odometry is not None and received - self.odometry[0] <= self.stale_after:
+            if self.odometry is not None and wall - self.odometry[0] <= self.stale_after:
                 state = RobotState(self.odometry[1], orientation, self.odometry[2], angular_velocity, q, qd)
                 self.source = "odometry"
-            command = self.command if received - self.command_time <= self.command_timeout else VelocityCommand()
+            command = self.command if wall - self.command_time <= self.command_timeout else VelocityCommand()
             torques = self.controller.compute_torques(state, command, now)
             if self.controller.last.mpc is not None:
                 self.solve_times.append(self.controller.last.mpc.solve_time)
             self.ticks += 1
+            done = self._wall()
+            if self._last_tick is not None:
+                self.periods.append(done - self._last_tick)
+            self._last_tick = done
+            self.state_ages.append(done - self.joint_state[0])
             return torques
 
         def _start_position(self, readings: SensorReadings) -> np.ndarray:
@@ -199,6 +230,21 @@ def _node_class():
             msg.header.stamp = self.get_clock().now().to_msg()
             self.diagnostics.publish(msg)
 
+        def write_stats(self) -> None:
+            if not self.stats_path:
+                return
+
+            def percentiles(values: list[float]) -> dict[str, float | None]:
+                v = 1e3 * np.asarray(values)
+                return {f"p{q}_ms": float(np.percentile(v, q)) if len(v) else None for q in (50, 90, 99)}
+
+            stats = {"trigger": self.trigger, "controller": self.controller.mpc.cfg.name, "ticks": self.ticks,
+                     "period": percentiles(self.periods), "state_age": percentiles(self.state_ages),
+                     "solve": percentiles(list(self.solve_times)), "overruns": self.controller.counts.overruns,
+                     "stand_downs": self.stand_downs, "rejected": dict(self.rejected)}
+            with open(self.stats_path, "w") as f:
+                json.dump(stats, f, indent=2)
+
     return ControllerNode
 
 
@@ -207,8 +253,17 @@ def make_node(**node_options):
     return _node_class()(**node_options)
 
 
+def _spin(node) -> None:
+    import rclpy
+
+    try:
+        rclpy.spin(node)
+    finally:
+        node.write_stats()
+
+
 def main() -> None:
-    run_node(make_node)
+    run_node(make_node, _spin)
 
 
 if __name__ == "__main__":
