@@ -70,14 +70,17 @@ def preset_values(tuning: TuningConfig, overrides: list[str]) -> dict[str, Any]:
 
 
 def settings_overrides(values: dict[str, Any]) -> list[str]:
+    """A trial's settings as the evaluation's ``controller.*`` overrides (repr: every digit kept)."""
     return [f"controller.{key}={value!r}" for key, value in values.items()]
 
 
-def settings_digest(values: dict[str, Any]) -> str:
+def trial_digest(values: dict[str, Any]) -> str:
+    """A short name of a trial's settings: its folder, which a rerun of the same settings finds again."""
     return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def evaluation_of(cfg: TuneConfig, controllers: list[str], seed: int, episodes: int) -> EvaluationConfig:
+    """The study's evaluation settings (robot, scenario, executor, ...) for ``episodes`` seeds from ``seed``."""
     shared = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(EvaluationConfig)}
     return EvaluationConfig(**{**shared, "controllers": controllers, "seed": seed, "episodes": episodes})
 
@@ -108,7 +111,7 @@ def run_study(cfg: TuneConfig, overrides: list[str], out_dir: Path) -> dict:
 
     def objective(trial: optuna.Trial) -> float:
         values = {p.key: _suggest(trial, p) for p in tuning.space}
-        folder = out_dir / "trials" / settings_digest(values)
+        folder = out_dir / "trials" / trial_digest(values)
         trial.set_user_attr("folder", str(folder.relative_to(out_dir)))
         log.info("trial %d: %s", trial.number, ", ".join(f"{k}={v:.4g}" for k, v in values.items()))
         steps = [tuning.prune_after, tuning.train_episodes] if 0 < tuning.prune_after < tuning.train_episodes \
@@ -144,7 +147,7 @@ def run_study(cfg: TuneConfig, overrides: list[str], out_dir: Path) -> dict:
     record["preset_file"] = str(_write_preset(preset_file, out_dir, tuning, study, best))
     _study_figures(study, out_dir)
     if tuning.validation_episodes:
-        record["validation"] = validate(cfg, user, name, out_dir / "validation" / settings_digest(best.params))
+        record["validation"] = validate(cfg, user, name, out_dir / "validation" / trial_digest(best.params))
         write_text(out_dir / "validation.md", validation_markdown(record["validation"]))
         write_json(out_dir / "validation.json", record["validation"])
     write_json(out_dir / "study.json", record)
