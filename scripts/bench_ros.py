@@ -15,6 +15,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -35,6 +36,7 @@ def run(controller: str, duration: float, folder: Path) -> dict:
         line = node_process.stdout.readline()
         if "publishing joint_efforts" in line:
             break
+    threading.Thread(target=node_process.stdout.read, daemon=True).start()  # keep its pipe from filling
     sim = subprocess.Popen([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "mode:=realtime", "-p",
                             f"duration:={duration}", "-p", f"summary:={summary}"], env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
