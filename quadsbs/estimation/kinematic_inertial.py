@@ -8,7 +8,9 @@ the foot relative to the base from the joint encoders (Pinocchio forward kinemat
 by the IMU's orientation), and, for a stance foot, the base velocity that keeps the foot still
 (v = -R (w x r + J qdot), less the rolling of the round foot: its centre moves while the point on the
 ground stays). A swing leg's measurements get a very large variance, so the filter ignores
-them and lets its foot follow the kinematics. Which legs stand comes from the gait schedule (what the
+them and lets its foot follow the kinematics; so do a leg's in the first ``stance_settle`` seconds of its
+stance (the MIT filter's trust ramp): a foot the gait puts down is often still descending, and taken as
+still it would lift the estimate, which then drifts upwards. Which legs stand comes from the gait schedule (what the
 controller planned) or from measured contact flags.
 
 Orientation and angular velocity are the IMU's (its attitude filter and gyroscope), passed through.
@@ -48,6 +50,7 @@ class EstimatorConfig:
     kinematics_noise: float = 0.005  # [m] a foot's position relative to the base, from the joints
     foot_velocity_noise: float = 0.1  # [m/s] the base velocity that keeps a stance foot still
     swing_noise_factor: float = 1e4  # a swing leg's measurement noise, as a multiple of the stance leg's
+    stance_settle: float = 0.06  # [s] a leg counts as swinging this long into its stance
 
     def __post_init__(self) -> None:
         require(self.contact in CONTACT_SOURCES, "estimator.contact", f"must be one of {list(CONTACT_SOURCES)}",
@@ -58,6 +61,8 @@ class EstimatorConfig:
             require(finite(value) and value > 0, f"estimator.{key}", "must be positive and finite", value)
         require(finite(self.swing_noise_factor) and self.swing_noise_factor >= 1, "estimator.swing_noise_factor",
                 "must be at least 1", self.swing_noise_factor)
+        require(finite(self.stance_settle) and self.stance_settle >= 0, "estimator.stance_settle",
+                "must be non-negative and finite", self.stance_settle)
 
 
 class KinematicInertialEstimator:
@@ -97,6 +102,7 @@ class KinematicInertialEstimator:
         self.x = np.concatenate([position, np.zeros(3), (np.asarray(position) + feet @ rotation.T).ravel()])
         self.p = np.diag([1e-6] * 3 + [1e-4] * 3 + [1e-4] * 12)
         self.time = readings.time
+        self.in_stance = np.zeros(4)  # [s] since each leg's stance began
 
     def kinematics(self, readings: SensorReadings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Feet relative to the base, their linear and angular velocities from the joints alone, body frame,
@@ -117,7 +123,8 @@ class KinematicInertialEstimator:
         cfg = self.cfg
         dt = readings.time - self.time
         self.time = readings.time
-        stance = np.asarray(contact, dtype=bool)
+        self.in_stance = np.where(contact, self.in_stance + max(dt, 0.0), 0.0)
+        stance = np.asarray(contact, dtype=bool) & (self.in_stance >= self.cfg.stance_settle)
         rotation = rotation_from_quaternion(readings.orientation)
         if dt > 0:
             acceleration = rotation @ readings.specific_force - np.array([0.0, 0.0, GRAVITY])
