@@ -49,17 +49,21 @@ class EpisodeOutput:
 
 @cache
 def code_version() -> str:
-    """The quadsbs that runs here: its version, and in a git checkout the commit (``+dirty`` with changes
-    to the package or its configs), so that every episode says what code made it."""
+    """The quadsbs that runs here: its version, and in a git checkout the commit (``.dirty`` with changes
+    to the package's or the configs' tracked files; a new preset shows in the settings digest instead),
+    so that every episode says what code made it."""
     try:
         release = version("quadsbs")
     except PackageNotFoundError:
         release = "unknown"
     source = Path(__file__).resolve().parents[2]
     try:
-        commit = subprocess.run(["git", "-C", str(source), "rev-parse", "--short=10", "HEAD"], capture_output=True,
-                                text=True, timeout=10, check=True).stdout.strip()
-        changed = subprocess.run(["git", "-C", str(source), "status", "--porcelain", "--", "quadsbs", "conf"],
+        top, commit = subprocess.run(["git", "-C", str(source), "rev-parse", "--show-toplevel", "--short=10", "HEAD"],
+                                     capture_output=True, text=True, timeout=10, check=True).stdout.split()
+        if Path(top).resolve() != source:  # an installed copy inside some other repository
+            return release
+        changed = subprocess.run(["git", "-C", str(source), "status", "--porcelain", "--untracked-files=no", "--",
+                                  "quadsbs", "conf"],
                                  capture_output=True, text=True, timeout=10, check=True).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return release
