@@ -1,10 +1,11 @@
 """The ROS 2 node pair in real time: ``python scripts/bench_ros.py [--controllers convex_mpc naive] [--duration 10]``.
 
-For each controller: ``quadsbs-ros-sim mode:=realtime`` and ``quadsbs-ros-controller`` (timer at 500 Hz,
-the MPC in a background thread) as separate processes, discovery on this machine, this process sending
-cmd_vel 0.5 m/s. Prints the torque loop's period (p50 / p99; 2 ms is on time), the age of the joint state
-each effort was computed from (its arrival to the effort, wall clock), the solve time, overruns and
-whether the robot stayed up; writes JSON. Run it on a quiet machine: the nodes share its cores.
+For each controller: ``quadsbs-ros-sim mode:=realtime`` and ``quadsbs-ros-controller`` (timer at 500 Hz
+on the simulator's /clock, the MPC in a background thread) as separate processes, discovery on this
+machine, this process sending cmd_vel 0.5 m/s. Prints the torque loop's period (p50 / p99; 2 ms is on
+time), the age of the joint state each effort was computed from (its arrival to the effort, wall clock),
+the solve time, overruns and whether the robot stayed up; writes JSON. Run it on a quiet machine: the
+nodes share its cores.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ def run(controller: str, duration: float, folder: Path) -> dict:
     stats, summary = folder / f"{controller}_stats.json", folder / f"{controller}_sim.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     node_process = subprocess.Popen([str(BIN / "quadsbs-ros-controller"), "--ros-args", "-p",
-                                     f"controller:={controller}", "-p", f"stats:={stats}"],
+                                     f"controller:={controller}", "-p", f"stats:={stats}", "-p", "use_sim_time:=true"],
                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     # The simulator steps only once efforts arrive: start it once the controller has warmed up.
     while node_process.poll() is None:
@@ -83,7 +84,8 @@ def main() -> None:
         outcome = f"fell: {sim['fall_reason']}" if sim["fell"] else "no fall"
         print(f"{r['controller']:<14}{r['period']['p50_ms']:>9.2f} / {r['period']['p99_ms']:<7.2f}"
               f"{r['state_age']['p50_ms']:>11.2f} / {r['state_age']['p99_ms']:<8.2f}{r['solve']['p50_ms']:>12.2f}"
-              f"{r['overruns']:>10}{sim['sim_time']:>9.1f} / {r['wall_s']:<5.1f}  {outcome}")
+              f"{r['overruns']:>10}{sim['sim_time']:>9.1f} / {r['wall_s']:<5.1f}  {outcome}, "
+              f"{sim['steps_behind']} steps late")
     write_json(args.out, {"machine": machine(), "duration_s": args.duration, "rows": rows})
 
 

@@ -8,8 +8,9 @@ have arrived.
 
 ``mode:=lockstep`` (default): each step waits for the efforts answering its state (the controller with
 ``trigger:=joint_states``), so a run reproduces whatever the machine's speed; if none come within
-``effort_timeout`` seconds of wall time the state is sent again (counted). ``mode:=realtime``: a step every
-``sim_dt`` of wall time with the latest efforts, as a robot would run.
+``effort_timeout`` seconds of wall time the state is sent again (counted). ``mode:=realtime``: sim time
+follows wall time with the latest efforts, as a robot would run: each wake runs the steps that wall time
+asks for (several when late, counted as ``steps_behind``) and publishes the state after them.
 
 ``duration`` (sim seconds, 0: until stopped) ends the run, as does a fall; ``summary`` names a JSON file
 for the run's outcome (fall, distance, messages).
@@ -71,8 +72,7 @@ def _node_class():
             self.odom = self.create_publisher(Odometry, "odom", 10)
             self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, 10)
             self._types = Time, Clock, JointState, Imu, Odometry
-            if self.mode == "realtime":
-                self.create_timer(cfg.sim_dt, self._realtime_step)
+            self.steps_behind = 0  # real time: steps run late, to catch up with wall time
             self.get_logger().info(f"{robot.name} on {cfg.terrain.name}, scenario {cfg.scenario.name}, {self.mode}, "
                                    f"step {cfg.sim_dt * 1e3:g} ms")
 
@@ -128,12 +128,26 @@ def _node_class():
         def finished(self) -> bool:
             return self.fall_reason is not None or (self.duration > 0 and self.world.time >= self.duration - 1e-9)
 
-        def _realtime_step(self) -> None:
-            if self.finished():
-                raise SystemExit(0)
-            if self.efforts is not None:
-                self.step()
-            self.publish_state()
+        def run_realtime(self) -> None:
+            import rclpy
+
+            dt, started = self.cfg.sim_dt, None
+            while rclpy.ok() and not self.finished():
+                rclpy.spin_once(self, timeout_sec=0.0)
+                if self.efforts is None:  # wait for the controller before the clock starts
+                    self.publish_state()
+                    rclpy.spin_once(self, timeout_sec=0.01)
+                    continue
+                started = time.monotonic() - self.world.time if started is None else started
+                due = int((time.monotonic() - started) / dt + 1e-9)
+                done = int(round(self.world.time / dt))
+                self.steps_behind += max(due - done - 1, 0)
+                for _ in range(max(due - done, 0)):
+                    self.step()
+                    if self.finished():
+                        break
+                self.publish_state()
+                rclpy.spin_once(self, timeout_sec=max(started + (due + 1) * dt - time.monotonic(), 0.0))
 
         def run_lockstep(self) -> None:
             import rclpy
@@ -157,7 +171,7 @@ def _node_class():
             outcome = {"sim_time": self.world.time, "fell": self.fall_reason is not None,
                        "fall_reason": self.fall_reason, "start": self.start.tolist(), "end": end.tolist(),
                        "efforts_received": self.received, "efforts_rejected": self.rejected,
-                       "states_resent": self.resends}
+                       "states_resent": self.resends, "steps_behind": self.steps_behind}
             with open(self.summary_path, "w") as f:
                 json.dump(outcome, f, indent=2)
             self.get_logger().info(f"summary: {outcome}")
@@ -170,16 +184,12 @@ def make_node(**node_options):
 
 
 def _spin(node) -> None:
-    import rclpy
 
     try:
         if node.mode == "lockstep":
             node.run_lockstep()
         else:
-            try:
-                rclpy.spin(node)
-            except SystemExit:
-                pass
+            node.run_realtime()
         if node.fall_reason is not None:
             node.get_logger().error(f"the robot fell: {node.fall_reason} at {node.world.time:.2f} s")
     finally:
