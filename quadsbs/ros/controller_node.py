@@ -13,12 +13,14 @@ JointState instead of on a timer, for a simulator in lock-step (quadsbs-ros-sim)
 publishes at the torque rate.
 
 Safety: joint states or IMU older than ``stale_after`` seconds of wall time (or none yet) -> a damped
-stand-down (each joint's torque -``stand_down_damping`` x its velocity), logged once per outage; a
-watchdog on the wall clock publishes it even when no message and no /clock tick comes any more (a dead
-simulator or driver). A message with a non-finite value, the wrong length or unknown joint names ->
-rejected and counted, never used; no ``cmd_vel`` for ``command_timeout`` seconds -> a zero velocity
-command. ``stats`` names a JSON file written at shutdown: the torque loop's period and the age of the
-joint state each effort was computed from (wall clock), as percentiles.
+stand-down (each joint's torque -``stand_down_damping`` x its velocity), logged once per outage; once
+joint states have come, a watchdog on the wall clock publishes it even when no message and no /clock
+tick comes any more (a dead simulator or driver). In lock-step, set ``stale_after`` above the
+simulator's slowest step, or a slow step reads as an outage. A message with a non-finite value, the
+wrong length or unknown joint names -> rejected and counted, never used; no ``cmd_vel`` for
+``command_timeout`` seconds -> a zero velocity command. ``stats`` names a JSON file written at
+shutdown: the torque loop's period and the age of the joint state each effort was computed from (wall
+clock), as percentiles.
 """
 
 from __future__ import annotations
@@ -157,8 +159,9 @@ def _node_class():
                     and wall - self.joint_state[0] <= self.stale_after and wall - self.imu[0] <= self.stale_after)
 
         def _watchdog(self) -> None:
-            """Stand down even when nothing else runs the loop any more (no messages, no /clock)."""
-            if not self._fresh():
+            """Stand down even when nothing else runs the loop any more (no messages, no /clock); before the
+            first sensor messages it stays silent (a lock-step simulator would take its efforts as answers)."""
+            if self.joint_state is not None and not self._fresh():
                 self.tick(self._now())
 
         def tick(self, now: float) -> None:
