@@ -104,12 +104,12 @@ class EpisodeRunner:
         return EpisodeOutput(name, seed, metrics, {k: a[k] for k in SERIES})
 
 
-def local_episodes(configs: dict[str, Config], todo: list[tuple[str, int]], workers: int,
-                   runner: EpisodeRunner | None = None) -> Iterator[EpisodeOutput]:
-    """The episodes ``todo`` in this process (``workers=1``, with ``runner``'s controllers) or in a pool of
-    ``workers`` spawned processes, as they finish."""
+def local_episodes(configs: dict[str, Config], todo: list[tuple[str, int]], workers: int
+                   ) -> Iterator[EpisodeOutput]:
+    """The episodes ``todo`` in this process (``workers=1``) or in a pool of ``workers`` spawned
+    processes, as they finish."""
     if workers == 1:
-        runner = runner or EpisodeRunner(configs)
+        runner = EpisodeRunner(configs)
         yield from (runner.run(c, s) for c, s in todo)
         return
     import multiprocessing
