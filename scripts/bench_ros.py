@@ -23,14 +23,15 @@ from pathlib import Path
 BIN = Path(sys.executable).parent
 
 
-def run(controller: str, duration: float, folder: Path) -> dict:
+def run(controller: str, duration: float, folder: Path, inline: bool) -> dict:
     import rclpy
     from geometry_msgs.msg import Twist
 
     stats, summary = folder / f"{controller}_stats.json", folder / f"{controller}_sim.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     node_process = subprocess.Popen([str(BIN / "quadsbs-ros-controller"), "--ros-args", "-p",
-                                     f"controller:={controller}", "-p", f"stats:={stats}", "-p", "use_sim_time:=true"],
+                                     f"controller:={controller}", "-p", f"stats:={stats}", "-p", "use_sim_time:=true",
+                                     "-p", f"background_solve:={str(not inline).lower()}"],
                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     # The simulator steps only once efforts arrive: start it once the controller has warmed up.
     while node_process.poll() is None:
@@ -63,6 +64,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--controllers", nargs="+", default=["convex_mpc", "naive"])
     parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--inline", action="store_true", help="solve inside the torque loop, not beside it")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -75,7 +77,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers:
-            rows.append(run(controller, args.duration, Path(folder)))
+            rows.append({**run(controller, args.duration, Path(folder), args.inline), "inline": args.inline})
     rclpy.shutdown()
     print(f"{'controller':<14}{'period p50/p99 ms':>19}{'state age p50/p99 ms':>22}{'solve p50 ms':>14}"
           f"{'overruns':>10}{'sim s / wall s':>16}  outcome")

@@ -85,6 +85,7 @@ def _node_class():
             self.periods: list[float] = []  # wall time between controlled ticks [s]
             self.state_ages: list[float] = []  # wall time from a joint state's arrival to its efforts [s]
             self._last_tick: float | None = None
+            self._published = -np.inf  # wall time of the last efforts
 
             qos = sensor_qos()
             self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
@@ -159,9 +160,12 @@ def _node_class():
                     and wall - self.joint_state[0] <= self.stale_after and wall - self.imu[0] <= self.stale_after)
 
         def _watchdog(self) -> None:
-            """Stand down even when nothing else runs the loop any more (no messages, no /clock); before the
-            first sensor messages it stays silent (a lock-step simulator would take its efforts as answers)."""
-            if self.joint_state is not None and not self._fresh():
+            """Tick when nothing else has for ``stale_after`` of wall time: a stand-down when the sensors went
+            stale (no messages, no /clock any more), a control tick when they are fresh but the clock stands
+            (a simulator that starts its clock at the first efforts). Silent before the first joint state
+            (a lock-step simulator would take its efforts as answers)."""
+            if self.joint_state is not None and (not self._fresh()
+                                                 or self._wall() - self._published > self.stale_after):
                 self.tick(self._now())
 
         def tick(self, now: float) -> None:
@@ -169,6 +173,7 @@ def _node_class():
             torques = self.torques(now)
             self._effort_msg.data = torques.tolist()
             self.efforts.publish(self._effort_msg)
+            self._published = self._wall()
 
         def torques(self, now: float) -> np.ndarray:
             wall = self._wall()
