@@ -46,6 +46,7 @@ def _node_class():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import Twist
     from nav_msgs.msg import Odometry
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from sensor_msgs.msg import Imu, JointState
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -98,8 +99,6 @@ def _node_class():
             self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=12, stride=12)]
             if self.trigger == "timer":
                 self.create_timer(cfg.sim_dt, self._on_timer)
-            from rclpy.clock import Clock, ClockType
-
             wall = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(min(self.stale_after / 2, 0.02), self._watchdog, clock=wall)
             self.create_timer(1.0, self._publish_diagnostics, clock=wall)
