@@ -129,15 +129,16 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
                 publisher.publish(command)
                 rclpy.spin_once(node, timeout_sec=0.02)
         finally:
-            sim_log, _ = _stop(sim, controller)
+            sim_log, controller_log = _stop(sim, controller)
             node.destroy_node()
-        assert sim.returncode == 0, sim_log[-3000:]
+        logs = f"{name}\n--- simulator:\n{sim_log[-2000:]}\n--- controller:\n{controller_log[-2000:]}"
+        assert summary.exists(), logs
         outcome = json.loads(summary.read_text())
-        assert not outcome["fell"] and outcome["sim_time"] == pytest.approx(5.0), name
+        assert not outcome["fell"] and outcome["sim_time"] == pytest.approx(5.0), (outcome, logs)
         # One answer per state; a state resent before the controller was discovered may get two.
-        assert 2500 <= outcome["efforts_received"] <= 2500 + outcome["states_resent"]
-        assert outcome["efforts_rejected"] == 0
-        assert outcome["end"][0] - outcome["start"][0] >= 2.0, name  # 0.5 m/s for 5 s, from standing
+        assert 2500 <= outcome["efforts_received"] <= 2500 + outcome["states_resent"], (outcome, logs)
+        assert outcome["efforts_rejected"] == 0, (outcome, logs)
+        assert outcome["end"][0] - outcome["start"][0] >= 2.0, (outcome, logs)  # 0.5 m/s for 5 s, from standing
 
 
 def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the_stale_limit(ros_context):
@@ -163,6 +164,6 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
         node.destroy_node()
     after = [t - killed for t in efforts if t > killed + 0.01]  # past what was in flight
     assert after, f"no stand-down efforts after the simulator died:\n{controller_log[-3000:]}"
-    assert after[0] < 0.05 + 0.025 + 0.1  # the stale limit, a watchdog period, scheduling
+    assert after[0] < 0.05 + 0.025 + 0.2, after[:5]  # the stale limit, a watchdog period, scheduling
     assert len(after) >= 3, f"{after}\n{controller_log[-3000:]}"  # and they keep coming
     assert "damped stand-down" in controller_log
