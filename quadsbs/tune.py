@@ -24,6 +24,7 @@ import importlib
 import json
 import logging
 import sys
+from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,15 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from quadsbs.config import EvaluationConfig, TuneConfig, TuningConfig, load_config, register_configs, to_config
+from quadsbs.config import (
+    EvaluationConfig,
+    TuneConfig,
+    TuningConfig,
+    has_setting,
+    load_config,
+    register_configs,
+    to_config,
+)
 from quadsbs.evaluate import run_evaluation
 from quadsbs.experiments.executors import ray_session
 from quadsbs.experiments.metrics import wilson_interval
@@ -58,15 +67,10 @@ def preset_values(tuning: TuningConfig, overrides: list[str]) -> dict[str, Any]:
     """The settings ``tuning.space`` as the preset has them (with the command line's ``controller.*``)."""
     controller = load_config([f"controller={tuning.preset}",
                               *(o for o in overrides if o.startswith("controller."))]).controller
-    values = {}
     for parameter in tuning.space:
-        value: Any = controller
-        for part in parameter.key.split("."):
-            if not hasattr(value, part):
-                raise ConfigError(f"tune.space: {tuning.preset} has no setting '{parameter.key}'")
-            value = getattr(value, part)
-        values[parameter.key] = value
-    return values
+        if not has_setting(type(controller), parameter.key):
+            raise ConfigError(f"tune.space: {tuning.preset} has no setting '{parameter.key}'")
+    return {p.key: attrgetter(p.key)(controller) for p in tuning.space}
 
 
 def settings_overrides(values: dict[str, Any]) -> list[str]:

@@ -79,7 +79,6 @@ class KinematicInertialEstimator:
         self._q_index = np.array([j.idx_q for j in joints])
         self._v_index = np.array([j.idx_v for j in joints])
         self._feet = [self.model.getFrameId(n) for n in robot.config.feet]
-        self._foot_radius = robot.foot_radius
         self._q = pin.neutral(self.model)  # base at the origin, unrotated: kinematics in the body frame
         self._v = np.zeros(self.model.nv)
         # Measurement model: rows 0-11 the feet relative to the base (f_i - p), rows 12-23 the base
@@ -90,6 +89,12 @@ class KinematicInertialEstimator:
             h[3 * i:3 * i + 3, 6 + 3 * i:9 + 3 * i] = np.eye(3)
             h[12 + 3 * i:15 + 3 * i, self.V] = np.eye(3)
         self._h = h
+        # Constants of the per-read arithmetic, made once (the update runs at the torque rate).
+        self._eye = np.eye(18)
+        self._gravity = np.array([0.0, 0.0, GRAVITY])
+        self._rolling = skew(np.array([0.0, 0.0, -robot.foot_radius]))  # w @ this = w x (ground point - centre)
+        self._base_noise = np.array([cfg.position_noise] * 3 + [cfg.accelerometer_noise] * 3) ** 2
+        self._f, self._f_dt = np.eye(18), 0.0  # the transition of the last dt
         self.x = np.zeros(18)
         self.p = np.eye(18)
         self.time: float | None = None
@@ -127,20 +132,21 @@ class KinematicInertialEstimator:
         stance = np.asarray(contact, dtype=bool) & (self.in_stance >= self.cfg.stance_settle)
         rotation = rotation_from_quaternion(readings.orientation)
         if dt > 0:
-            acceleration = rotation @ readings.specific_force - np.array([0.0, 0.0, GRAVITY])
+            acceleration = rotation @ readings.specific_force - self._gravity
             self.x[self.P] += self.x[self.V] * dt + 0.5 * acceleration * dt * dt
             self.x[self.V] += acceleration * dt
-            f = np.eye(18)
-            f[self.P, self.V] = dt * np.eye(3)
-            foot = np.where(stance, cfg.stance_foot_noise, cfg.swing_foot_noise)
-            q = np.concatenate([[cfg.position_noise] * 3, [cfg.accelerometer_noise] * 3, np.repeat(foot, 3)]) ** 2 * dt
-            self.p = f @ self.p @ f.T + np.diag(q)
+            if dt != self._f_dt:
+                self._f, self._f_dt = self._eye.copy(), dt
+                self._f[self.P, self.V] = dt * self._eye[:3, :3]
+            foot = np.repeat(np.where(stance, cfg.stance_foot_noise, cfg.swing_foot_noise) ** 2, 3)
+            f = self._f
+            self.p = f @ self.p @ f.T + np.diag(np.concatenate([self._base_noise, foot]) * dt)
         feet, foot_velocities, foot_rates = self.kinematics(readings)
         omega = readings.angular_velocity
         relative = feet @ rotation.T  # (4, 3) world
         centre = (foot_velocities + feet @ skew(omega).T) @ rotation.T  # foot centre's velocity less the base's
         # The point of the foot on the ground, r below its centre, is the one that stays still.
-        rolling = np.cross((foot_rates + omega) @ rotation.T, [0.0, 0.0, -self._foot_radius])
+        rolling = ((foot_rates + omega) @ rotation.T) @ self._rolling
         still = -(centre + rolling)  # the base velocity that keeps each foot's ground point still
         z = np.concatenate([relative.ravel(), still.ravel()])
         factor = np.where(stance, 1.0, cfg.swing_noise_factor)
@@ -151,7 +157,7 @@ class KinematicInertialEstimator:
         s = h @ self.p @ h.T + np.diag(r)
         gain = np.linalg.solve(s, h @ self.p).T  # P H^T S^-1, S and P symmetric
         self.x += gain @ innovation
-        self.p = (np.eye(18) - gain @ h) @ self.p
+        self.p = (self._eye - gain @ h) @ self.p
         self.p = 0.5 * (self.p + self.p.T)
         rows = np.concatenate([np.repeat(stance, 3), np.repeat(stance, 3)])
         self.innovation = np.where(rows, innovation, 0.0)

@@ -111,6 +111,12 @@ class MeasuredState:
         return self.estimator.update(readings, contact)
 
 
+def make_world(cfg: Config, robot: RobotModel) -> World:
+    """The simulated world of ``cfg``: its step, ground friction, termination rule and seeded terrain."""
+    return World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction, termination=cfg.scenario.termination,
+                 terrain=Terrain(cfg.terrain, cfg.seed))
+
+
 def episode_file(out_dir: Path, controller: str, seed: int, suffix: str = ".json") -> Path:
     """Where an evaluation keeps one episode: its metrics (``.json``) or time series (``.npz``)."""
     return Path(out_dir) / "episodes" / controller / f"seed_{seed:04d}{suffix}"
@@ -133,8 +139,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     import time as wall
 
     robot = robot or load_robot(cfg.robot)
-    world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction,
-                  termination=cfg.scenario.termination, terrain=Terrain(cfg.terrain, cfg.seed))
+    world = make_world(cfg, robot)
     if controller is None:
         controller = LocomotionController.from_config(cfg, robot)
     else:

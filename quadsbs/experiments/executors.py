@@ -13,7 +13,6 @@ import dataclasses
 import hashlib
 import logging
 import os
-import pickle
 import subprocess
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -88,6 +87,7 @@ class EpisodeRunner:
 
     def __init__(self, configs: dict[str, Config]):
         self.configs = configs
+        self.digests = {name: settings_digest(cfg) for name, cfg in configs.items()}
         self.built: dict[str, tuple[RobotModel, LocomotionController]] = {}
 
     def run(self, name: str, seed: int) -> EpisodeOutput:
@@ -100,7 +100,7 @@ class EpisodeRunner:
         result = run_episode(cfg, robot, controller=controller)
         a = result.log.arrays()
         metrics = {**episode_metrics(result, cfg, robot.nominal_height),
-                   "settings": settings_digest(self.configs[name]), "code_version": code_version()}
+                   "settings": self.digests[name], "code_version": code_version()}
         return EpisodeOutput(name, seed, metrics, {k: a[k] for k in SERIES})
 
 
@@ -186,7 +186,7 @@ def ray_episodes(configs: dict[str, Config], todo: list[tuple[str, int]], ray_cf
     with ray_session(ray_cfg):
         import ray
 
-        key = hashlib.sha256(pickle.dumps(configs)).hexdigest()
+        key = " ".join(f"{name}:{settings_digest(cfg)}" for name, cfg in configs.items())
         shared = ray.put(configs)
         task = ray.remote(num_cpus=1, max_retries=ray_cfg.max_retries)(_ray_episode)
         pending = {task.remote(shared, key, c, s): (c, s) for c, s in todo}

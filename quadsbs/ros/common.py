@@ -42,9 +42,10 @@ def sensor_qos():
     return qos_profile_sensor_data
 
 
-def run_node(make: Callable[[], object], spin: Callable[[object], None] | None = None) -> None:
+def run_node(make: Callable[[], object]) -> None:
     """``rclpy.init``, build the node with ``make`` (a ConfigError ends the process with status 2, the
-    message logged), spin it (or ``spin(node)``) until Ctrl-C or shutdown, then clean up."""
+    message logged), ``node.run()`` until it returns, Ctrl-C or shutdown, ``node.finish()`` however it
+    ended (what it writes at exit), then clean up."""
     changed = localhost_discovery()
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -56,10 +57,10 @@ def run_node(make: Callable[[], object], spin: Callable[[object], None] | None =
         node = make()
         range_ = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "as the environment sets it")
         node.get_logger().info(f"discovery range: {range_}" + (" (set by quadsbs)" if changed else ""))
-        if spin is None:
-            rclpy.spin(node)
-        else:
-            spin(node)
+        try:
+            node.run()
+        finally:
+            node.finish()
     except ConfigError as error:
         log.error("invalid configuration: %s", error)
         raise SystemExit(2) from None

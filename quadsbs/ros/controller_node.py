@@ -191,6 +191,8 @@ def _node_class():
             readings = SensorReadings(now, orientation, angular_velocity, specific_force, q, qd)
             if self.estimator.time is None:
                 self.estimator.reset(self._start_position(readings), readings)
+            # Run even while odometry is fresh: if it stops, the filter takes over with its velocity tracked,
+            # not from rest.
             state = self.estimator.update(readings, self.controller.last.contact)
             self.source = "kinematic-inertial estimator"
             if self.odometry is not None and wall - self.odometry[0] <= self.stale_after:
@@ -237,7 +239,13 @@ def _node_class():
             msg.header.stamp = self.get_clock().now().to_msg()
             self.diagnostics.publish(msg)
 
-        def write_stats(self) -> None:
+        def run(self) -> None:
+            import rclpy
+
+            rclpy.spin(self)
+
+        def finish(self) -> None:
+            """Write ``stats``, if asked for."""
             if not self.stats_path:
                 return
 
@@ -260,17 +268,8 @@ def make_node(**node_options):
     return _node_class()(**node_options)
 
 
-def _spin(node) -> None:
-    import rclpy
-
-    try:
-        rclpy.spin(node)
-    finally:
-        node.write_stats()
-
-
 def main() -> None:
-    run_node(make_node, _spin)
+    run_node(make_node)
 
 
 if __name__ == "__main__":

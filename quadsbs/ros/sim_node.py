@@ -23,13 +23,12 @@ import time
 
 import numpy as np
 
+from quadsbs.experiments.episode import make_world
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.robots.description import load_robot
 from quadsbs.ros.common import config_from_parameters, run_node
 from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.sensors import Sensors
-from quadsbs.sim.terrain import Terrain
-from quadsbs.sim.world import World
 
 MODES = ("lockstep", "realtime")
 
@@ -57,8 +56,7 @@ def _node_class():
             self.summary_path = self.declare_parameter("summary", "").value
             self.cfg = cfg
             robot = load_robot(cfg.robot)
-            self.world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction,
-                               termination=cfg.scenario.termination, terrain=Terrain(cfg.terrain, cfg.seed))
+            self.world = make_world(cfg, robot)
             self.disturbance = Disturbance(cfg.scenario, cfg.seed, self.duration or 3600.0)
             self.sensors = Sensors(cfg.scenario.sensors, cfg.seed)
             self.joint_names = list(cfg.robot.joints)
@@ -164,7 +162,16 @@ def _node_class():
                         sent = time.monotonic()
                 self.step()
 
-        def write_summary(self) -> None:
+        def run(self) -> None:
+            if self.mode == "lockstep":
+                self.run_lockstep()
+            else:
+                self.run_realtime()
+            if self.fall_reason is not None:
+                self.get_logger().error(f"the robot fell: {self.fall_reason} at {self.world.time:.2f} s")
+
+        def finish(self) -> None:
+            """Write ``summary``, if asked for."""
             if not self.summary_path:
                 return
             end = self.world.state().base_position
@@ -183,21 +190,8 @@ def make_node(**node_options):
     return _node_class()(**node_options)
 
 
-def _spin(node) -> None:
-
-    try:
-        if node.mode == "lockstep":
-            node.run_lockstep()
-        else:
-            node.run_realtime()
-        if node.fall_reason is not None:
-            node.get_logger().error(f"the robot fell: {node.fall_reason} at {node.world.time:.2f} s")
-    finally:
-        node.write_summary()
-
-
 def main() -> None:
-    run_node(make_node, _spin)
+    run_node(make_node)
 
 
 if __name__ == "__main__":
