@@ -275,6 +275,21 @@ def test_gauss_newton_direction_matches_the_linear_least_squares_step_and_beats_
     assert stepped < cost(mpc.optimizer.mean)
 
 
+def test_a_singular_or_non_finite_gauss_newton_system_gives_no_step_and_no_error(config, robot_named):
+    cfg = config("controller=naive", "controller.num_samples=300", "controller.gait_adaptation.enabled=true",
+                 "controller.gauss_newton.steps=[0.5,1.0]")
+    mpc = make(cfg, robot_named("aliengo"))
+    d = mpc.optimizer.dim
+    means = torch.randn(3, d, dtype=torch.float32)
+    hessian = torch.eye(d).repeat(3, 1, 1)
+    hessian[1] = 0.0  # singular
+    gradient = torch.ones(3, d)
+    gradient[2, 0] = float("nan")
+    candidates = mpc.gauss_newton.candidates(means, hessian, gradient)
+    torch.testing.assert_close(candidates[1:], means[1:, None].expand(2, 2, d))
+    torch.testing.assert_close(candidates[0, 1], means[0] - 1.0)  # step size 1: -(I)^-1 1
+
+
 def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_mean(config, robot_named,
                                                                                      monkeypatch):
     cfg = config("controller=naive", "controller.num_samples=300", "controller.gait_adaptation.enabled=true",

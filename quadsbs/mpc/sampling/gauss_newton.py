@@ -42,5 +42,9 @@ class GaussNewtonCandidates:
     def candidates(self, means: torch.Tensor, hessian: torch.Tensor, gradient: torch.Tensor) -> torch.Tensor:
         """(S, L, D) the means (S, D) plus each of L step sizes times their Gauss-Newton direction
         -(J^T J + lambda I)^-1 J^T r, from :meth:`normal_equations` (compiled, or not)."""
-        directions = -torch.linalg.solve(hessian, gradient)  # eager: a solve is no kernel to fuse
+        # Eager: a solve is no kernel to fuse. A stratum whose system is singular or not finite (a rollout
+        # that blew up) gets no step: its candidates are its mean, and the tick goes on.
+        solution, info = torch.linalg.solve_ex(hessian, gradient)
+        usable = (info == 0) & torch.isfinite(solution).all(dim=-1)
+        directions = torch.where(usable[:, None], -solution, torch.zeros_like(solution))
         return means[:, None] + self.step_sizes[None, :, None] * directions[:, None]
