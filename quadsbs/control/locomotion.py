@@ -33,6 +33,7 @@ import torch
 
 from quadsbs.config import Config, load_config
 from quadsbs.control.reference import VelocityReference, rigid_body_state
+from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.control.scheduling import SolveScheduler
 from quadsbs.gait import GaitConfig, GaitSchedule
 from quadsbs.geometry import euler_zyx
@@ -160,7 +161,9 @@ class LocomotionController:
     @classmethod
     def from_config(cls, cfg: Config, robot: RobotModel) -> LocomotionController:
         """From a composed config (``quadsbs.config.load_config``; its scenario, command and duration are not
-        used) and the robot it names; see :meth:`create` for the short way."""
+        used) and the robot it names; see :meth:`create` for the short way. The gait's and controller's
+        settings are scaled to the robot's size here (``quadsbs.control.scaling``; unchanged on aliengo)."""
+        cfg = scaled_to_robot(cfg, robot.similarity)
         c = cfg.controller
         mpc = make_predictive_controller(c, robot.mass, robot.inertia(c.model.inertia), device=cfg.device,
                                          dtype=cfg.dtype, seed=cfg.seed)

@@ -65,7 +65,7 @@ class LegController:
             base_position[2] - float(ground.at(base_position)) + self.robot.foot_radius)
         xy = foothold_reference(base_position, yaw, self.robot.nominal_foot_positions[:, :2], stance_duration,
                                 velocity_reference[:2], average_velocity[:2], height,
-                                self.robot.config.capture_offset_max)
+                                self.robot.capture_offset_max)
         z = self.lift_off[:, 2:] if ground is None else ground.at(xy)[:, None]
         return np.concatenate([xy, z], axis=1)
 
@@ -75,7 +75,7 @@ class LegController:
         """Joint torques (12,), clipped to the limits, whether the fallback replaced them, and the
         compensation in them. ``apex`` (4,): each swing's apex height (default: ``robot.step_height`` above
         the higher of lift-off and touch-down)."""
-        robot, cfg = self.robot, self.robot.config
+        robot = self.robot
         torques = stance_torques(legs.jacobians, forces)  # (4, 3); swing legs replaced below
         swing = ~contact
         if swing.any():
@@ -85,7 +85,7 @@ class LegController:
             torques[swing] = swing_torques(
                 legs.jacobians[swing], legs.mass_matrices[swing], legs.nonlinear_torques[swing],
                 legs.foot_positions[swing], legs.foot_velocities[swing], legs.foot_bias_accelerations[swing],
-                position, velocity, acceleration, cfg.swing_kp, cfg.swing_kd)
+                position, velocity, acceleration, robot.swing_kp, robot.swing_kd)
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity), unless
         # robot.passive_joint_compensation is off.
         qd = joint_velocities

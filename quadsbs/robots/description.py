@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from quadsbs.constants import GRAVITY
 from quadsbs.robots.config import RobotConfig
+from quadsbs.robots.similarity import NOMINAL_HEIGHT_RATIO, Similarity
 from quadsbs.state import RobotState
 
 # MuJoCo reads these mesh formats; collision meshes in others (hyq's .dae) are dropped.
@@ -57,6 +58,12 @@ class RobotModel:
     nominal_height: float
     step_height: float
     foot_radius: float  # [m] of the feet's collision spheres: their frames' height above the ground they stand on
+    leg_length: float  # [m] thigh plus shank (hip-pitch joint to knee, knee to foot), the mean over the legs
+    leg_mass: float  # [kg] one leg, hip to foot, the mean over the legs
+    similarity: Similarity  # scale factors against the reference robot (similarity.py)
+    swing_kp: float  # [N/m]
+    swing_kd: float  # [N s/m]
+    capture_offset_max: float  # [m]
 
     def inertia(self, model: str) -> np.ndarray:
         """The rigid-body inertia the controllers use: ``"composite"`` or ``"lumped"``."""
@@ -92,13 +99,23 @@ def _urdf_text_for_mujoco(path: Path, robots_dir: Path) -> str:
 
 
 def _mujoco_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
-    if path.suffix == ".xml":
-        return mujoco.MjSpec.from_file(str(path))
+    spec = mujoco.MjSpec.from_file(str(path)) if path.suffix == ".xml" else _urdf_spec(cfg, path)
+    if cfg.torque_limits is not None:
+        motors = {actuator.target: actuator for actuator in spec.actuators}
+        for joint_name, limit in zip(cfg.joints, cfg.torque_limits, strict=True):
+            motor = motors[joint_name]
+            motor.ctrlrange = np.array([-limit, limit]) / motor.gear[0]
+            motor.ctrllimited = True
+    return spec
+
+
+def _urdf_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_string(_urdf_text_for_mujoco(path, source_directory(cfg.source)))
     spec.compiler.fusestatic = False  # keep foot links as bodies so feet are found by name
     spec.compiler.discardvisual = True
     root = spec.worldbody.first_body()
     root.add_freejoint(name="root")
+    spec.compiler.balanceinertia = True  # anymal_c's camera links break the triangle inequality
     for body in spec.bodies:
         # URDF links without an <inertial> block get MuJoCo's zero mass; give them a negligible one so
         # the compiler accepts them as moving bodies.
@@ -106,9 +123,17 @@ def _mujoco_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
             body.mass = 1e-6
             body.inertia = np.full(3, 1e-9)
             body.explicitinertial = True
+        # Placeholder links with a not positive definite full inertia (1e-6 everywhere, b1, anymal_b, hyq):
+        # keep their diagonal.
+        full = np.array(body.fullinertia)  # a copy: the spec's array is changed below
+        if np.all(np.isfinite(full)):
+            matrix = np.array([[full[0], full[3], full[4]], [full[3], full[1], full[5]], [full[4], full[5], full[2]]])
+            if np.linalg.eigvalsh(matrix).min() <= 0:
+                body.fullinertia = np.full(6, np.nan)
+                body.inertia = np.maximum(full[:3], 1e-9)
     for joint_name in cfg.joints:
         joint = spec.joint(joint_name)
-        limit = float(joint.actfrcrange[1])
+        limit = float(joint.actfrcrange[1]) if cfg.torque_limits is None else 1.0  # set after
         if limit <= 0:
             raise ValueError(f"robot {cfg.name}: joint {joint_name} has no effort limit in {path}")
         spec.add_actuator(name=joint_name, target=joint_name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
@@ -116,14 +141,69 @@ def _mujoco_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
     return spec
 
 
-def _stance_joint_positions(cfg: RobotConfig, mj_model: mujoco.MjModel) -> np.ndarray:
-    if cfg.stance_joint_positions is not None:
-        return np.asarray(cfg.stance_joint_positions, dtype=float)
+def _keyframe_stance(cfg: RobotConfig, mj_model: mujoco.MjModel) -> np.ndarray | None:
     key = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_KEY, "home")
-    if key < 0:
-        raise ValueError(f"robot {cfg.name}: model has no 'home' keyframe; set robot.stance_joint_positions")
+    if key < 0 or not cfg.stance_from_keyframe:
+        return None
     qpos = mj_model.key_qpos[key]
     return np.array([qpos[mj_model.jnt_qposadr[mj_model.joint(j).id]] for j in cfg.joints])
+
+
+def _leg_geometry(model: pin.Model, cfg: RobotConfig) -> tuple[float, float]:
+    """The mean leg length (hip-pitch joint to knee plus knee to foot) and the mean leg mass."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    lengths, masses = [], []
+    for leg in range(4):
+        thigh, knee = (data.oMi[model.getJointId(cfg.joints[3 * leg + i])].translation for i in (1, 2))
+        foot = data.oMf[model.getFrameId(cfg.feet[leg])].translation
+        lengths.append(np.linalg.norm(knee - thigh) + np.linalg.norm(foot - knee))
+        hip = model.getJointId(cfg.joints[3 * leg])
+        masses.append(sum(model.inertias[j].mass for j in range(1, model.njoints) if hip in model.supports[j]))
+    return float(np.mean(lengths)), float(np.mean(masses))
+
+
+def _inverse_kinematics_stance(model: pin.Model, cfg: RobotConfig, height: float, foot_radius: float) -> np.ndarray:
+    """Joints that put each foot's centre under its hip-pitch joint (sideways where the leg hangs at zero
+    joints), ``height`` minus a foot radius below the base, with the knee behind the foot, as on aliengo,
+    unless the joint limits allow only the knee in front (hyq's hind legs)."""
+    data = model.createData()
+    q0 = pin.neutral(model)
+    pin.framesForwardKinematics(model, data, q0)
+    stance = np.zeros(12)
+    for leg in range(4):
+        names = cfg.joints[3 * leg:3 * leg + 3]
+        joints = [model.joints[model.getJointId(n)] for n in names]
+        foot = model.getFrameId(cfg.feet[leg])
+        target = np.array([data.oMi[model.getJointId(names[1])].translation[0], data.oMf[foot].translation[1],
+                           foot_radius - height])
+        lower = np.array([model.lowerPositionLimit[j.idx_q] for j in joints])
+        upper = np.array([model.upperPositionLimit[j.idx_q] for j in joints])
+        solutions = []
+        for bend in (1.0, -1.0):
+            q = q0.copy()
+            for joint, value in zip(joints, (0.0, 0.8 * bend, -1.6 * bend), strict=True):
+                q[joint.idx_q] = value
+            for _ in range(100):
+                pin.framesForwardKinematics(model, data, q)
+                error = target - data.oMf[foot].translation
+                if np.linalg.norm(error) < 1e-9:
+                    break
+                jac = pin.computeFrameJacobian(model, data, q, foot, pin.LOCAL_WORLD_ALIGNED)[:3]
+                columns = jac[:, [j.idx_v for j in joints]]
+                step = np.linalg.solve(columns.T @ columns + 1e-6 * np.eye(3), columns.T @ error)
+                for joint, delta in zip(joints, step, strict=True):
+                    q[joint.idx_q] += delta
+            values = np.array([q[j.idx_q] for j in joints])
+            knee = data.oMi[model.getJointId(names[2])].translation[0]
+            reached = np.linalg.norm(error) < 1e-6 and np.all(values >= lower - 1e-9) and np.all(values <= upper + 1e-9)
+            if reached:
+                solutions.append((knee > data.oMf[foot].translation[0], values))
+        if not solutions:
+            raise ValueError(f"robot {cfg.name}: no joints put the {cfg.feet[leg]} foot {height:.3f} m under the base "
+                             "within the joint limits; set robot.nominal_height or robot.stance_joint_positions")
+        stance[3 * leg:3 * leg + 3] = min(solutions, key=lambda s: s[0])[1]  # knee behind first
+    return stance
 
 
 def _torque_limits(cfg: RobotConfig, mj_model: mujoco.MjModel) -> np.ndarray:
@@ -188,15 +268,25 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         if not pin_model.existFrame(name):
             raise ValueError(f"robot {cfg.name}: foot frame {name} not in {path}")
 
-    stance = _stance_joint_positions(cfg, mj_model)
+    dofs = [mj_model.jnt_dofadr[mj_model.joint(j).id] for j in cfg.joints]
+    foot_geoms = np.isin(mj_model.geom_bodyid, [mj_model.body(name).id for name in cfg.feet])
+    # The feet's spheres where they have them (anymal_c's foot bodies also carry a shank cylinder), else bounds.
+    spheres = foot_geoms & (mj_model.geom_type == mujoco.mjtGeom.mjGEOM_SPHERE)
+    foot_radius = float(mj_model.geom_size[spheres, 0].max() if spheres.any()
+                        else mj_model.geom_rbound[foot_geoms].max())
+    leg_length, leg_mass = _leg_geometry(pin_model, cfg)
+    nominal_height = cfg.nominal_height if cfg.nominal_height is not None else NOMINAL_HEIGHT_RATIO * leg_length
+    stance = (np.asarray(cfg.stance_joint_positions, dtype=float) if cfg.stance_joint_positions is not None
+              else _keyframe_stance(cfg, mj_model))
+    if stance is None:
+        stance = _inverse_kinematics_stance(pin_model, cfg, nominal_height, foot_radius)
     data = pin_model.createData()
     q = pinocchio_configuration(pin_model, cfg.joints, np.zeros(3), np.array([1.0, 0, 0, 0]), stance)
     pin.ccrba(pin_model, data, q, np.zeros(pin_model.nv))  # composite inertia about the CoM, world axes
     pin.framesForwardKinematics(pin_model, data, q)
     hips = np.array([data.oMi[pin_model.getJointId(cfg.joints[3 * leg])].translation for leg in range(4)])
     feet = np.array([data.oMf[pin_model.getFrameId(name)].translation for name in cfg.feet])
-    dofs = [mj_model.jnt_dofadr[mj_model.joint(j).id] for j in cfg.joints]
-    foot_geoms = np.isin(mj_model.geom_bodyid, [mj_model.body(name).id for name in cfg.feet])
+    similarity = Similarity.of(leg_length, float(data.Ig.mass), leg_mass)
     return RobotModel(
         name=cfg.name, config=cfg, path=path, pin_model=pin_model,
         mass=float(data.Ig.mass), composite_inertia=np.array(data.Ig.inertia),
@@ -204,7 +294,11 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         hip_positions=hips, nominal_foot_positions=feet, stance_joint_positions=stance,
         torque_limits=_torque_limits(cfg, mj_model), joint_damping=mj_model.dof_damping[dofs].copy(),
         joint_friction=mj_model.dof_frictionloss[dofs].copy(),
-        nominal_height=cfg.nominal_height,
-        step_height=cfg.step_height if cfg.step_height is not None else 0.2 * cfg.nominal_height,
-        foot_radius=float(mj_model.geom_rbound[foot_geoms].max()),
+        nominal_height=nominal_height,
+        step_height=cfg.step_height if cfg.step_height is not None else 0.2 * nominal_height,
+        foot_radius=foot_radius, leg_length=leg_length, leg_mass=leg_mass, similarity=similarity,
+        swing_kp=cfg.swing_kp if cfg.swing_kp is not None else similarity.swing_kp,
+        swing_kd=cfg.swing_kd if cfg.swing_kd is not None else similarity.swing_kd,
+        capture_offset_max=(cfg.capture_offset_max if cfg.capture_offset_max is not None
+                            else 0.05 * similarity.length),
     )
