@@ -149,7 +149,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     command = cfg.command
     steps = int(round(cfg.duration / cfg.sim_dt))
     log = EpisodeLog(capacity=int(np.ceil(cfg.duration * cfg.controller.solve.frequency)) + 2)
-    disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration)
+    disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration, robot.similarity)
     measured = MeasuredState(cfg, robot, cfg.seed) if cfg.estimator.enabled or cfg.scenario.sensors.enabled else None
     fall_reason = None
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)

@@ -116,6 +116,10 @@ def _urdf_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
     root = spec.worldbody.first_body()
     root.add_freejoint(name="root")
     spec.compiler.balanceinertia = True  # anymal_c's camera links break the triangle inequality
+    # A URDF has no collision filter, and its links' shapes overlap where they meet (b1's hips and thighs
+    # pressed each other apart with 150 kN): the robot's geoms touch the ground only, not each other.
+    for geom in spec.geoms:
+        geom.contype, geom.conaffinity = 1, 0
     for body in spec.bodies:
         # URDF links without an <inertial> block get MuJoCo's zero mass; give them a negligible one so
         # the compiler accepts them as moving bodies.
@@ -270,9 +274,11 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
 
     dofs = [mj_model.jnt_dofadr[mj_model.joint(j).id] for j in cfg.joints]
     foot_geoms = np.isin(mj_model.geom_bodyid, [mj_model.body(name).id for name in cfg.feet])
-    # The feet's spheres where they have them (anymal_c's foot bodies also carry a shank cylinder), else bounds.
+    # The feet frames' height over the ground they stand on: their spheres' radius less the spheres' height
+    # in the frame (anymal's frames sit near the contact point, its foot bodies also carry a shank
+    # cylinder); a foot without a sphere (solo12's mesh), its bounding radius.
     spheres = foot_geoms & (mj_model.geom_type == mujoco.mjtGeom.mjGEOM_SPHERE)
-    foot_radius = float(mj_model.geom_size[spheres, 0].max() if spheres.any()
+    foot_radius = float((mj_model.geom_size[spheres, 0] - mj_model.geom_pos[spheres, 2]).max() if spheres.any()
                         else mj_model.geom_rbound[foot_geoms].max())
     leg_length, leg_mass = _leg_geometry(pin_model, cfg)
     nominal_height = cfg.nominal_height if cfg.nominal_height is not None else NOMINAL_HEIGHT_RATIO * leg_length

@@ -57,7 +57,7 @@ def _node_class():
             self.cfg = cfg
             robot = load_robot(cfg.robot)
             self.world = make_world(cfg, robot)
-            self.disturbance = Disturbance(cfg.scenario, cfg.seed, self.duration or 3600.0)
+            self.disturbance = Disturbance(cfg.scenario, cfg.seed, self.duration or 3600.0, robot.similarity)
             self.sensors = Sensors(cfg.scenario.sensors, cfg.seed)
             self.joint_names = list(cfg.robot.joints)
             self.efforts: np.ndarray | None = None

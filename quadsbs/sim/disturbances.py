@@ -12,6 +12,7 @@ import numpy as np
 from omegaconf import MISSING
 
 from quadsbs.geometry import rotation_from_quaternion
+from quadsbs.robots.similarity import Similarity
 from quadsbs.sim.sensors import SensorConfig
 from quadsbs.validation import finite, require
 
@@ -50,6 +51,9 @@ class ScenarioConfig:
     random_wrench_axes: list[float] = field(default_factory=lambda: [1.0] * 6)
     random_wrench_hold_max: float = 0.0  # [s]; 0: every wrench held random_wrench_hold
     random_torque_frame: str = "world"  # world | body
+    # true: the wrenches above are for aliengo's size, scaled to the robot's by its mass (forces) and mass x
+    # leg length (torques), Froude similarity (quadsbs/robots/similarity.py); times stay
+    scale_to_robot: bool = False
     termination: str = "fall"  # fall: any of World's checks | ground_contact: a non-foot body on the ground
     sensors: SensorConfig = field(default_factory=SensorConfig)  # the robot's IMU and encoders (off: exact)
 
@@ -97,9 +101,10 @@ def push_interval(scenario: ScenarioConfig, seed: int = 0) -> tuple[float, float
 
 
 class Disturbance:
-    """The scenario's wrench on the base as a function of time, for one episode of ``duration`` seconds."""
+    """The scenario's wrench on the base as a function of time, for one episode of ``duration`` seconds;
+    ``similarity``, the robot's size, scales it where ``scenario.scale_to_robot``."""
 
-    def __init__(self, scenario: ScenarioConfig, seed: int, duration: float):
+    def __init__(self, scenario: ScenarioConfig, seed: int, duration: float, similarity: Similarity | None = None):
         self.scenario = scenario
         self.push = push_interval(scenario, seed)
         turn = _push_draws(scenario, seed)[1]
@@ -124,6 +129,10 @@ class Disturbance:
         else:
             self._starts = s.random_wrench_start + s.random_wrench_period * np.arange(count)
             self._ends = self._starts + s.random_wrench_hold
+        if s.scale_to_robot and similarity is not None:
+            size = np.array([similarity.force] * 3 + [similarity.torque] * 3)
+            self.push_wrench = self.push_wrench * size
+            self.random_wrenches = self.random_wrenches * size
 
     def wrench(self, time: float, base_quaternion: np.ndarray | None = None) -> np.ndarray:
         """(6,) world-frame force and torque on the base at ``time`` [s].
