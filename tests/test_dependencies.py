@@ -20,7 +20,10 @@ def _installed(*packages: str) -> str:
 # The solver options of each robot's model as the controllers were tuned and tested with: MuJoCo's
 # default semi-implicit Euler integrator and Newton solver, and the friction cone each model file sets.
 _TESTED_OPTIONS = {"aliengo": ("EULER", "PYRAMIDAL"), "go1": ("EULER", "ELLIPTIC"),
-                   "go2": ("EULER", "ELLIPTIC"), "a1": ("EULER", "PYRAMIDAL")}
+                   "go2": ("EULER", "ELLIPTIC"), "a1": ("EULER", "PYRAMIDAL"), "hyqreal1": ("EULER", "ELLIPTIC"),
+                   "spot": ("IMPLICITFAST", "ELLIPTIC")}
+_TESTED_OPTIONS |= {name: ("EULER", "PYRAMIDAL") for name in ("a2", "b2", "hyqreal2", "pegasus", "mini_cheetah", "b1",
+                                                              "laikago", "anymal_b", "anymal_c", "hyq", "solo12")}
 
 
 @pytest.mark.parametrize("name", list(_TESTED_OPTIONS))
