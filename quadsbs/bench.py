@@ -88,17 +88,21 @@ def competing_load(enabled: bool) -> Iterator[subprocess.Popen | None]:
         process.stdout.close()
 
 
-def build_case(controller: str, device: str, samples: int, horizon: int, compiled: bool = True):
-    """The benchmark's controller (``samples`` ignored for the convex MPC) and its 16 perturbed problems."""
+def build_case(controller: str, device: str, samples: int, horizon: int, compiled: bool = True,
+               robot_name: str = "aliengo"):
+    """The benchmark's controller (``samples`` ignored for the convex MPC) and its 16 perturbed problems, with
+    the settings scaled to the robot as a closed loop has them."""
     from quadsbs.config import load_config
+    from quadsbs.control.scaling import scaled_to_robot
     from quadsbs.mpc.registry import make_predictive_controller
     from quadsbs.robots.description import load_robot
 
-    overrides = [f"controller={controller}", f"controller.horizon={horizon}", f"device={device}"]
+    overrides = [f"robot={robot_name}", f"controller={controller}", f"controller.horizon={horizon}", f"device={device}"]
     if controller != "convex_mpc":
         overrides += [f"controller.num_samples={samples}", f"controller.solve.compile={str(compiled).lower()}"]
     cfg = load_config(overrides)
     robot = load_robot(cfg.robot)
+    cfg = scaled_to_robot(cfg, robot.similarity)
     inertia = robot.inertia(cfg.controller.model.inertia)
     mpc = make_predictive_controller(cfg.controller, robot.mass, inertia, device=device,
                                      dtype=cfg.dtype, seed=0)
@@ -107,7 +111,7 @@ def build_case(controller: str, device: str, samples: int, horizon: int, compile
 
 
 def measure(controller: str, device: str, samples: int, horizon: int, ticks: int, warmup: int,
-            compiled: bool = False, threads: int = 0) -> dict:
+            compiled: bool = False, threads: int = 0, robot: str = "aliengo") -> dict:
     """Time ``ticks`` solves after ``warmup`` ones, in this process (the first tick compiles, if asked), with
     ``threads`` torch intra-op threads (0: automatic, :class:`quadsbs.threads.ThreadPolicy`)."""
     import torch
@@ -115,7 +119,7 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     from quadsbs.threads import ThreadPolicy
 
     policy = ThreadPolicy(threads)
-    mpc, problems = build_case(controller, device, samples, horizon, compiled)
+    mpc, problems = build_case(controller, device, samples, horizon, compiled, robot)
     cuda = device.startswith("cuda")
     start = time.perf_counter()
     policy.warm_up(lambda: mpc.solve(problems[-1]))  # eager; a compiled controller starts its compile there
@@ -135,7 +139,8 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     ms = 1e3 * np.asarray(times)
     peak = (torch.cuda.max_memory_allocated() if cuda else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
     return {
-        "controller": controller, "device": device, "num_samples": samples if controller != "convex_mpc" else None,
+        "controller": controller, "robot": robot, "device": device,
+        "num_samples": samples if controller != "convex_mpc" else None,
         "horizon": horizon, "path": "compiled" if compiled else "eager", "first_tick_s": first_tick,
         "compiled_after_s": mpc.compiled_after,
         "ticks": ticks, "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
@@ -168,6 +173,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--samples", type=int, nargs="+", default=[1000, 10000, 50000])
     parser.add_argument("--horizons", type=int, nargs="+", default=[12])
     parser.add_argument("--controllers", nargs="+", default=["naive", "mppi", "cem"])
+    parser.add_argument("--robots", nargs="+", default=["aliengo"], help="conf/robot names (mass and inertia enter "
+                        "the kernel, and the settings are scaled to each robot)")
     parser.add_argument("--devices", nargs="+", default=None, help="default: cpu, plus cuda when present")
     parser.add_argument("--paths", nargs="+", choices=["eager", "compiled"], default=["eager", "compiled"],
                         help="eager PyTorch and/or torch.compile of sampling and rollout (sampling controllers)")
@@ -178,7 +185,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--load", action="store_true",
                         help="run one busy competing process (NumPy work on one core) during the measurement")
     parser.add_argument("--out", type=Path, default=Path("bench.json"))
-    parser.add_argument("--one", nargs=5, metavar=("CONTROLLER", "DEVICE", "SAMPLES", "HORIZON", "PATH"),
+    parser.add_argument("--one", nargs=6, metavar=("ROBOT", "CONTROLLER", "DEVICE", "SAMPLES", "HORIZON", "PATH"),
                         help=argparse.SUPPRESS)  # internal: measure one case and print JSON
     parser.add_argument("--spin", action="store_true", help=argparse.SUPPRESS)  # internal: the competing load
     args = parser.parse_args(argv)
@@ -188,17 +195,17 @@ def main(argv: list[str] | None = None) -> None:
         spin()
         return
     if args.one:
-        controller, device, samples, horizon, path = args.one
+        robot, controller, device, samples, horizon, path = args.one
         print(json.dumps(measure(controller, device, int(samples), int(horizon), args.ticks, args.warmup,
-                                 compiled=path == "compiled", threads=args.threads)))
+                                 compiled=path == "compiled", threads=args.threads, robot=robot)))
         return
 
     import torch
 
     devices = args.devices or (["cpu", "cuda"] if torch.cuda.is_available() else ["cpu"])
-    cases = [("convex_mpc", "cpu", 0, n, "eager") for n in args.horizons]
-    cases += [(c, d, k, n, p) for d in devices for c in args.controllers if c != "convex_mpc" for n in args.horizons
-              for k in args.samples for p in args.paths]
+    cases = [(r, "convex_mpc", "cpu", 0, n, "eager") for r in args.robots for n in args.horizons]
+    cases += [(r, c, d, k, n, p) for r in args.robots for d in devices for c in args.controllers if c != "convex_mpc"
+              for n in args.horizons for k in args.samples for p in args.paths]
     with competing_load(args.load):
         rows = run_cases(cases, args)
     failures = len(cases) - len(rows)
@@ -210,25 +217,25 @@ def main(argv: list[str] | None = None) -> None:
 def run_cases(cases: list[tuple], args: argparse.Namespace) -> list[dict]:
     """Each case in its own process; prints a table row and rewrites ``args.out`` after each."""
     rows = []
-    header = (f"{'controller':<11} {'device':<7} {'samples':>8} {'N':>3} {'path':<9} {'threads':>7} {'load':<5} "
-              f"{'median ms':>10} {'p90 ms':>8} {'vs eager':>8} {'peak MB':>8} {'1st tick s':>10}")
+    header = (f"{'robot':<12} {'controller':<11} {'device':<7} {'samples':>8} {'N':>3} {'path':<9} {'threads':>7} "
+              f"{'load':<5} {'median ms':>10} {'p90 ms':>8} {'vs eager':>8} {'peak MB':>8} {'1st tick s':>10}")
     print(header)
     print("-" * len(header))
     eager: dict[tuple, float] = {}
     with progress_bar(len(cases), description="cases", unit="case") as bar:
-        for i, (controller, device, samples, horizon, path) in enumerate(cases, 1):
-            bar.set_postfix_str(f"{controller} {device} K={samples} N={horizon} {path}")
+        for i, (robot, controller, device, samples, horizon, path) in enumerate(cases, 1):
+            bar.set_postfix_str(f"{robot} {controller} {device} K={samples} N={horizon} {path}")
             run = subprocess.run([sys.executable, "-m", "quadsbs.bench", "--ticks", str(args.ticks), "--warmup",
-                                  str(args.warmup), "--threads", str(args.threads), "--one", controller, device,
+                                  str(args.warmup), "--threads", str(args.threads), "--one", robot, controller, device,
                                   str(samples), str(horizon), path], capture_output=True, text=True)
             if run.returncode != 0:
-                bar.write(f"[{i}/{len(cases)}] {controller} {device} K={samples} N={horizon} {path} failed:\n"
+                bar.write(f"[{i}/{len(cases)}] {robot} {controller} {device} K={samples} N={horizon} {path} failed:\n"
                           f"{run.stderr[-2000:]}")
                 bar.update()
                 continue
             row = json.loads(run.stdout.strip().splitlines()[-1])
             row["load"] = args.load
-            key = (controller, device, samples, horizon)
+            key = (robot, controller, device, samples, horizon)
             if path == "eager":
                 eager[key] = row["median_ms"]
             row["speedup_vs_eager"] = eager[key] / row["median_ms"] if key in eager else None
@@ -237,7 +244,7 @@ def run_cases(cases: list[tuple], args: argparse.Namespace) -> list[dict]:
             ratio = "-" if row["speedup_vs_eager"] is None else f"{row['speedup_vs_eager']:.2f}x"
             load = "busy" if args.load else "-"
             threads = ("auto " if row["thread_policy"] == "auto" else "") + row["threads"]
-            bar.write(f"{controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {threads:>7} {load:<5} "
+            bar.write(f"{robot:<12} {controller:<11} {device:<7} {k:>8} {horizon:>3} {path:<9} {threads:>7} {load:<5} "
                       f"{row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} {ratio:>8} {row['peak_memory_mb']:>8.0f} "
                       f"{row['first_tick_s']:>10.1f}")
             # Rewritten after every case: an interrupted benchmark keeps what it measured.
