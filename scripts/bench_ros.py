@@ -1,7 +1,8 @@
 """The ROS 2 node pair in real time: ``python scripts/bench_ros.py [--controllers convex_mpc naive] [--duration 10]``.
 
 For each controller: ``quadsbs-ros-sim mode:=realtime`` and ``quadsbs-ros-controller`` (timer at 500 Hz
-on the simulator's /clock, the MPC in a background thread) as separate processes, discovery on this
+on the simulator's /clock, the MPC beside it in a thread, ``--solve process`` in a helper process, or
+``--solve inline`` inside it) as separate processes, discovery on this
 machine, this process sending cmd_vel 0.5 m/s. Prints the torque loop's period (p50 / p99; 2 ms is on
 time), the age of the joint state each effort was computed from (its arrival to the effort, wall clock),
 the solve time, overruns and whether the robot stayed up; writes JSON. Run it on a quiet machine: the
@@ -23,7 +24,7 @@ from pathlib import Path
 BIN = Path(sys.executable).parent
 
 
-def run(controller: str, duration: float, folder: Path, inline: bool) -> dict:
+def run(controller: str, duration: float, folder: Path, solve: str) -> dict:
     import rclpy
     from geometry_msgs.msg import Twist
 
@@ -31,7 +32,8 @@ def run(controller: str, duration: float, folder: Path, inline: bool) -> dict:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     node_process = subprocess.Popen([str(BIN / "quadsbs-ros-controller"), "--ros-args", "-p",
                                      f"controller:={controller}", "-p", f"stats:={stats}", "-p", "use_sim_time:=true",
-                                     "-p", f"background_solve:={str(not inline).lower()}"],
+                                     "-p", f"background_solve:={str(solve != 'inline').lower()}",
+                                     "-p", f"solve_in_process:={str(solve == 'process').lower()}"],
                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     # The simulator steps only once efforts arrive: start it once the controller has warmed up.
     while node_process.poll() is None:
@@ -64,7 +66,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--controllers", nargs="+", default=["convex_mpc", "naive"])
     parser.add_argument("--duration", type=float, default=10.0)
-    parser.add_argument("--inline", action="store_true", help="solve inside the torque loop, not beside it")
+    parser.add_argument("--solve", choices=["thread", "process", "inline"], default="thread",
+                        help="the MPC beside the torque loop in a thread or a helper process, or inside it")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -77,7 +80,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers:
-            rows.append({**run(controller, args.duration, Path(folder), args.inline), "inline": args.inline})
+            rows.append({**run(controller, args.duration, Path(folder), args.solve), "solve": args.solve})
     rclpy.shutdown()
     print(f"{'controller':<14}{'period p50/p99 ms':>19}{'state age p50/p99 ms':>22}{'solve p50 ms':>14}"
           f"{'overruns':>10}{'sim s / wall s':>16}  outcome")

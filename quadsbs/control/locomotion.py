@@ -22,8 +22,9 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import multiprocessing
 from collections.abc import Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from time import perf_counter
 from typing import Any
@@ -41,6 +42,7 @@ from quadsbs.legs.controller import LegController
 from quadsbs.legs.perception import FootholdPerception, HeightMap, PerceptionConfig
 from quadsbs.legs.terrain import FLAT, GroundPlane, TerrainEstimateConfig, TerrainEstimator
 from quadsbs.legs.touch_down import TouchDown
+from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
@@ -115,19 +117,48 @@ class LocomotionController:
         adaptation = mpc.cfg.step_frequency_adaptation
         # A chosen step frequency re-times the swings in progress (else it waits for full stance).
         self._switch_in_swing = adaptation is not None and adaptation.switch == FrequencySwitch.immediate
-        self._solver: ThreadPoolExecutor | None = None  # set by solve_in_background()
+        self._solver: Executor | None = None  # set by solve_in_background()
+        self._in_helper = False  # the solver is a helper process with its own MPC
         self._in_flight: tuple[float, Future[MPCSolution]] | None = None
+        self._recipe: _MPCRecipe | None = None  # how from_config built the MPC, for a helper process
         self.reset()
 
-    def solve_in_background(self) -> None:
-        """From now on, run each MPC solve in a thread beside the torque loop, as on a robot: a call of
+    def solve_in_background(self, process: bool = False) -> None:
+        """From now on, run each MPC solve beside the torque loop, as on a robot: a call of
         :meth:`compute_torques` that finds a solve due starts it and returns at once, the legs keep the
         previous forces until it finishes, and its forces act from the first call after (at its start time
         plus its wall time, the ``controller.solve.latency=measured`` model in real time). Results then
-        depend on the machine's timing; simulations that must reproduce leave this off."""
-        if self._solver is None:
+        depend on the machine's timing; simulations that must reproduce leave this off.
+
+        ``process``: in a helper process with its own copy of the MPC (built from the config, so only for a
+        controller made by :meth:`create` or :meth:`from_config`) instead of a thread, so that the solve and
+        the torque loop do not share Python's interpreter lock; returns once the helper's compiled kernels
+        serve. Call :meth:`close` when done."""
+        if self._solver is not None:
+            return
+        if process:
+            if self._recipe is None:
+                raise ValueError("solve_in_background(process=True) needs a controller made by create() or "
+                                 "from_config(): the helper process builds its MPC from the config")
+            self._solver = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                               initializer=_helper_start, initargs=(self._recipe,))
+            self._in_helper = True
+        else:
             self._solver = ThreadPoolExecutor(1, thread_name_prefix="quadsbs-mpc")
-            self.scheduler.latency = None  # a solve's forces land when it has finished
+        self.scheduler.latency = None  # a solve's forces land when it has finished
+        if process:
+            self.warm_up(wait=False)  # a first solve in the helper starts its kernels' load
+            self._solver.submit(_helper_wait_until_compiled).result()
+
+    def close(self) -> None:
+        """Stop the background solver (thread or helper process), if any; later solves run inline."""
+        if self._solver is not None:
+            if self._in_flight is not None:
+                self._in_flight[1].result()
+                self._in_flight = None
+            self._solver.shutdown()
+            self._solver, self._in_helper = None, False
+            self.scheduler.latency = self.mpc.cfg.solve.latency_seconds
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         self.threads.update()
@@ -170,8 +201,11 @@ class LocomotionController:
         gait = cfg.gait
         if c.step_frequency_adaptation is not None:  # start at the nominal rate the sampler regularises towards
             gait = dataclasses.replace(gait, step_frequency=c.step_frequency_adaptation.nominal)
-        return cls(robot, gait, mpc, torque_period=cfg.sim_dt, threads=ThreadPolicy(cfg.threads),
-                   terrain=cfg.terrain_estimate, perception=cfg.perception)
+        built = cls(robot, gait, mpc, torque_period=cfg.sim_dt, threads=ThreadPolicy(cfg.threads),
+                    terrain=cfg.terrain_estimate, perception=cfg.perception)
+        built._recipe = _MPCRecipe(c, robot.mass, robot.inertia(c.model.inertia), cfg.device, cfg.dtype, cfg.seed,
+                                   cfg.threads)
+        return built
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode: gait, filters, warm starts and counters; ``seed`` reseeds a sampling MPC."""
@@ -195,6 +229,8 @@ class LocomotionController:
             self._in_flight[1].result()  # a solve of the old episode finishes before the MPC restarts
             self._in_flight = None
         self.mpc.start_episode(seed)
+        if self._in_helper:
+            self._solver.submit(_helper_start_episode, seed).result()
         self.last = ControlTick(step_frequency=self.gait.step_frequency)
 
     def warm_up(self, state: RobotState | None = None, command: VelocityCommand | None = None,
@@ -271,12 +307,15 @@ class LocomotionController:
                 solution = self._solve(problem)
                 self.scheduler.submit(time, solution)
             else:
-                self._in_flight = (time, self._solver.submit(self._solve, problem))
+                solve = _helper_solve if self._in_helper else self._solve
+                self._in_flight = (time, self._solver.submit(solve, problem))
         if self._in_flight is not None and self._in_flight[1].done():
             started, future = self._in_flight
             self._in_flight = None
             solution = future.result()
             self.scheduler.submit(started, solution)
+            if self._in_helper:
+                self.mpc.fallbacks += solution.fallback  # the helper's MPC counted it; the counts read this one
         if solution is not None and solution.step_frequency is not None:
             gait.request_step_frequency(solution.step_frequency)
         gait.apply_requested_step_frequency(self._switch_in_swing)
@@ -324,3 +363,40 @@ class LocomotionController:
         if self._dynamics is None:
             return np.zeros(12)
         return self.legs.hold(self._dynamics, self.last.forces)
+
+
+@dataclass(frozen=True)
+class _MPCRecipe:
+    """What make_predictive_controller was given: a helper process builds its own MPC from it."""
+
+    cfg: PredictiveConfig
+    mass: float
+    inertia: np.ndarray
+    device: str
+    dtype: str
+    seed: int
+    threads: int
+
+
+_helper: tuple[PredictiveController, ThreadPolicy] | None = None  # the helper process's MPC
+
+
+def _helper_start(recipe: _MPCRecipe) -> None:
+    global _helper
+    mpc = make_predictive_controller(recipe.cfg, recipe.mass, recipe.inertia, device=recipe.device,
+                                     dtype=recipe.dtype, seed=recipe.seed)
+    _helper = mpc, ThreadPolicy(recipe.threads)
+
+
+def _helper_solve(problem: MPCProblem) -> MPCSolution:
+    mpc, threads = _helper
+    threads.update()
+    return mpc.solve(problem)
+
+
+def _helper_start_episode(seed: int | None) -> None:
+    _helper[0].start_episode(seed)
+
+
+def _helper_wait_until_compiled() -> None:
+    _helper[0].wait_until_compiled()

@@ -8,7 +8,8 @@ ros2_control's forward command controller takes) at the torque rate (``1 / sim_d
 and ``diagnostics`` (diagnostic_msgs/DiagnosticArray) once a second.
 
 The torque loop never waits for a solve: with ``background_solve`` (default) the MPC runs in a thread
-beside it and its forces act when it finishes. ``trigger:=joint_states`` computes one torque per
+beside it (``solve_in_process``: in a helper process, out of the torque loop's interpreter lock) and its
+forces act when it finishes. ``trigger:=joint_states`` computes one torque per
 JointState instead of on a timer, for a simulator in lock-step (quadsbs-ros-sim) or a driver that
 publishes at the torque rate.
 
@@ -64,13 +65,14 @@ def _node_class():
             self.command_timeout = float(self.declare_parameter("command_timeout", 0.5).value)
             self.damping = float(self.declare_parameter("stand_down_damping", 2.0).value)
             background = bool(self.declare_parameter("background_solve", True).value)
+            in_process = bool(self.declare_parameter("solve_in_process", False).value)
             self.robot = load_robot(cfg.robot)
             self.controller = LocomotionController.from_config(cfg, self.robot)
             self.get_logger().info(f"{cfg.robot.name}, {cfg.controller.name}: warming up (a first compile of a "
                                    "sampling controller takes minutes; cached after)")
             self.get_logger().info(f"warm-up took {self.controller.warm_up():.1f} s")
             if background:
-                self.controller.solve_in_background()
+                self.controller.solve_in_background(process=in_process)
             self.estimator = KinematicInertialEstimator(self.robot, cfg.estimator)
             self.joints = JointMap(cfg.robot.joints)
             self.joint_state: tuple[float, np.ndarray, np.ndarray] | None = None  # (received, q, qd)
@@ -245,7 +247,8 @@ def _node_class():
             rclpy.spin(self)
 
         def finish(self) -> None:
-            """Write ``stats``, if asked for."""
+            """Stop the background solver; write ``stats``, if asked for."""
+            self.controller.close()
             if not self.stats_path:
                 return
 
