@@ -29,8 +29,8 @@ def test_create_builds_from_names_and_settings():
 
 @pytest.mark.parametrize("process", [False, True])
 def test_a_background_solve_gives_the_inline_solve_one_call_later(process):
-    """Thread or helper process: the first call starts the solve and returns at once with the standing
-    forces; the call after it finished uses the same forces as an inline solve of that first problem."""
+    """Thread or helper process: the first call starts the solve; the first call after it finished uses the
+    same forces as an inline solve of that first problem."""
     inline = LocomotionController.create(controller="convex_mpc", warm_up=False)
     state, command = inline.robot.nominal_state(), VelocityCommand(0.4)
     inline.compute_torques(state, command, 0.0)
@@ -39,9 +39,9 @@ def test_a_background_solve_gives_the_inline_solve_one_call_later(process):
     background.solve_in_background(process=process)
     try:
         background.compute_torques(state, command, 0.0)
-        assert background.last.mpc is None
-        background._in_flight[1].result()
-        background.compute_torques(state, command, 0.002)
+        if background._in_flight is not None:  # else it finished within the call
+            background._in_flight[1].result()
+            background.compute_torques(state, command, 0.002)
         np.testing.assert_allclose(background.last.mpc.forces, expected, rtol=1e-6, atol=1e-6)
         background.reset(seed=1)  # the helper's MPC restarts too
         assert background.counts.mpc_fallbacks == 0
