@@ -78,7 +78,8 @@ def friction_cone_violations(forces: np.ndarray, contact: np.ndarray, mu: float)
 
 
 def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -> dict[str, Any]:
-    """Tracking errors are means over every MPC tick of |base velocity - command| in the yaw-aligned frame."""
+    """Tracking errors are means over every MPC tick of |base velocity - command| in the yaw-aligned frame.
+    ``cfg`` as scaled to the robot (``quadsbs.control.scaling``): its nominal step frequency is the robot's."""
     a = result.log.arrays()
     velocity, command = a["base_velocity_yaw"], a["command"]
     error = np.abs(velocity - command) if len(velocity) else np.full((1, 3), np.nan)
