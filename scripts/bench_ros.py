@@ -80,7 +80,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers:
-            rows.append({**run(controller, args.duration, Path(folder), args.solve), "solve": args.solve})
+            rows.append({**run(controller, args.duration, Path(folder), args.solve), "solve_in": args.solve})
     rclpy.shutdown()
     print(f"{'controller':<14}{'period p50/p99 ms':>19}{'state age p50/p99 ms':>22}{'solve p50 ms':>14}"
           f"{'overruns':>10}{'sim s / wall s':>16}  outcome")
