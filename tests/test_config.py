@@ -106,7 +106,7 @@ def test_unknown_robot_lists_the_robots(tmp_path):
     run = subprocess.run([sys.executable, "-m", "quadsbs.run", "robot=nosuchrobot", f"hydra.run.dir={tmp_path}"],
                          capture_output=True, text=True, timeout=120)
     assert run.returncode != 0
-    for name in ("aliengo", "go2", "a1"):
+    for name in ("aliengo", "go2", "a1", "spot", "anymal_c", "solo12", "hyqreal2"):
         assert name in run.stderr
 
 
