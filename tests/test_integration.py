@@ -65,7 +65,7 @@ def test_create_refuses_bad_settings_naming_the_field(settings, field):
 
 def test_create_lists_the_robots_for_an_unknown_one():
     with pytest.raises(MissingConfigException, match="aliengo"):
-        LocomotionController.create(robot="spot", warm_up=False)
+        LocomotionController.create(robot="nosuchrobot", warm_up=False)
 
 
 def test_create_warms_up_and_forgets_the_tick():
