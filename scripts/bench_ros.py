@@ -24,7 +24,7 @@ from pathlib import Path
 BIN = Path(sys.executable).parent
 
 
-def run(controller: str, duration: float, folder: Path, solve: str) -> dict:
+def run(controller: str, duration: float, folder: Path, solve: str, overrides: str = "") -> dict:
     import rclpy
     from geometry_msgs.msg import Twist
 
@@ -33,7 +33,8 @@ def run(controller: str, duration: float, folder: Path, solve: str) -> dict:
     node_process = subprocess.Popen([str(BIN / "quadsbs-ros-controller"), "--ros-args", "-p",
                                      f"controller:={controller}", "-p", f"stats:={stats}", "-p", "use_sim_time:=true",
                                      "-p", f"background_solve:={str(solve != 'inline').lower()}",
-                                     "-p", f"solve_in_process:={str(solve == 'process').lower()}"],
+                                     "-p", f"solve_in_process:={str(solve == 'process').lower()}",
+                                     "-p", f"overrides:={overrides}"],
                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     # The simulator steps only once efforts arrive: start it once the controller has warmed up.
     while node_process.poll() is None:
@@ -68,6 +69,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--solve", choices=["thread", "process", "inline"], default="thread",
                         help="the MPC beside the torque loop in a thread or a helper process, or inside it")
+    parser.add_argument("--overrides", default="", help="Hydra overrides for the controller node, space-separated")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -80,7 +82,8 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers:
-            rows.append({**run(controller, args.duration, Path(folder), args.solve), "solve_in": args.solve})
+            rows.append({**run(controller, args.duration, Path(folder), args.solve, args.overrides),
+                         "solve_in": args.solve, "overrides": args.overrides})
     rclpy.shutdown()
     print(f"{'controller':<14}{'period p50/p99 ms':>19}{'state age p50/p99 ms':>22}{'solve p50 ms':>14}"
           f"{'overruns':>10}{'sim s / wall s':>16}  outcome")
