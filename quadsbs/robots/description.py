@@ -137,7 +137,8 @@ def _urdf_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
                 body.inertia = np.maximum(full[:3], 1e-9)
     for joint_name in cfg.joints:
         joint = spec.joint(joint_name)
-        limit = float(joint.actfrcrange[1]) if cfg.torque_limits is None else 1.0  # set after
+        # With robot.torque_limits the range is set by _mujoco_spec.
+        limit = float(joint.actfrcrange[1]) if cfg.torque_limits is None else 1.0
         if limit <= 0:
             raise ValueError(f"robot {cfg.name}: joint {joint_name} has no effort limit in {path}")
         spec.add_actuator(name=joint_name, target=joint_name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
