@@ -19,7 +19,6 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from quadsbs.config import register_configs, run_with_upgraded_keys, to_config
-from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.experiments.plots import plot_episode
@@ -86,15 +85,13 @@ def hydra_main(dict_cfg: DictConfig) -> None:
                          wait_for_compile=cfg.wait_for_compile)
     if cfg.viewer:
         log.info("viewer: %d frames drawn", result.viewer_frames)
-    cfg = scaled_to_robot(cfg, robot.similarity)  # the step frequencies the robot ran at, for metrics and plots
     metrics = episode_metrics(result, cfg, robot.nominal_height)
     write_npz(out_dir / "timeseries.npz", **result.log.arrays())
     write_json(out_dir / "metrics.json", metrics)
     if cfg.plots:
-        adaptation = cfg.controller.step_frequency_adaptation
-        adaptive = "" if adaptation is None else " + gait adaptation"
+        nominal_frequency = result.nominal_step_frequency
+        adaptive = "" if nominal_frequency is None else " + gait adaptation"
         title = f"{robot.name} {cfg.gait.name} {cfg.controller.name}{adaptive}"
-        nominal_frequency = None if adaptation is None else adaptation.nominal
         push = push_interval(cfg.scenario, cfg.seed)
         plot_episode(result.log, out_dir, title, robot.nominal_height, push, nominal_frequency)
     log.info(summary(metrics))

@@ -1,4 +1,5 @@
-"""The per-robot table of docs/robots.md from evaluation folders: ``python scripts/robots_table.py ROOT``.
+"""The per-robot tables of docs/robots.md and docs/results.md: ``python scripts/robots_table.py --derived``
+(what each robot's model and the size rule give) and ``python scripts/robots_table.py ROOT`` (results).
 
 ``ROOT/<robot>/flat_<controller>`` (one 10 s trot) and ``ROOT/<robot>/wrench10_<controller>`` (20 seeds of
 ``scenario=random_wrench_10_scaled``), as ``quadsbs.evaluate`` writes them (the commands are in
@@ -29,12 +30,44 @@ def _summary(folder: Path, controller: str) -> dict | None:
     return json.loads(path.read_text())["controllers"].get(controller)
 
 
+def derived_table(robots: list[str]) -> None:
+    """Each robot's numbers as loaded: mass, leg, size factors, height, stance, Froude speed, scaled step
+    frequency, swing gains, motor limits."""
+    from quadsbs.config import load_config
+    from quadsbs.control.scaling import scaled_to_robot
+    from quadsbs.robots.description import load_robot
+
+    print("| robot | source | mass kg | leg m | lambda | mu | nominal height m | stance | speed m/s | "
+          "step frequency Hz | swing kp / kd | motor limits N m (hip, thigh, knee) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in robots:
+        cfg = load_config([f"robot={name}"])
+        robot = load_robot(cfg.robot)
+        s = robot.similarity
+        stance = ("given" if cfg.robot.stance_joint_positions is not None
+                  else "keyframe" if robot.path.suffix == ".xml" and cfg.robot.stance_from_keyframe else "IK")
+        height = f"{robot.nominal_height:.3f}" + ("" if cfg.robot.nominal_height is None else " (given)")
+        limits = ", ".join(f"{t:.0f}" for t in robot.torque_limits[:3])
+        print(f"| {name} | {cfg.robot.source.replace('_', '-')} | {robot.mass:.1f} | {robot.leg_length:.3f} | "
+              f"{s.length:.2f} | {s.mass:.2f} | {height} | {stance} | {0.5 * s.speed:.2f} | "
+              f"{scaled_to_robot(cfg, s).gait.step_frequency:.2f} | {robot.swing_kp:.0f} / {robot.swing_kd:.1f} | "
+              f"{limits} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("root", type=Path)
+    parser.add_argument("root", type=Path, nargs="?", help="evaluation folders (not with --derived)")
+    parser.add_argument("--derived", action="store_true", help="the robots' derived numbers, no results")
     parser.add_argument("--controllers", nargs="+", default=["convex_mpc", "naive_adaptive_gn_observer"])
-    parser.add_argument("--robots", nargs="+", default=None, help="default: every folder under ROOT, by mass")
+    parser.add_argument("--robots", nargs="+", default=None,
+                        help="default: every folder under ROOT (with --derived: every conf/robot), by name")
     args = parser.parse_args()
+    if args.derived:
+        conf = Path(__file__).resolve().parent.parent / "conf" / "robot"
+        derived_table(args.robots or sorted(p.stem for p in conf.glob("*.yaml")))
+        return
+    if args.root is None:
+        parser.error("give ROOT (evaluation folders) or --derived")
     robots = args.robots or [p.name for p in sorted(args.root.iterdir()) if p.is_dir()]
     rows = []
     for robot in robots:

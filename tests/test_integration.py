@@ -30,20 +30,22 @@ def test_create_builds_from_names_and_settings():
 @pytest.mark.parametrize("process", [False, True])
 def test_a_background_solve_gives_the_inline_solve_one_call_later(process):
     """Thread or helper process: the first call starts the solve; the first call after it finished uses the
-    same forces as an inline solve of that first problem."""
-    inline = LocomotionController.create(controller="convex_mpc", warm_up=False)
-    state, command = inline.robot.nominal_state(), VelocityCommand(0.4)
-    inline.compute_torques(state, command, 0.0)
-    expected = inline.last.mpc.forces
-    background = LocomotionController.create(controller="convex_mpc", warm_up=False)
+    same forces as an inline solve of that problem, also after a reseeding reset (which the helper's own MPC
+    must follow: its noise stream has run on during its warm-up solve)."""
+    settings = {"controller.num_samples": 300, "controller.solve.compile": False, "threads": 1}
+    inline = LocomotionController.create(controller="naive", warm_up=False, **settings)
+    background = LocomotionController.create(controller="naive", warm_up=False, **settings)
     background.solve_in_background(process=process)
+    state, command = inline.robot.nominal_state(), VelocityCommand(0.4)
     try:
+        for controller in (inline, background):
+            controller.reset(seed=7)
+        inline.compute_torques(state, command, 0.0)
         background.compute_torques(state, command, 0.0)
         if background._in_flight is not None:  # else it finished within the call
             background._in_flight[1].result()
             background.compute_torques(state, command, 0.002)
-        np.testing.assert_allclose(background.last.mpc.forces, expected, rtol=1e-6, atol=1e-6)
-        background.reset(seed=1)  # the helper's MPC restarts too
+        np.testing.assert_array_equal(background.last.mpc.forces, inline.last.mpc.forces)
         assert background.counts.mpc_fallbacks == 0
     finally:
         background.close()

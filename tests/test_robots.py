@@ -5,6 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from quadsbs.config import load_config
 from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.robots.description import pinocchio_configuration
 from quadsbs.robots.kinematics import LegKinematics
@@ -133,7 +134,7 @@ def test_soft_feet_sinking_into_the_ground_are_still_feet(config, robot_named):
     assert result.fall_reason is None
 
 
-URDF_ROBOTS = [name for name in ROBOTS if name in ("a1", "b1", "laikago", "anymal_b", "anymal_c", "hyq", "solo12")]
+URDF_ROBOTS = [name for name in ROBOTS if load_config([f"robot={name}"]).robot.model.endswith(".urdf")]
 
 
 def test_the_size_rule_is_the_identity_on_aliengo(config, robot_named):
@@ -222,3 +223,14 @@ def test_every_robot_trots_at_its_froude_speed(config, robot_named, name):
     assert log["base_velocity_yaw"][late, 0].mean() == pytest.approx(speed, rel=0.25)
     height = log["base_position"][late, 2] - log["ground"][late, 0]
     assert height.mean() == pytest.approx(robot.nominal_height, rel=0.1)
+
+
+def test_an_episode_reports_the_nominal_step_frequency_the_robot_ran_at(config, robot_named):
+    """Metrics and plots compare the step frequency with the scaled nominal, not aliengo's 1.3 Hz."""
+    from quadsbs.experiments.episode import run_episode
+
+    robot = robot_named("go2")
+    cfg = config("robot=go2", "controller=naive_adaptive", "controller.num_samples=300", "duration=0.1")
+    result = run_episode(cfg, robot)
+    assert result.nominal_step_frequency == pytest.approx(1.3 / robot.similarity.time)
+    assert result.nominal_step_frequency != pytest.approx(1.3, abs=0.05)

@@ -117,6 +117,8 @@ class LocomotionController:
         adaptation = mpc.cfg.step_frequency_adaptation
         # A chosen step frequency re-times the swings in progress (else it waits for full stance).
         self._switch_in_swing = adaptation is not None and adaptation.switch == FrequencySwitch.immediate
+        # [Hz] the rate the sampler regularises towards (None: no gait adaptation)
+        self.nominal_step_frequency = None if adaptation is None else adaptation.nominal
         self._solver: Executor | None = None  # set by solve_in_background()
         self._in_helper = False  # the solver is a helper process with its own MPC
         self._in_flight: tuple[float, Future[MPCSolution]] | None = None

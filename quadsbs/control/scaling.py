@@ -16,7 +16,11 @@ import dataclasses
 
 from quadsbs.config import Config
 from quadsbs.mpc.config import CostWeights
+from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.robots.similarity import Similarity
+
+# The optimizers' settings in newtons (NaiveOptimizerConfig, MPPIOptimizerConfig, CEMOptimizerConfig).
+_NOISE_IN_NEWTONS = {"small_std", "large_std", "uniform_range", "noise_std", "std_min", "std_max"}
 
 
 def _weights(weights: CostWeights, s: Similarity) -> CostWeights:
@@ -43,11 +47,9 @@ def scaled_to_robot(cfg: Config, similarity: Similarity) -> Config:
     c.observer.time_constant *= s.time
     c.observer.max_force *= s.force
     c.observer.max_torque *= s.torque
-    optimizer = getattr(c, "optimizer", None)
-    if optimizer is not None:  # a sampling controller: its noise is in newtons, its knot cost per N^2
-        for key in ("small_std", "large_std", "uniform_range", "noise_std", "std_min", "std_max"):
-            if hasattr(optimizer, key):
-                setattr(optimizer, key, getattr(optimizer, key) * s.force)
+    if isinstance(c, SamplingConfig):  # its noise is in newtons, its knot cost per N^2
+        for key in _NOISE_IN_NEWTONS & {f.name for f in dataclasses.fields(c.optimizer)}:
+            setattr(c.optimizer, key, getattr(c.optimizer, key) * s.force)
         c.spline.knot_weight *= s.force**-2
         c.gauss_newton.damping *= s.force**-2  # on J^T J, whose unit is cost per N^2
         adaptation = c.gait_adaptation

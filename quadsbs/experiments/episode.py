@@ -81,6 +81,8 @@ class EpisodeResult:
     compiled_after: float | None = None  # [s] from the first tick until compiled kernels served, if they did
     eager_ticks: int = 0  # sampling ticks solved eagerly while the compiled kernels were being built
     viewer_frames: int = 0  # frames the live viewer drew
+    # [Hz] the rate the sampler's gait adaptation pulls towards, as scaled to the robot; None without adaptation
+    nominal_step_frequency: float | None = None
 
 
 _NO_ESTIMATE = np.full(6, np.nan)
@@ -193,7 +195,8 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, wall_time=wall_time,
                          counts=controller.counts, warm_up_time=warm_up_time,
                          compiled_after=controller.mpc.compiled_after, eager_ticks=controller.mpc.eager_ticks,
-                         viewer_frames=0 if live is None else live.frames)
+                         viewer_frames=0 if live is None else live.frames,
+                         nominal_step_frequency=controller.nominal_step_frequency)
 
 
 def _record(log: EpisodeLog, t: float, state, command, info, world: World, seen: RobotState | None) -> None:

@@ -26,7 +26,6 @@ from omegaconf import OmegaConf
 
 from quadsbs.config import Config, RayConfig
 from quadsbs.control.locomotion import LocomotionController
-from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.robots.description import RobotModel, load_robot
@@ -100,7 +99,7 @@ class EpisodeRunner:
         robot, controller = self.built[name]
         result = run_episode(cfg, robot, controller=controller)
         a = result.log.arrays()
-        metrics = {**episode_metrics(result, scaled_to_robot(cfg, robot.similarity), robot.nominal_height),
+        metrics = {**episode_metrics(result, cfg, robot.nominal_height),
                    "settings": self.digests[name], "code_version": code_version()}
         return EpisodeOutput(name, seed, metrics, {k: a[k] for k in SERIES})
 

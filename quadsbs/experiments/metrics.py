@@ -78,8 +78,7 @@ def friction_cone_violations(forces: np.ndarray, contact: np.ndarray, mu: float)
 
 
 def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -> dict[str, Any]:
-    """Tracking errors are means over every MPC tick of |base velocity - command| in the yaw-aligned frame.
-    ``cfg`` as scaled to the robot (``quadsbs.control.scaling``): its nominal step frequency is the robot's."""
+    """Tracking errors are means over every MPC tick of |base velocity - command| in the yaw-aligned frame."""
     a = result.log.arrays()
     velocity, command = a["base_velocity_yaw"], a["command"]
     error = np.abs(velocity - command) if len(velocity) else np.full((1, 3), np.nan)
@@ -127,9 +126,9 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
             "position_error_final_m": error[-1, :3].tolist(),
             "position_error_max_m": float(np.linalg.norm(error[:, :3], axis=1).max()),
         }
-    adaptation = cfg.controller.step_frequency_adaptation
-    if adaptation is not None and len(a["time"]):
-        metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"], adaptation.nominal,
+    nominal = result.nominal_step_frequency  # the robot's, as the controller scaled it
+    if nominal is not None and len(a["time"]):
+        metrics["step_frequency"] = step_frequency_summary(a["time"], a["step_frequency"], nominal,
                                                            push_interval(cfg.scenario, cfg.seed))
     return metrics
 

@@ -137,9 +137,8 @@ def _urdf_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
                 body.inertia = np.maximum(full[:3], 1e-9)
     for joint_name in cfg.joints:
         joint = spec.joint(joint_name)
-        # With robot.torque_limits the range is set by _mujoco_spec.
-        limit = float(joint.actfrcrange[1]) if cfg.torque_limits is None else 1.0
-        if limit <= 0:
+        limit = float(joint.actfrcrange[1])
+        if limit <= 0 and cfg.torque_limits is None:  # with robot.torque_limits, _mujoco_spec sets the range
             raise ValueError(f"robot {cfg.name}: joint {joint_name} has no effort limit in {path}")
         spec.add_actuator(name=joint_name, target=joint_name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
                           ctrlrange=[-limit, limit], ctrllimited=True)
@@ -163,9 +162,13 @@ def _leg_geometry(model: pin.Model, cfg: RobotConfig) -> tuple[float, float]:
         thigh, knee = (data.oMi[model.getJointId(cfg.joints[3 * leg + i])].translation for i in (1, 2))
         foot = data.oMf[model.getFrameId(cfg.feet[leg])].translation
         lengths.append(np.linalg.norm(knee - thigh) + np.linalg.norm(foot - knee))
-        hip = model.getJointId(cfg.joints[3 * leg])
-        masses.append(sum(model.inertias[j].mass for j in range(1, model.njoints) if hip in model.supports[j]))
+        masses.append(_leg_mass(model, model.getJointId(cfg.joints[3 * leg])))
     return float(np.mean(lengths)), float(np.mean(masses))
+
+
+def _leg_mass(model: pin.Model, hip: int) -> float:
+    """The mass of every body the ``hip`` joint carries: the leg."""
+    return sum(model.inertias[j].mass for j in range(1, model.njoints) if hip in model.supports[j])
 
 
 def _inverse_kinematics_stance(model: pin.Model, cfg: RobotConfig, height: float, foot_radius: float) -> np.ndarray:
@@ -239,8 +242,7 @@ def _lumped_inertia(model: pin.Model, data: pin.Data, cfg: RobotConfig, com: np.
     inertia = trunk.inertia + _point_inertia(trunk.mass, trunk.lever - com)
     for leg in range(4):
         hip = model.getJointId(cfg.joints[3 * leg])
-        leg_mass = sum(model.inertias[j].mass for j in range(1, model.njoints) if hip in model.supports[j])
-        inertia += _point_inertia(leg_mass, data.oMi[hip].translation - com)
+        inertia += _point_inertia(_leg_mass(model, hip), data.oMi[hip].translation - com)
     return inertia
 
 

@@ -65,7 +65,3 @@ class Similarity:
     def swing_kd(self) -> float:
         """The swing damping [N s/m], d ~ m / t, so that the damping ratio stays."""
         return REFERENCE_SWING_KD * self.leg_mass / self.time
-
-    def describe(self) -> str:
-        return (f"length x{self.length:.2f}, mass x{self.mass:.2f} (leg x{self.leg_mass:.2f}): "
-                f"times x{self.time:.2f}, forces x{self.force:.2f}, torques x{self.torque:.2f}")
