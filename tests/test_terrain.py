@@ -115,6 +115,29 @@ def test_the_ground_estimate_is_the_plane_through_the_stance_feet():
     assert higher.height == pytest.approx(0.55)  # half a time constant: filtered
 
 
+def test_the_trunk_rises_stepping_down_and_only_then():
+    """The height reference is the plane's height plus the nominal height, plus ``descent_raise`` per unit
+    of downward slope along the heading (to a slope of 1/2): not uphill, not across, not on the flat."""
+    from quadsbs.control.reference import VelocityReference
+    from quadsbs.legs.terrain import GroundPlane
+    from quadsbs.mpc.problem import RigidBodyState
+    from quadsbs.state import VelocityCommand
+
+    def height(slope, yaw=0.0):
+        reference = VelocityReference(0.3, descent_raise=0.1)
+        body = RigidBodyState(np.array([1.0, 0.0, 0.4]), np.zeros(3), np.array([0.0, 0.0, yaw]), np.zeros(3))
+        plane = GroundPlane(np.zeros(2), 0.2, np.asarray(slope, dtype=float))
+        reference_height = reference.update(VelocityCommand(0.3, 0.0, 0.0), body, np.zeros(3), 0.01, plane).height
+        return reference_height - float(plane.at(body.position[:2]))
+
+    assert height([0.0, 0.0]) == pytest.approx(0.3)
+    assert height([0.4, 0.0]) == pytest.approx(0.3)  # uphill
+    assert height([0.0, -0.4]) == pytest.approx(0.3)  # across
+    assert height([-0.4, 0.0]) == pytest.approx(0.34)  # downhill
+    assert height([-0.9, 0.0]) == pytest.approx(0.35)  # capped at a slope of 1/2
+    assert height([0.4, 0.0], yaw=np.pi) == pytest.approx(0.34)  # facing the other way, the same plane is down
+
+
 @pytest.mark.parametrize("terrain", [["terrain=slope", "terrain.angle=10"], ["terrain=stairs", "terrain.rise=0.04"]])
 def test_the_blind_controller_climbs(config, terrain):
     """With the ground estimate the convex MPC walks up a 10 deg ramp and 4 cm stairs (without it, it fell

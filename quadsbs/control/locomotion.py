@@ -101,7 +101,8 @@ class LocomotionController:
         self.terrain = TerrainEstimator(terrain) if terrain.enabled else None
         # The CoM's height above the ground estimate (the feet's centres, a foot radius up), or above z = 0.
         height = robot.nominal_height + robot.com_offset[2] - (robot.foot_radius if terrain.enabled else 0.0)
-        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll, pitch_ratio=terrain.pitch_ratio)
+        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll, pitch_ratio=terrain.pitch_ratio,
+                                           descent_raise=terrain.descent_raise * robot.nominal_height)
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.solve.frequency, mpc.cfg.solve.latency_seconds, torque_period)
         self.legs = LegController(robot)
         perception = perception or PerceptionConfig()

@@ -34,8 +34,9 @@ class VelocityReference:
     (the foothold's capture term reacts to pushes through it, not to the oscillation within a step)."""
 
     def __init__(self, height: float, velocity_filter_time: float = 0.25, max_pose_lag: float = 0.1,
-                 follow_roll: bool = False, pitch_ratio: float = 1.0):
+                 follow_roll: bool = False, pitch_ratio: float = 1.0, descent_raise: float = 0.0):
         self.height = height  # desired CoM height above the ground plane [m]
+        self.descent_raise = descent_raise  # [m] of height added per unit of downward slope (to a slope of 1/2)
         self.follow_roll = follow_roll  # the trunk's reference roll follows the ground's (pitch always does)
         self.pitch_ratio = pitch_ratio  # of the ground's pitch the trunk's reference takes
         self.velocity_filter_time = velocity_filter_time  # [s]
@@ -70,6 +71,7 @@ class VelocityReference:
         else:
             self.average_velocity += min(elapsed / self.velocity_filter_time, 1.0) * (velocity - self.average_velocity)
         roll, pitch = ground.tilt(yaw)
+        raised = self.descent_raise * min(max(-ground.slope_along(yaw), 0.0), 0.5)
         return Reference(position=self._desired_position.copy(), velocity=reference_velocity, yaw=self._desired_yaw,
-                         yaw_rate=command.yaw_rate, height=float(ground.at(body.position[:2])) + self.height,
+                         yaw_rate=command.yaw_rate, height=float(ground.at(body.position[:2])) + self.height + raised,
                          roll=roll if self.follow_roll else 0.0, pitch=self.pitch_ratio * pitch)

@@ -28,12 +28,18 @@ class TerrainEstimateConfig:
     # Of the ground's pitch the trunk's reference takes: below 1 the trunk stays more level than stairs
     # (pitched with 26 deg stairs down, the shanks slope with it and scrape the edges).
     pitch_ratio: float = 1.0
+    # Stepping down, the trunk rises by this share of the nominal height per unit of the ground's downward
+    # slope along the heading (up to a slope of 1/2): each shank then slopes down to its foot steeply enough
+    # to pass over the edge the foot has just stepped off (docs/results.md, stairs down).
+    descent_raise: float = 0.3
 
     def __post_init__(self) -> None:
         require(finite(self.time_constant) and self.time_constant > 0, "terrain_estimate.time_constant",
                 "must be positive and finite", self.time_constant)
         require(finite(self.pitch_ratio) and 0 <= self.pitch_ratio <= 1, "terrain_estimate.pitch_ratio",
                 "must be within [0, 1]", self.pitch_ratio)
+        require(finite(self.descent_raise) and 0 <= self.descent_raise <= 1, "terrain_estimate.descent_raise",
+                "must be within [0, 1]", self.descent_raise)
 
 
 @dataclass(frozen=True)
@@ -53,11 +59,14 @@ class GroundPlane:
         n = np.array([-self.slope[0], -self.slope[1], 1.0])
         return n / math.sqrt(float(n @ n))
 
+    def slope_along(self, yaw: float) -> float:
+        """dz/ds along the heading ``yaw`` (positive uphill)."""
+        return math.cos(yaw) * self.slope[0] + math.sin(yaw) * self.slope[1]
+
     def tilt(self, yaw: float) -> tuple[float, float]:
         """(roll, pitch) [rad] of a trunk lying on the plane with heading ``yaw`` (ZYX Euler angles)."""
         c, s = math.cos(yaw), math.sin(yaw)
-        along, across = c * self.slope[0] + s * self.slope[1], -s * self.slope[0] + c * self.slope[1]
-        return math.atan(across), -math.atan(along)
+        return math.atan(-s * self.slope[0] + c * self.slope[1]), -math.atan(self.slope_along(yaw))
 
 
 FLAT = GroundPlane(np.zeros(2), 0.0, np.zeros(2))
