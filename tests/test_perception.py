@@ -131,17 +131,33 @@ def test_a_given_apex_is_the_height_at_mid_swing():
 def test_a_late_foot_takes_no_load_until_it_lands():
     touch = TouchDown(tolerance=0.01, max_wait=0.1, reach_speed=0.5)
     swing, stance = np.zeros(4, dtype=bool), np.ones(4, dtype=bool)
-    target = np.zeros(4)
+    target = np.zeros((4, 3))
     touch.update(swing, np.full(4, 0.1), target, None, 0.002)  # all four in the air
     high = np.array([0.05, 0.005, 0.05, 0.05])
     state = touch.update(stance, high, target, None, 0.002)
     assert state.contact.tolist() == [False, True, False, False] and touch.late == 3
     state = touch.update(stance, high, target, np.array([True, False, False, False]), 0.01)  # a foot switch
     assert state.contact.tolist() == [True, True, False, False]
-    assert state.reach[2] == pytest.approx(0.5 * 0.012)  # reaching down the longer it waits
+    assert state.targets[2, 2] == pytest.approx(-0.5 * 0.012)  # reaching down the longer it waits
     for _ in range(20):
         state = touch.update(stance, high, target, None, 0.01)
     assert state.contact.all()  # taken as down after max_wait
+
+
+def test_a_waiting_foot_keeps_the_foothold_its_swing_aimed_at():
+    """Once the gait puts a leg down, its foothold reference is the next step's (a stride on, a step lower
+    going down stairs): a late foot must not chase it, nor be judged against its height."""
+    touch = TouchDown(tolerance=0.01, max_wait=0.1, reach_speed=0.5)
+    swing, stance = np.zeros(4, dtype=bool), np.ones(4, dtype=bool)
+    aimed = np.array([[0.3, 0.15, 0.0]] * 4)
+    touch.update(swing, np.full(4, 0.05), aimed, None, 0.002)
+    next_step = aimed + [0.2, 0.0, -0.12]
+    state = touch.update(stance, np.full(4, 0.005), next_step, None, 0.002)  # landed on the aimed height
+    assert state.contact.all() and np.array_equal(state.targets, next_step)
+    touch.update(swing, np.full(4, 0.05), aimed, None, 0.002)
+    state = touch.update(stance, np.full(4, 0.03), next_step, None, 0.01)  # 3 cm above: waiting
+    assert not state.contact.any()
+    assert np.allclose(state.targets[:, :2], aimed[:, :2]) and np.allclose(state.targets[:, 2], -0.005)
 
 
 def test_the_perceptive_controller_climbs_stairs_the_blind_one_cannot():
@@ -177,3 +193,18 @@ def test_the_measured_contact_flags_follow_the_simulation_step_by_step(config):
         seen.add(tuple(state.foot_contact.tolist()))
         world.step(controller.compute_torques(state, cfg.command, step * cfg.sim_dt))
     assert len(seen) >= 3  # four down, and diagonal pairs in the air
+
+
+def test_the_perceptive_controller_walks_down_12_cm_stairs_with_its_trunk_raised():
+    """12 cm stairs down: with the trunk raised on the descent the convex MPC walks six steps down; level
+    with the nominal height a shank meets the edge its foot has left (docs/results.md)."""
+    from quadsbs.config import load_config
+    from quadsbs.experiments.episode import run_episode
+
+    down = ["controller=convex_mpc", "terrain=stairs", "terrain.rise=-0.12", "terrain.start=0.4",
+            "terrain.placement=0.0", "command.vx=0.3", "perception.enabled=true", "duration=6"]
+    raised = run_episode(load_config(down))
+    assert raised.fall_reason is None
+    assert raised.log.arrays()["ground"][-1, 0] <= -0.72 + 1e-6  # six steps down
+    level = run_episode(load_config([*down, "terrain_estimate.descent_raise=0", "duration=3"]))
+    assert level.fall_reason is not None and "calf" in level.fall_reason

@@ -295,11 +295,10 @@ class LocomotionController:
         if self.perception is not None:  # the map is read when the MPC is: its footholds are what it plans on
             targets, apex = self._perceive(targets, contact, dynamics, euler[2], reference.velocity, ground, due)
         if self.touch_down is not None:
-            landing = self.touch_down.update(contact, dynamics.foot_positions[:, 2], targets[:, 2], state.foot_contact,
+            landing = self.touch_down.update(contact, dynamics.foot_positions[:, 2], targets, state.foot_contact,
                                              elapsed)
             waiting = contact & ~landing.contact  # held at the end of its swing, reaching down
-            contact, targets = landing.contact, targets.copy()
-            targets[:, 2] -= landing.reach
+            contact, targets = landing.contact, landing.targets
         solution = None
         if due and self._in_flight is None:
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.

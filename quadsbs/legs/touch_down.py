@@ -5,7 +5,9 @@ Until then it pushes nothing and keeps reaching down under its foothold (at ``re
 foot that lags its swing, or meets ground lower than planned, is not loaded in the air (where the stance
 force would swing it back against an edge). Landed means: the measured contact flag, where the plant
 gives one, or the foot's centre within ``tolerance`` of its planned touch-down height; after ``max_wait``
-the leg is taken as down whatever it measures.
+the leg is taken as down whatever it measures. A waiting leg keeps the foothold its swing aimed at: the
+foothold reference of a leg the gait has put down is already its next step's, a stride on (stepping down,
+a step lower), and chasing it would carry the foot over the edge it should land behind.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 
 class TouchDownState(NamedTuple):
     contact: np.ndarray  # (4,) legs in stance that have found the ground
-    reach: np.ndarray  # (4,) how far below its foothold each leg still waiting reaches [m]
+    targets: np.ndarray  # (4, 3) each leg's foothold: a waiting leg's its swing's, reached down by how long it waited
 
 
 class TouchDown:
@@ -28,20 +30,27 @@ class TouchDown:
     def reset(self) -> None:
         self._down = np.ones(4, dtype=bool)
         self._waited = np.zeros(4)
+        self._aimed: np.ndarray | None = None  # (4, 3) each swing's last foothold
         self.late = 0  # touch-downs that waited for the ground
 
-    def update(self, scheduled: np.ndarray, foot_height: np.ndarray, touch_down_height: np.ndarray,
+    def update(self, scheduled: np.ndarray, foot_height: np.ndarray, footholds: np.ndarray,
                measured: np.ndarray | None, elapsed: float) -> TouchDownState:
-        """``scheduled`` (4,): the gait's stance legs; heights of the feet's centres and of their footholds (4,)."""
+        """``scheduled`` (4,): the gait's stance legs; ``foot_height`` (4,) of the feet's centres, ``footholds``
+        (4, 3) the foothold references of now (of the feet's centres, world)."""
         swinging = ~scheduled
+        if self._aimed is None:
+            self._aimed = footholds.astype(float)
+        self._aimed[swinging] = footholds[swinging]
         self._down[swinging] = False
         self._waited[swinging] = 0.0
         waiting = scheduled & ~self._down
-        landed = foot_height <= touch_down_height + self.tolerance
+        landed = foot_height <= self._aimed[:, 2] + self.tolerance
         if measured is not None:
             landed |= measured
         self.late += int((waiting & ~landed & (self._waited == 0.0)).sum())
         self._down |= waiting & (landed | (self._waited >= self.max_wait))
         still = scheduled & ~self._down
         self._waited[still] += elapsed
-        return TouchDownState(scheduled & self._down, np.where(still, self.reach_speed * self._waited, 0.0))
+        targets = np.where(still[:, None], self._aimed, footholds)
+        targets[:, 2] -= np.where(still, self.reach_speed * self._waited, 0.0)
+        return TouchDownState(scheduled & self._down, targets)
