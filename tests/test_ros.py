@@ -157,7 +157,7 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
         sim.kill()
         killed = time.monotonic()
         sim.wait(timeout=10)
-        # A second of stand-downs; up to two where the machine is loaded (once in about 25 full-suite runs only
+        # A second of stand-downs; up to two where the machine is loaded (twice in about 25 full-suite runs only
         # the first came within one second).
         while time.monotonic() < killed + 1.0 or (time.monotonic() < killed + 2.0
                                                   and sum(t > killed + 0.01 for t in efforts) < 3):

@@ -40,7 +40,7 @@ class TouchDown:
         swinging = ~scheduled
         if self._aimed is None:
             self._aimed = footholds.astype(float)
-        self._aimed[swinging] = footholds[swinging]
+        np.copyto(self._aimed, footholds, where=swinging[:, None])
         self._down[swinging] = False
         self._waited[swinging] = 0.0
         waiting = scheduled & ~self._down
@@ -50,6 +50,8 @@ class TouchDown:
         self.late += int((waiting & ~landed & (self._waited == 0.0)).sum())
         self._down |= waiting & (landed | (self._waited >= self.max_wait))
         still = scheduled & ~self._down
+        if not still.any():  # the usual tick: nothing to hold
+            return TouchDownState(scheduled & self._down, footholds)
         self._waited[still] += elapsed
         targets = np.where(still[:, None], self._aimed, footholds)
         targets[:, 2] -= np.where(still, self.reach_speed * self._waited, 0.0)
