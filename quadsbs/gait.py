@@ -37,6 +37,14 @@ class GaitConfig:
                 "must be positive when a leg starts in swing (at 0 Hz it would never land)", self.step_frequency)
 
 
+def paired_legs(phase_offsets: list[float]) -> tuple[tuple[int, int], ...]:
+    """The legs (indices, FL FR RL RR) that step together two by two: a trot's diagonals, a pace's sides, a
+    bound's ends; none for a gait whose legs each step alone (a crawl)."""
+    phases = np.round(np.mod(np.asarray(phase_offsets, dtype=float), 1.0), 6)
+    groups = [tuple(int(leg) for leg in np.flatnonzero(phases == phase)) for phase in np.unique(phases)]
+    return tuple(group for group in groups if len(group) == 2)
+
+
 class GaitSchedule:
     def __init__(self, cfg: GaitConfig):
         self.name = cfg.name

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from quadsbs.gait import GaitSchedule
+from quadsbs.gait import GaitSchedule, paired_legs
 
 
 @pytest.mark.parametrize("gait", ["trot", "pace", "bound", "crawl"])
@@ -22,6 +22,12 @@ def test_trot_pairs_diagonal_legs(config):
         schedule.advance(0.002)
         fl, fr, rl, rr = schedule.contact()
         assert fl == rr and fr == rl
+
+
+@pytest.mark.parametrize("gait, pairs", [("trot", ((1, 2), (0, 3))), ("pace", ((1, 3), (0, 2))),
+                                         ("bound", ((2, 3), (0, 1))), ("crawl", ()), ("stand", ())])
+def test_the_legs_that_step_together_are_paired(config, gait, pairs):
+    assert paired_legs(config(f"gait={gait}").gait.phase_offsets) == pairs
 
 
 def test_contact_sequence_matches_stepping_the_schedule(config):

@@ -75,6 +75,29 @@ def test_a_foothold_over_a_gap_moves_onto_the_nearest_stone():
     assert np.allclose(chosen.apex[:2], RADIUS + STEP)  # the pit is not what the swing must clear
 
 
+def test_a_diagonal_pair_over_stones_keeps_its_midpoint_under_the_trunk():
+    """Stones 0.2 m square, 0.1 m apart both ways, placed so each foot's nearest stone lies to its left: leg by
+    leg, both feet of a diagonal move left and so does the midpoint the trunk balances over; chosen as a
+    pair, one foot goes left and the other right, on stones, and the midpoint stays within a centimetre."""
+    def stones(xy):
+        xy = np.asarray(xy)
+        return np.where((np.mod(xy[:, 0], 0.3) < 0.2) & (np.mod(xy[:, 1] - 0.2, 0.3) < 0.2), 0.0, -0.3)
+
+    nominal = np.array([[0.3, 0.15, RADIUS], [0.3, -0.15, RADIUS], [-0.2, 0.15, RADIUS], [-0.2, -0.15, RADIUS]])
+    pairs = ((0, 3), (1, 2))
+
+    def midpoint_shifts(pair_balance: float) -> np.ndarray:
+        perception = FootholdPerception(PerceptionConfig(enabled=True, pair_balance=pair_balance), RADIUS, STEP,
+                                        pairs)
+        chosen = perception.update(nominal, 0.0, STILL, np.zeros(4), FLAT, nominal - [0.2, 0.0, 0.0], np.zeros(4),
+                                   np.ones(4, dtype=bool), stones).footholds
+        assert np.all(stones(chosen) == 0.0)
+        return np.array([abs(chosen[a, 1] + chosen[b, 1] - nominal[a, 1] - nominal[b, 1]) / 2 for a, b in pairs])
+
+    assert np.all(midpoint_shifts(0.0) > 0.05)
+    assert np.all(midpoint_shifts(16.0) < 0.01)
+
+
 def test_nothing_safe_leaves_the_foothold_and_counts_it():
     perception = FootholdPerception(PerceptionConfig(enabled=True), RADIUS, STEP)
     nominal = np.zeros((4, 3))

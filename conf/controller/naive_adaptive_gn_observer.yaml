@@ -2,6 +2,8 @@
 # observer, so that every rollout, and so the choice of step frequency, sees the estimated external
 # wrench, and with the chosen frequency taken at once (swings in progress re-timed), as the rollouts
 # assumed. Each piece is switchable: controller.observer.enabled, controller.gait_adaptation.switch.
+# A small cost on the horizontal forces: without it the best sample's feet push against each other (forces
+# that cancel, so the trunk's cost never sees them) and stance feet creep (docs/results.md, stepping stones).
 defaults:
   - naive_adaptive_gn
   - _self_
@@ -10,3 +12,5 @@ observer:
   enabled: true
 gait_adaptation:
   switch: immediate
+weights:
+  force: [0.01, 0.01, 0.0]

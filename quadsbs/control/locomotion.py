@@ -36,7 +36,7 @@ from quadsbs.config import Config, load_config
 from quadsbs.control.reference import VelocityReference, rigid_body_state
 from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.control.scheduling import SolveScheduler
-from quadsbs.gait import GaitConfig, GaitSchedule
+from quadsbs.gait import GaitConfig, GaitSchedule, paired_legs
 from quadsbs.geometry import euler_zyx
 from quadsbs.legs.controller import LegController
 from quadsbs.legs.perception import FootholdPerception, HeightMap, PerceptionConfig
@@ -106,7 +106,8 @@ class LocomotionController:
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.solve.frequency, mpc.cfg.solve.latency_seconds, torque_period)
         self.legs = LegController(robot)
         perception = perception or PerceptionConfig()
-        self.perception = (FootholdPerception(perception, robot.foot_radius, robot.step_height)
+        self.perception = (FootholdPerception(perception, robot.foot_radius, robot.step_height,
+                                              paired_legs(gait.phase_offsets))
                            if perception.enabled else None)
         # World x, y (n, 2) -> ground heights (n,), NaN unseen: the plant's height map, read at the MPC rate.
         self.height_map: HeightMap | None = None

@@ -10,9 +10,10 @@ reference foothold, the foothold's height from the map), and further: the grid i
 will be at touch-down; a cell is safe when the ground within ``margin`` of it is level to ``edge_height``
 (no edge under the foot), no ground behind it within ``shank_clearance`` stands higher (no edge under the
 shank), and it lies within ``reach`` of the ground estimate (no gap, nothing out of the leg's reach); the
-foothold goes to the nearest safe cell. The choice is refreshed at the MPC rate, kept unless a new one is
-nearer by more than a cell, and frozen once a swing is half done, so the foot never chases a target that
-jumps late in its swing.
+foothold goes to the nearest safe cell, and legs that stand together (a trot's diagonals) choose as a pair
+that keeps its midpoint under the trunk across the heading (``pair_balance``). The choice is refreshed at
+the MPC rate, kept unless a new one is nearer by more than a cell, and frozen once a swing is half done,
+so the foot never chases a target that jumps late in its swing.
 """
 
 from __future__ import annotations
@@ -45,6 +46,10 @@ class PerceptionConfig:
     shank_clearance: float = 0.1
     path_points: int = 8  # height samples along each swing's path for its apex
     freeze_after: float = 0.5  # swing progress after which a leg's foothold is no longer moved
+    # Legs that stand together (a trot's diagonals) choose together: the squared sideways shift of their
+    # midpoint (across the heading), times this, adds to their squared distances from the nominal footholds
+    # (0: leg by leg).
+    pair_balance: float = 16.0
     # A leg the gait puts down takes load only once its foot has found the ground (``touch_down.py``).
     late_touch_down: bool = True
     touch_down_tolerance: float = 0.01  # [m] of the foot's centre above its foothold that counts as landed
@@ -58,7 +63,7 @@ class PerceptionConfig:
         for key in ("resolution", "reach", "touch_down_tolerance", "touch_down_wait", "reach_speed"):
             value = getattr(self, key)
             require(finite(value) and value > 0, f"perception.{key}", "must be positive and finite", value)
-        for key in ("margin", "edge_height", "shank_clearance"):
+        for key in ("margin", "edge_height", "shank_clearance", "pair_balance"):
             value = getattr(self, key)
             require(finite(value) and value >= 0, f"perception.{key}", "must be non-negative and finite", value)
         require(finite(self.freeze_after) and 0 <= self.freeze_after <= 1, "perception.freeze_after",
@@ -71,8 +76,11 @@ class PerceivedFootholds(NamedTuple):
 
 
 class FootholdPerception:
-    def __init__(self, cfg: PerceptionConfig, foot_radius: float, step_height: float):
+    def __init__(self, cfg: PerceptionConfig, foot_radius: float, step_height: float,
+                 pairs: tuple[tuple[int, int], ...] = ()):
+        """``pairs``: legs (indices, FL FR RL RR) that the gait puts down together, chosen together."""
         self.cfg, self.foot_radius, self.step_height = cfg, foot_radius, step_height
+        self.pairs = pairs if cfg.pair_balance > 0 else ()
         half = cfg.cells // 2
         offsets = cfg.resolution * np.arange(-half, half + 1)
         gx, gy = np.meshgrid(offsets, offsets, indexing="ij")
@@ -126,24 +134,44 @@ class FootholdPerception:
         grid = heights[:4 * n].reshape(4, cfg.cells, cfg.cells)
         safe = self._safe(grid, ground.at(cells).reshape(grid.shape)).reshape(4, n)
         flat = grid.reshape(4, n)
-        target, height = np.empty((4, 2)), np.empty(4)
+        # Each leg's candidates are its safe cells (a frozen swing's: only its last choice), and its last
+        # choice is kept while it stays safe unless a new one is nearer by more than a cell.
+        options, kept = [], []
         for leg in range(4):
-            if not safe[leg].any():
-                self.unsafe += 1
-                cell = n // 2
-            else:
-                cell = int(np.argmin(np.where(safe[leg], self._distance, np.inf)))
-            target[leg], height[leg] = cells[leg, cell], flat[leg, cell]
-            # Keep the last choice unless the new one is nearer by more than a cell, or it is no longer safe.
+            points, distance, height = cells[leg, safe[leg]], self._distance[safe[leg]], flat[leg, safe[leg]]
             offset = None if self._target is None else to_heading @ (self._target[leg] - centre[leg])
-            if offset is not None and np.abs(offset).max() <= self._half_width:
+            last = None if offset is None else (self._target[leg], math.hypot(*offset),
+                                                self._height[leg] if frozen[leg] else heights[4 * n + leg])
+            if last is not None and frozen[leg]:
+                points, distance, height = last[0][None], np.array([last[1]]), np.array([last[2]])
+            elif last is not None and np.abs(offset).max() <= self._half_width:
                 i, j = np.rint(offset / cfg.resolution).astype(int) + cfg.cells // 2  # its cell
-                if safe[leg, i * cfg.cells + j] and math.hypot(*offset) <= self._distance[cell] + cfg.resolution:
-                    target[leg], height[leg] = self._target[leg], heights[4 * n + leg]
-            if not math.isfinite(height[leg]):  # nothing seen there: the ground estimate's
-                height[leg] = float(ground.at(target[leg])) - self.foot_radius
-        if self._target is not None:
-            target[frozen], height[frozen] = self._target[frozen], self._height[frozen]
+                last = last if safe[leg, i * cfg.cells + j] else None
+            else:
+                last = None
+            if not len(points):
+                self.unsafe += 1
+                points, distance, height = cells[leg, n // 2][None], np.zeros(1), flat[leg, n // 2:n // 2 + 1]
+            options.append((points, distance, height))
+            kept.append(last)
+        chosen = []
+        for points, distance, height in options:
+            nearest = int(np.argmin(distance))
+            chosen.append((points[nearest], height[nearest]))
+        for leg in set(range(4)) - {leg for pair in self.pairs for leg in pair}:
+            if kept[leg] is not None and kept[leg][1] - cfg.resolution <= options[leg][1].min():
+                chosen[leg] = kept[leg][0], kept[leg][2]
+        for a, b in self.pairs:
+            i, j, cost = self._balanced(options[a], options[b], centre[a], centre[b], to_heading[1])
+            chosen[a], chosen[b] = (options[a][0][i], options[a][2][i]), (options[b][0][j], options[b][2][j])
+            if kept[a] is not None and kept[b] is not None:  # each leg's last choice nearer by a cell
+                last = [(kept[leg][0][None], np.array([max(kept[leg][1] - cfg.resolution, 0.0)])) for leg in (a, b)]
+                if self._balanced(*last, centre[a], centre[b], to_heading[1])[2] <= cost:
+                    chosen[a], chosen[b] = (kept[a][0], kept[a][2]), (kept[b][0], kept[b][2])
+        target = np.array([point for point, _ in chosen])
+        height = np.array([ground for _, ground in chosen], dtype=float)
+        unseen = ~np.isfinite(height)  # nothing seen there: the ground estimate's
+        height[unseen] = ground.at(target[unseen]) - self.foot_radius
         # The swing's path from its start to the foothold, for an apex above the highest ground on the way.
         path = start[:, None, :2] + self._path[None, :, None] * (target[:, None] - start[:, None, :2])
         along = np.asarray(height_map(path.reshape(-1, 2)), dtype=float).reshape(4, -1)
@@ -151,6 +179,18 @@ class FootholdPerception:
         apex = np.maximum(start[:, 2], top) + self.step_height
         self._apex = apex if self._target is None else np.where(frozen, self._apex, apex)
         self._target, self._height = target, height
+
+    def _balanced(self, a: tuple, b: tuple, centre_a: np.ndarray, centre_b: np.ndarray,
+                  lateral: np.ndarray) -> tuple[int, int, float]:
+        """Of two legs that stand together (a trot's diagonal), the candidates (points, distances from the
+        nominal ``centre``) that keep their midpoint near the planned one across the heading (``lateral``,
+        world), and their cost: two point feet hold no moment about the line between them, so footholds
+        moved to one side of the trunk tip it over that side. Along the heading a moved pair only changes
+        when the trunk crosses its line, which the stance absorbs (on stairs every foothold moves so)."""
+        shift = 0.5 * (((a[0] - centre_a) @ lateral)[:, None] + ((b[0] - centre_b) @ lateral)[None, :])
+        cost = a[1][:, None] ** 2 + b[1][None, :] ** 2 + self.cfg.pair_balance * shift ** 2
+        i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        return int(i), int(j), float(cost[i, j])
 
     def _safe(self, grid: np.ndarray, plane: np.ndarray) -> np.ndarray:
         """(4, cells, cells) cells with level ground within the margin, no higher ground where the shank
