@@ -184,3 +184,20 @@ except KeyboardInterrupt:
         pytest.skip(f"no offscreen OpenGL here: {run.stderr.strip().splitlines()[-1]}")
     assert run.returncode == 0 and "interrupted" in run.stdout, run.stderr[-2000:]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_recommended_presets_force_cost_takes_the_push_of_its_feet_against_each_other(config, robot_named):
+    """Forces that cancel between the feet move no rollout's trunk, so the sampler's best sample carries them
+    unless a force cost says otherwise; the recommended preset's cost keeps its stance forces near the
+    vertical (1,000 samples, eager, 2 s at 0.5 m/s)."""
+    ratios = {}
+    for force in ("[0.0,0.0,0.0]", "[0.01,0.01,0.0]"):
+        cfg = config("controller=naive_adaptive_gn_observer", "controller.num_samples=1000", "duration=2",
+                     "command.vx=0.5", f"controller.weights.force={force}")
+        result = run_episode(cfg, robot_named("aliengo"))
+        assert result.fall_reason is None
+        a = result.log.arrays()
+        f, late = a["forces"], a["time"] > 0.5
+        loaded = late[:, None] & (f[..., 2] > 20.0)
+        ratios[force] = float(np.median(np.hypot(f[..., 0], f[..., 1])[loaded] / f[..., 2][loaded]))
+    assert ratios["[0.01,0.01,0.0]"] < 0.1 < ratios["[0.0,0.0,0.0]"]

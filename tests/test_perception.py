@@ -231,3 +231,15 @@ def test_the_perceptive_controller_walks_down_12_cm_stairs_with_its_trunk_raised
     assert raised.log.arrays()["ground"][-1, 0] <= -0.72 + 1e-6  # six steps down
     level = run_episode(load_config([*down, "terrain_estimate.descent_raise=0", "duration=3"]))
     assert level.fall_reason is not None and "calf" in level.fall_reason
+
+
+def test_diagonal_footholds_chosen_as_pairs_keep_the_convex_mpc_up_on_stepping_stones():
+    """Stones beside the feet's lanes (seed 5): leg by leg a diagonal's feet both move the same way and the trunk
+    tips over them (a rear calf into a gap at 2.9 s); chosen as pairs it walks on (docs/results.md)."""
+    from quadsbs.config import load_config
+    from quadsbs.experiments.episode import run_episode
+
+    stones = ["controller=convex_mpc", "terrain=stones", "perception.enabled=true", "seed=5", "duration=4"]
+    assert run_episode(load_config(stones)).fall_reason is None
+    leg_by_leg = run_episode(load_config([*stones, "perception.pair_balance=0"]))
+    assert leg_by_leg.fall_reason is not None and leg_by_leg.sim_time < 3.5
