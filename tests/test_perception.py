@@ -243,3 +243,12 @@ def test_diagonal_footholds_chosen_as_pairs_keep_the_convex_mpc_up_on_stepping_s
     assert run_episode(load_config(stones)).fall_reason is None
     leg_by_leg = run_episode(load_config([*stones, "perception.pair_balance=0"]))
     assert leg_by_leg.fall_reason is not None and leg_by_leg.sim_time < 3.5
+
+
+def test_only_a_front_and_a_rear_leg_choose_as_a_pair():
+    def pairs(gait_pairs):
+        return FootholdPerception(PerceptionConfig(enabled=True), RADIUS, STEP, gait_pairs).pairs
+
+    assert pairs(((1, 2), (0, 3))) == ((1, 2), (0, 3))  # trot
+    assert pairs(((2, 3), (0, 1))) == ()  # bound: the pairs stand across the heading
+    assert FootholdPerception(PerceptionConfig(enabled=True, pair_balance=0.0), RADIUS, STEP, ((0, 3),)).pairs == ()

@@ -78,9 +78,11 @@ class PerceivedFootholds(NamedTuple):
 class FootholdPerception:
     def __init__(self, cfg: PerceptionConfig, foot_radius: float, step_height: float,
                  pairs: tuple[tuple[int, int], ...] = ()):
-        """``pairs``: legs (indices, FL FR RL RR) that the gait puts down together, chosen together."""
+        """``pairs``: legs (indices, FL FR RL RR) that the gait puts down together. A front and a rear leg (a
+        trot's diagonal, a pace's side) stand on a line along the heading, which a sideways shift tips over,
+        and choose together; a bound's two front legs stand across it, where a sideways shift tips nothing."""
         self.cfg, self.foot_radius, self.step_height = cfg, foot_radius, step_height
-        self.pairs = pairs if cfg.pair_balance > 0 else ()
+        self.pairs = tuple(pair for pair in pairs if (pair[0] < 2) != (pair[1] < 2)) if cfg.pair_balance > 0 else ()
         half = cfg.cells // 2
         offsets = cfg.resolution * np.arange(-half, half + 1)
         gx, gy = np.meshgrid(offsets, offsets, indexing="ij")
