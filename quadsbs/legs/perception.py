@@ -50,6 +50,9 @@ class PerceptionConfig:
     # midpoint (across the heading), times this, adds to their squared distances from the nominal footholds
     # (0: leg by leg).
     pair_balance: float = 16.0
+    # ... and the squared narrowing of the pair's width across the heading, times this: two feet drawn in
+    # towards the trunk's middle (a column of stones under it) leave the four-legged phases no width to roll on.
+    narrowing_weight: float = 4.0
     # A leg the gait puts down takes load only once its foot has found the ground (``touch_down.py``).
     late_touch_down: bool = True
     touch_down_tolerance: float = 0.01  # [m] of the foot's centre above its foothold that counts as landed
@@ -63,7 +66,7 @@ class PerceptionConfig:
         for key in ("resolution", "reach", "touch_down_tolerance", "touch_down_wait", "reach_speed"):
             value = getattr(self, key)
             require(finite(value) and value > 0, f"perception.{key}", "must be positive and finite", value)
-        for key in ("margin", "edge_height", "shank_clearance", "pair_balance"):
+        for key in ("margin", "edge_height", "shank_clearance", "pair_balance", "narrowing_weight"):
             value = getattr(self, key)
             require(finite(value) and value >= 0, f"perception.{key}", "must be non-negative and finite", value)
         require(finite(self.freeze_after) and 0 <= self.freeze_after <= 1, "perception.freeze_after",
@@ -190,7 +193,10 @@ class FootholdPerception:
         moved to one side of the trunk tip it over that side. Along the heading a moved pair only changes
         when the trunk crosses its line, which the stance absorbs (on stairs every foothold moves so)."""
         shift = 0.5 * (((a[0] - centre_a) @ lateral)[:, None] + ((b[0] - centre_b) @ lateral)[None, :])
-        cost = a[1][:, None] ** 2 + b[1][None, :] ** 2 + self.cfg.pair_balance * shift ** 2
+        width = np.abs((a[0] @ lateral)[:, None] - (b[0] @ lateral)[None, :])
+        narrowed = np.maximum(abs(float((centre_a - centre_b) @ lateral)) - width, 0.0)
+        cost = (a[1][:, None] ** 2 + b[1][None, :] ** 2 + self.cfg.pair_balance * shift ** 2
+                + self.cfg.narrowing_weight * narrowed ** 2)
         i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
         return int(i), int(j), float(cost[i, j])
 
