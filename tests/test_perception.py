@@ -252,3 +252,25 @@ def test_only_a_front_and_a_rear_leg_choose_as_a_pair():
     assert pairs(((1, 2), (0, 3))) == ((1, 2), (0, 3))  # trot
     assert pairs(((2, 3), (0, 1))) == ()  # bound: the pairs stand across the heading
     assert FootholdPerception(PerceptionConfig(enabled=True, pair_balance=0.0), RADIUS, STEP, ((0, 3),)).pairs == ()
+
+
+def test_a_pair_over_a_column_of_stones_under_the_trunk_keeps_its_width():
+    """Feet lanes over the gaps beside a column of stones under the trunk (stones 0.24 m wide, gaps 0.1 m): the
+    middle column's cells are 6 cm away, the outer ones' 12 cm, and both feet of a diagonal would step in,
+    leaving no width to roll on; with the narrowing cost they step out."""
+    def stones(xy):
+        xy = np.asarray(xy)
+        return np.where((np.mod(xy[:, 0], 0.3) < 0.2) & (np.mod(xy[:, 1] + 0.12, 0.34) < 0.24), 0.0, -0.3)
+
+    nominal = np.array([[0.1, 0.14, RADIUS], [0.1, -0.14, RADIUS], [-0.2, 0.14, RADIUS], [-0.2, -0.14, RADIUS]])
+
+    def widths(narrowing_weight: float) -> np.ndarray:
+        perception = FootholdPerception(PerceptionConfig(enabled=True, narrowing_weight=narrowing_weight), RADIUS,
+                                        STEP, ((1, 2), (0, 3)))
+        chosen = perception.update(nominal, 0.0, STILL, np.zeros(4), FLAT, nominal - [0.2, 0.0, 0.0], np.zeros(4),
+                                   np.ones(4, dtype=bool), stones).footholds
+        assert np.all(stones(chosen) == 0.0)
+        return np.array([chosen[0, 1] - chosen[3, 1], chosen[2, 1] - chosen[1, 1]])
+
+    assert np.all(widths(0.0) < 0.2)
+    assert np.all(widths(4.0) > 0.28)
