@@ -189,9 +189,10 @@ class FootholdPerception:
                   lateral: np.ndarray) -> tuple[int, int, float]:
         """Of two legs that stand together (a trot's diagonal), the candidates (points, distances from the
         nominal ``centre``) that keep their midpoint near the planned one across the heading (``lateral``,
-        world), and their cost: two point feet hold no moment about the line between them, so footholds
-        moved to one side of the trunk tip it over that side. Along the heading a moved pair only changes
-        when the trunk crosses its line, which the stance absorbs (on stairs every foothold moves so)."""
+        world) and their width across it, and their cost: two point feet hold no moment about the line
+        between them, so footholds moved to one side of the trunk tip it over that side, and feet drawn in
+        leave the four-legged phases nothing to roll on. Along the heading a moved pair only changes when
+        the trunk crosses its line, which the stance absorbs (on stairs every foothold moves so)."""
         shift = 0.5 * (((a[0] - centre_a) @ lateral)[:, None] + ((b[0] - centre_b) @ lateral)[None, :])
         width = np.abs((a[0] @ lateral)[:, None] - (b[0] @ lateral)[None, :])
         narrowed = np.maximum(abs(float((centre_a - centre_b) @ lateral)) - width, 0.0)
