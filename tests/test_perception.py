@@ -23,13 +23,29 @@ def step_at(edge: float, rise: float):
     return lambda xy: np.where(np.asarray(xy)[:, 0] >= edge, rise, 0.0)
 
 
-def choose(height_map, nominal_x: float, yaw: float = 0.0, ground: GroundPlane = FLAT, **settings):
-    perception = FootholdPerception(PerceptionConfig(enabled=True, **settings), RADIUS, STEP)
-    nominal = np.array([[nominal_x, 0.15, RADIUS], [nominal_x, -0.15, RADIUS], [-1.0, 0.15, RADIUS],
-                        [-1.0, -0.15, RADIUS]])
+def choose_around(height_map, nominal: np.ndarray, yaw: float = 0.0, ground: GroundPlane = FLAT, pairs=(),
+                  **settings):
+    """One foothold choice around the ``nominal`` footholds (4, 3), every leg in stance, swings 0.2 m long."""
+    perception = FootholdPerception(PerceptionConfig(enabled=True, **settings), RADIUS, STEP, pairs)
     start = nominal - [0.2, 0.0, 0.0]
     return perception.update(nominal, yaw, STILL, np.zeros(4), ground, start, np.zeros(4), np.ones(4, dtype=bool),
                              height_map)
+
+
+def choose(height_map, nominal_x: float, yaw: float = 0.0, ground: GroundPlane = FLAT, **settings):
+    """The front feet's footholds around x = ``nominal_x``, the rear ones far behind."""
+    nominal = np.array([[nominal_x, 0.15, RADIUS], [nominal_x, -0.15, RADIUS], [-1.0, 0.15, RADIUS],
+                        [-1.0, -0.15, RADIUS]])
+    return choose_around(height_map, nominal, yaw, ground, **settings)
+
+
+def stones_beside(y_start: float, size: float, pitch: float):
+    """A height map of stones 0.2 m long every 0.3 m along x, ``size`` wide every ``pitch`` across from
+    ``y_start``, over a pit 0.3 m deep."""
+    def heights(xy):
+        xy = np.asarray(xy)
+        return np.where((np.mod(xy[:, 0], 0.3) < 0.2) & (np.mod(xy[:, 1] - y_start, pitch) < size), 0.0, -0.3)
+    return heights
 
 
 @pytest.mark.parametrize("robot", ["aliengo", "a1"])  # a1's geoms share MuJoCo's default group with the ground
@@ -79,18 +95,12 @@ def test_a_diagonal_pair_over_stones_keeps_its_midpoint_under_the_trunk():
     """Stones 0.2 m square, 0.1 m apart both ways, placed so each foot's nearest stone lies to its left: leg by
     leg, both feet of a diagonal move left and so does the midpoint the trunk balances over; chosen as a
     pair, one foot goes left and the other right, on stones, and the midpoint stays within a centimetre."""
-    def stones(xy):
-        xy = np.asarray(xy)
-        return np.where((np.mod(xy[:, 0], 0.3) < 0.2) & (np.mod(xy[:, 1] - 0.2, 0.3) < 0.2), 0.0, -0.3)
-
+    stones = stones_beside(0.2, 0.2, 0.3)
     nominal = np.array([[0.3, 0.15, RADIUS], [0.3, -0.15, RADIUS], [-0.2, 0.15, RADIUS], [-0.2, -0.15, RADIUS]])
     pairs = ((0, 3), (1, 2))
 
     def midpoint_shifts(pair_balance: float) -> np.ndarray:
-        perception = FootholdPerception(PerceptionConfig(enabled=True, pair_balance=pair_balance), RADIUS, STEP,
-                                        pairs)
-        chosen = perception.update(nominal, 0.0, STILL, np.zeros(4), FLAT, nominal - [0.2, 0.0, 0.0], np.zeros(4),
-                                   np.ones(4, dtype=bool), stones).footholds
+        chosen = choose_around(stones, nominal, pairs=pairs, pair_balance=pair_balance).footholds
         assert np.all(stones(chosen) == 0.0)
         return np.array([abs(chosen[a, 1] + chosen[b, 1] - nominal[a, 1] - nominal[b, 1]) / 2 for a, b in pairs])
 
@@ -258,17 +268,11 @@ def test_a_pair_over_a_column_of_stones_under_the_trunk_keeps_its_width():
     """Feet lanes over the gaps beside a column of stones under the trunk (stones 0.24 m wide, gaps 0.1 m): the
     middle column's cells are 6 cm away, the outer ones' 12 cm, and both feet of a diagonal would step in,
     leaving no width to roll on; with the narrowing cost they step out."""
-    def stones(xy):
-        xy = np.asarray(xy)
-        return np.where((np.mod(xy[:, 0], 0.3) < 0.2) & (np.mod(xy[:, 1] + 0.12, 0.34) < 0.24), 0.0, -0.3)
-
+    stones = stones_beside(-0.12, 0.24, 0.34)
     nominal = np.array([[0.1, 0.14, RADIUS], [0.1, -0.14, RADIUS], [-0.2, 0.14, RADIUS], [-0.2, -0.14, RADIUS]])
 
     def widths(narrowing_weight: float) -> np.ndarray:
-        perception = FootholdPerception(PerceptionConfig(enabled=True, narrowing_weight=narrowing_weight), RADIUS,
-                                        STEP, ((1, 2), (0, 3)))
-        chosen = perception.update(nominal, 0.0, STILL, np.zeros(4), FLAT, nominal - [0.2, 0.0, 0.0], np.zeros(4),
-                                   np.ones(4, dtype=bool), stones).footholds
+        chosen = choose_around(stones, nominal, pairs=((1, 2), (0, 3)), narrowing_weight=narrowing_weight).footholds
         assert np.all(stones(chosen) == 0.0)
         return np.array([chosen[0, 1] - chosen[3, 1], chosen[2, 1] - chosen[1, 1]])
 

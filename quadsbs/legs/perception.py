@@ -139,40 +139,35 @@ class FootholdPerception:
         grid = heights[:4 * n].reshape(4, cfg.cells, cfg.cells)
         safe = self._safe(grid, ground.at(cells).reshape(grid.shape)).reshape(4, n)
         flat = grid.reshape(4, n)
-        # Each leg's candidates are its safe cells (a frozen swing's: only its last choice), and its last
-        # choice is kept while it stays safe unless a new one is nearer by more than a cell.
-        options, kept = [], []
+        # Each leg's candidates are its safe cells (a frozen swing's: only its last choice); the last choice is
+        # kept while it stays safe, unless a new one is cheaper by more than a cell's distance.
+        options, held = [], []
         for leg in range(4):
             points, distance, height = cells[leg, safe[leg]], self._distance[safe[leg]], flat[leg, safe[leg]]
-            offset = None if self._target is None else to_heading @ (self._target[leg] - centre[leg])
-            last = None if offset is None else (self._target[leg], math.hypot(*offset),
-                                                self._height[leg] if frozen[leg] else heights[4 * n + leg])
-            if last is not None and frozen[leg]:
-                points, distance, height = last[0][None], np.array([last[1]]), np.array([last[2]])
-            elif last is not None and np.abs(offset).max() <= self._half_width:
+            last = None
+            if self._target is not None:
+                offset = to_heading @ (self._target[leg] - centre[leg])
                 i, j = np.rint(offset / cfg.resolution).astype(int) + cfg.cells // 2  # its cell
-                last = last if safe[leg, i * cfg.cells + j] else None
-            else:
-                last = None
+                if frozen[leg] or (np.abs(offset).max() <= self._half_width and safe[leg, i * cfg.cells + j]):
+                    last = (self._target[leg][None], np.array([math.hypot(*offset)]),
+                            self._height[leg:leg + 1] if frozen[leg] else heights[4 * n + leg:4 * n + leg + 1])
+            if frozen[leg] and last is not None:
+                points, distance, height = last
             if not len(points):
                 self.unsafe += 1
                 points, distance, height = cells[leg, n // 2][None], np.zeros(1), flat[leg, n // 2:n // 2 + 1]
             options.append((points, distance, height))
-            kept.append(last)
-        chosen = []
-        for points, distance, height in options:
-            nearest = int(np.argmin(distance))
-            chosen.append((points[nearest], height[nearest]))
-        for leg in set(range(4)) - {leg for pair in self.pairs for leg in pair}:
-            if kept[leg] is not None and kept[leg][1] - cfg.resolution <= options[leg][1].min():
-                chosen[leg] = kept[leg][0], kept[leg][2]
-        for a, b in self.pairs:
-            i, j, cost = self._balanced(options[a], options[b], centre[a], centre[b], to_heading[1])
-            chosen[a], chosen[b] = (options[a][0][i], options[a][2][i]), (options[b][0][j], options[b][2][j])
-            if kept[a] is not None and kept[b] is not None:  # each leg's last choice nearer by a cell
-                last = [(kept[leg][0][None], np.array([max(kept[leg][1] - cfg.resolution, 0.0)])) for leg in (a, b)]
-                if self._balanced(*last, centre[a], centre[b], to_heading[1])[2] <= cost:
-                    chosen[a], chosen[b] = (kept[a][0], kept[a][2]), (kept[b][0], kept[b][2])
+            held.append(None if last is None else (last[0], np.maximum(last[1] - cfg.resolution, 0.0), last[2]))
+        paired = {leg for pair in self.pairs for leg in pair}
+        chosen = [None] * 4
+        for group in [*self.pairs, *((leg,) for leg in range(4) if leg not in paired)]:
+            picks, cost = self._cheapest([options[leg] for leg in group], centre[list(group)], to_heading[1])
+            if all(held[leg] is not None for leg in group):
+                kept, kept_cost = self._cheapest([held[leg] for leg in group], centre[list(group)], to_heading[1])
+                if kept_cost <= cost:
+                    picks = kept
+            for leg, (option, k) in zip(group, picks, strict=True):
+                chosen[leg] = option[0][k], option[2][k]
         target = np.array([point for point, _ in chosen])
         height = np.array([ground for _, ground in chosen], dtype=float)
         unseen = ~np.isfinite(height)  # nothing seen there: the ground estimate's
@@ -185,21 +180,26 @@ class FootholdPerception:
         self._apex = apex if self._target is None else np.where(frozen, self._apex, apex)
         self._target, self._height = target, height
 
-    def _balanced(self, a: tuple, b: tuple, centre_a: np.ndarray, centre_b: np.ndarray,
-                  lateral: np.ndarray) -> tuple[int, int, float]:
-        """Of two legs that stand together (a trot's diagonal), the candidates (points, distances from the
-        nominal ``centre``) that keep their midpoint near the planned one across the heading (``lateral``,
-        world) and their width across it, and their cost: two point feet hold no moment about the line
-        between them, so footholds moved to one side of the trunk tip it over that side, and feet drawn in
-        leave the four-legged phases nothing to roll on. Along the heading a moved pair only changes when
-        the trunk crosses its line, which the stance absorbs (on stairs every foothold moves so)."""
-        shift = 0.5 * (((a[0] - centre_a) @ lateral)[:, None] + ((b[0] - centre_b) @ lateral)[None, :])
-        width = np.abs((a[0] @ lateral)[:, None] - (b[0] @ lateral)[None, :])
-        narrowed = np.maximum(abs(float((centre_a - centre_b) @ lateral)) - width, 0.0)
-        cost = (a[1][:, None] ** 2 + b[1][None, :] ** 2 + self.cfg.pair_balance * shift ** 2
-                + self.cfg.narrowing_weight * narrowed ** 2)
-        i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
-        return int(i), int(j), float(cost[i, j])
+    def _cheapest(self, options: list[tuple], centres: np.ndarray, lateral: np.ndarray) -> tuple[list, float]:
+        """The cheapest candidates, (option, index) per leg, among the ``options`` (points, distances from the
+        nominal ``centres``, heights) of one leg or of two that stand together (a
+        trot's diagonal), and their cost. A leg's cost is its squared distance from the nominal; a pair's adds
+        the sideways shift of its midpoint (across the heading, ``lateral``, world) and the narrowing of its
+        width: two point feet hold no moment about the line between them, so footholds moved to one side of
+        the trunk tip it over that side, and feet drawn in leave the four-legged phases nothing to roll on.
+        Along the heading a moved pair only changes when the trunk crosses its line, which the stance absorbs
+        (on stairs every foothold moves so)."""
+        if len(options) == 1:
+            cost = options[0][1] ** 2
+        else:
+            (a, b), (centre_a, centre_b) = options, centres
+            side_a, side_b = (a[0] @ lateral)[:, None], (b[0] @ lateral)[None, :]
+            shift = 0.5 * (((a[0] - centre_a) @ lateral)[:, None] + ((b[0] - centre_b) @ lateral)[None, :])
+            narrowed = np.maximum(abs(float((centre_a - centre_b) @ lateral)) - np.abs(side_a - side_b), 0.0)
+            cost = (a[1][:, None] ** 2 + b[1][None, :] ** 2 + self.cfg.pair_balance * shift ** 2
+                    + self.cfg.narrowing_weight * narrowed ** 2)
+        index = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        return [(option, int(k)) for option, k in zip(options, index, strict=True)], float(cost[index])
 
     def _safe(self, grid: np.ndarray, plane: np.ndarray) -> np.ndarray:
         """(4, cells, cells) cells with level ground within the margin, no higher ground where the shank

@@ -30,7 +30,7 @@ class TouchDown:
     def reset(self) -> None:
         self._down = np.ones(4, dtype=bool)
         self._waited = np.zeros(4)
-        self._aimed: np.ndarray | None = None  # (4, 3) each swing's last foothold
+        self._aimed = np.zeros((4, 3))  # each swing's last foothold (read only for a leg that has swung)
         self.late = 0  # touch-downs that waited for the ground
 
     def update(self, scheduled: np.ndarray, foot_height: np.ndarray, footholds: np.ndarray,
@@ -38,20 +38,18 @@ class TouchDown:
         """``scheduled`` (4,): the gait's stance legs; ``foot_height`` (4,) of the feet's centres, ``footholds``
         (4, 3) the foothold references of now (of the feet's centres, world)."""
         swinging = ~scheduled
-        if self._aimed is None:
-            self._aimed = footholds.astype(float)
         np.copyto(self._aimed, footholds, where=swinging[:, None])
         self._down[swinging] = False
         self._waited[swinging] = 0.0
         waiting = scheduled & ~self._down
+        if not waiting.any():  # the usual tick: nothing to hold
+            return TouchDownState(scheduled, footholds)
         landed = foot_height <= self._aimed[:, 2] + self.tolerance
         if measured is not None:
             landed |= measured
         self.late += int((waiting & ~landed & (self._waited == 0.0)).sum())
         self._down |= waiting & (landed | (self._waited >= self.max_wait))
         still = scheduled & ~self._down
-        if not still.any():  # the usual tick: nothing to hold
-            return TouchDownState(scheduled & self._down, footholds)
         self._waited[still] += elapsed
         targets = np.where(still[:, None], self._aimed, footholds)
         targets[:, 2] -= np.where(still, self.reach_speed * self._waited, 0.0)
