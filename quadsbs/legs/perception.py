@@ -182,8 +182,8 @@ class FootholdPerception:
 
     def _cheapest(self, options: list[tuple], centres: np.ndarray, lateral: np.ndarray) -> tuple[list, float]:
         """The cheapest candidates, (option, index) per leg, among the ``options`` (points, distances from the
-        nominal ``centres``, heights) of one leg or of two that stand together (a
-        trot's diagonal), and their cost. A leg's cost is its squared distance from the nominal; a pair's adds
+        nominal ``centres``, heights) of one leg or of two that stand together (a trot's diagonal), and their
+        cost. A leg's cost is its squared distance from the nominal; a pair's adds
         the sideways shift of its midpoint (across the heading, ``lateral``, world) and the narrowing of its
         width: two point feet hold no moment about the line between them, so footholds moved to one side of
         the trunk tip it over that side, and feet drawn in leave the four-legged phases nothing to roll on.
