@@ -2,8 +2,9 @@
 
 Builds the controller's kernel packages (``quadsbs/mpc/sampling/compiled.py``) in fresh, empty kernel
 and inductor caches (unless ``--cache`` names a folder for both) and prints, per function, the export
-and AOTInductor times and the graph's node count, the whole compile's wall time and the generated C++'s
-line count; then the eager and the compiled tick (median of ``--repeats``). Writes JSON.
+and AOTInductor times and the graph's node count, the wall time until the first set serves and until
+every package does, and the generated C++'s line count; then the eager tick, the tick on the first set
+(the rollout as a loop over the horizon) and on every package (median of ``--repeats``). Writes JSON.
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ def main() -> None:
 
     from quadsbs.bench import build_case, machine
     from quadsbs.files import write_json
+    from quadsbs.mpc.sampling.compiled import DONE, FINAL, load_packages
+    from quadsbs.mpc.sampling.planner import SamplerFunctions
 
     start = time.perf_counter()
     mpc, problems = build_case(args.controller, "cpu", args.samples, args.horizon, compiled=True)
@@ -52,21 +55,30 @@ def main() -> None:
     eager_ms = tick_ms(eager, max(5, args.repeats // 10))
     begin = time.perf_counter()
     mpc.compile_now(problems[0])
-    first = time.perf_counter() - begin
+    every = time.perf_counter() - begin
+    first = mpc.compiled_after  # from the compile's start until the first set served
     compiled_ms = tick_ms(mpc, args.repeats)
-    phases = json.loads(next(cache.glob("*/done.json")).read_text())["timings"]
+    folder = next(path.parent for path in cache.glob(f"*/{DONE}"))
+    # The first set alone, as served while the unrolled rollout compiles, in a controller of its own.
+    spec = mpc.kernel_spec(mpc.batch(problems[0]))
+    first_set = load_packages(folder, [name for name in spec.examples if name not in spec.later])
+    eager.functions = SamplerFunctions(*(first_set.get(name) or function
+                                         for name, function in eager.eager._asdict().items()))
+    loop_ms = tick_ms(eager, args.repeats)
+    phases = {name: row for marker in (DONE, FINAL) for name, row in
+              json.loads((folder / marker).read_text())["timings"].items()}
     cpp_lines = sum(len(p.read_text(errors="ignore").splitlines()) for p in cache.rglob("*.cpp"))
     print(f"{args.controller}, K = {args.samples:,}, N = {args.horizon}, {torch.get_num_threads()} threads")
-    print(f"  cold compile of every function (helper process, first tick to compiled): {first:.1f} s; "
-          f"generated C++ {cpp_lines:,} lines")
+    print(f"  cold compile (helper process): first set serving after {first:.1f} s, every package after "
+          f"{every:.1f} s; generated C++ {cpp_lines:,} lines")
     for name, row in phases.items():
         print(f"    {name:<18} export {row['export_s']:6.1f} s  AOTInductor {row['compile_s']:6.1f} s  "
               f"{row['nodes']:5d} nodes")
-    print(f"  tick: eager {eager_ms:.2f} ms, compiled {compiled_ms:.2f} ms (median)")
+    print(f"  tick: eager {eager_ms:.2f} ms, first set {loop_ms:.2f} ms, every package {compiled_ms:.2f} ms (median)")
     write_json(args.out, {"machine": machine(), "controller": args.controller, "num_samples": args.samples,
-                          "horizon": args.horizon, "threads": torch.get_num_threads(), "cold_compile_s": first,
-                          "phases_s": phases, "cpp_lines": cpp_lines, "eager_tick_ms": eager_ms,
-                          "compiled_tick_ms": compiled_ms})
+                          "horizon": args.horizon, "threads": torch.get_num_threads(), "first_set_s": first,
+                          "cold_compile_s": every, "phases_s": phases, "cpp_lines": cpp_lines,
+                          "eager_tick_ms": eager_ms, "first_set_tick_ms": loop_ms, "compiled_tick_ms": compiled_ms})
     print(f"wrote {args.out}")
 
 

@@ -69,7 +69,7 @@ class IndifferentMPC(SamplingMPC):
 
     def __init__(self, *args):
         super().__init__(*args)
-        self.kernel.costs = lambda params, batch, contact, fused=True: torch.zeros(params.shape[0])
+        self.kernel.costs = lambda params, batch, contact, *arrangement: torch.zeros(params.shape[0])
 
 
 def indifferent_problem(robot, cfg):

@@ -344,3 +344,26 @@ def test_the_kernel_cost_and_its_residuals_are_the_cost_written_out_from_stored_
                 + cfg.controller.spline.knot_weight * (samples ** 2).sum(dim=1)
                 + (torch.tensor(w.force, dtype=torch.float64)[None, None, :, None] * forces ** 2).sum(dim=(0, 1, 2)))
     torch.testing.assert_close(kernel.costs(samples, batch, batch.contact), expected, rtol=1e-10, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ["naive", "naive_adaptive", "naive_adaptive_gn_observer"])
+def test_the_rollout_as_a_loop_over_the_horizon_gives_the_unrolled_and_the_eager_costs(config, robot_named, name):
+    """The kernel's three arrangements (the compiled first set's loop, the unrolled, the eager whole tensors)
+    are the same arithmetic: per-sample contacts (step frequencies), a tilted cone and an external wrench."""
+    cfg = config(f"controller={name}", "controller.num_samples=64", "dtype=float64",
+                 "controller.model.friction_normal=ground", "controller.weights.force=[0.01,0.01,0.001]")
+    robot = robot_named("aliengo")
+    mpc = make(cfg, robot, dtype="float64", seed=5)
+    p = problem(robot, cfg)
+    p.ground_normal = np.array([0.1, -0.05, 1.0]) / np.linalg.norm([0.1, -0.05, 1.0])
+    p.external_wrench = np.array([5.0, -3.0, 1.0, 0.5, -0.4, 0.2])
+    batch = mpc.batch(p)
+    samples, frequencies = mpc.sample(mpc.noise.next_key())
+    params = flat(samples)
+    if frequencies is None and name != "naive":  # discrete strata: one frequency per stratum's samples
+        frequencies = mpc.strata.frequency_set.repeat_interleave(samples.shape[2])
+    unrolled = mpc.kernel.score(params, frequencies, batch)
+    assert unrolled.shape == (params.shape[0],) and torch.isfinite(unrolled).all()
+    torch.testing.assert_close(mpc.kernel.score(params, frequencies, batch, loop=True), unrolled, rtol=1e-12, atol=1e-9)
+    torch.testing.assert_close(mpc.kernel.score(params, frequencies, batch, fused=False), unrolled, rtol=1e-12,
+                               atol=1e-9)

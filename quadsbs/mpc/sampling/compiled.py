@@ -8,6 +8,10 @@ shapes the code (the controller's config less the sample count and the loop sett
 device, dtype, torch's version and this package's source), so a new sample count, a second run, a
 sweep's next job and an evaluation worker all load the same files.
 
+The packages come in two sets: first the functions with the rollout as a loop over the horizon (a
+small graph: about a minute on a cold cache), which the sampler serves at once; then the rollout with
+the horizon unrolled (minutes, and the fastest tick), which replaces it when it is there.
+
 A helper process, not a thread, compiles: tracing and code generation are Python that would hold the
 interpreter lock and stall every eager tick meanwhile (docs/architecture.md).
 """
@@ -39,13 +43,49 @@ _MAX_FUSION_SIZE = 4096
 _LOOP_SETTINGS = ("num_samples", "solve")  # not in the graphs
 _SOURCES = ("mpc/sampling", "dynamics", "geometry.py", "constants.py")  # the code the graphs are traced from
 _HELPER = "from quadsbs.mpc.sampling.compiled import main; main()"  # the helper process's program
-DONE = "done.json"  # written last: a folder with it holds every package
+DONE = "done.json"  # a folder with it holds the first set of packages
+FINAL = "final.json"  # written last: the folder holds every package
 
 
 def compile_options() -> dict[str, object]:
     """Inductor's options: fusion without the default size limit, and OpenMP's thread count read at run
     time, so that one library serves every thread count the thread policy picks."""
     return {"max_fusion_size": _MAX_FUSION_SIZE, "cpp.dynamic_threads": True}
+
+
+def _plan_loop_buffers_in_their_graph() -> None:
+    """Mend torch 2.13's C++ wrapper for the loop over the horizon: it plans the buffers of a loop body
+    against the outer graph's list of fused-away buffers, so the body allocated some thirty unused (K,)
+    buffers each step (docs/architecture.md). The same planning, with each line planned in its own graph."""
+    from torch._inductor import config
+    from torch._inductor.codegen import wrapper
+    from torch._inductor.virtualized import V
+
+    def memory_plan_reuse(self) -> None:
+        out_names = V.graph._get_output_names(self.get_graph_outputs())
+        while (self.lines and isinstance(self.lines[-1], wrapper.MemoryPlanningLine)
+               and self.lines[-1].node.name not in out_names):
+            self.lines.pop()  # pointless, as in torch's own
+        states, graphs, peaks = [wrapper.MemoryPlanningState()], [V.graph], []
+        for i, line in enumerate(self.lines):
+            if isinstance(line, wrapper.MemoryPlanningLine):
+                with V.set_graph_handler(graphs[-1]):
+                    self.lines[i] = line.plan(states[-1])
+            elif isinstance(line, wrapper.EnterSubgraphLine):
+                states.append(wrapper.MemoryPlanningState())
+                graphs.append(line.graph)
+                if config.allow_buffer_reuse:
+                    peaks.append(self.estimate_peak)
+                    with V.set_graph_handler(line.graph):
+                        self.estimate_peak = wrapper.EfficientPeakEstimate()
+            elif isinstance(line, wrapper.ExitSubgraphLine):
+                states.pop()
+                graphs.pop()
+                if config.allow_buffer_reuse:
+                    self.estimate_peak = peaks.pop()
+
+    if torch.__version__.startswith("2.13."):  # the version this mends (a later one may differ)
+        wrapper.PythonWrapperCodegen.memory_plan_reuse = memory_plan_reuse
 
 
 def cache_root() -> Path:
@@ -74,6 +114,7 @@ class KernelSpec(NamedTuple):
     dtype: str
     count: int  # the sample count of the examples: every dimension of that size is exported dynamic
     examples: dict[str, tuple]  # function name -> example arguments (CPU tensors, moved to ``device``)
+    later: tuple[str, ...] = ()  # the names compiled after the first set is served
 
     def key(self) -> str:
         settings = {k: v for k, v in dataclasses.asdict(self.cfg).items() if k not in _LOOP_SETTINGS}
@@ -114,18 +155,20 @@ def _paths(key: str) -> tuple[Path, Path, Path]:
     return root / key, root / f"{key}.partial", root / f"{key}.lock"
 
 
-def build_packages(spec: KernelSpec, folder: Path) -> None:
-    """Export and compile every function of ``spec`` into ``folder`` (in this process)."""
+def build_packages(spec: KernelSpec, folder: Path, names: list[str]) -> dict[str, dict]:
+    """Export and compile the functions ``names`` of ``spec`` into ``folder`` (in this process); their
+    timings."""
     from quadsbs.mpc.sampling.planner import SamplingMPC
 
     cfg = dataclasses.replace(spec.cfg, solve=dataclasses.replace(spec.cfg.solve, compile=False))
     mpc = SamplingMPC(cfg, spec.mass, spec.body_inertia, spec.optimizer, device=spec.device, dtype=spec.dtype)
     device = torch.device(spec.device)
     timings = {}
-    functions = mpc.sampler_functions(fused=True)._asdict()
-    for name, examples in spec.examples.items():
+    _plan_loop_buffers_in_their_graph()
+    functions = mpc.compiled_functions()
+    for name in names:
         start = time.perf_counter()
-        args = tuple(v.to(device) if isinstance(v, torch.Tensor) else v for v in examples)
+        args = tuple(v.to(device) if isinstance(v, torch.Tensor) else v for v in spec.examples[name])
         program = torch.export.export(_Exported(functions[name]), args,
                                       dynamic_shapes=_dynamic_shapes(args, spec.count), strict=False)
         traced = time.perf_counter()
@@ -135,27 +178,41 @@ def build_packages(spec: KernelSpec, folder: Path) -> None:
                          "nodes": len(program.graph.nodes)}
         log.info("compiled %s: export %.1f s, AOTInductor %.1f s, %d nodes", name, traced - start,
                  timings[name]["compile_s"], timings[name]["nodes"])
-    (folder / DONE).write_text(json.dumps({"timings": timings, "torch": torch.__version__}, indent=1))
+    return timings
+
+
+def _write_timings(path: Path, timings: dict[str, dict]) -> None:
+    path.write_text(json.dumps({"timings": timings, "torch": torch.__version__}, indent=1))
 
 
 def ensure_packages(spec: KernelSpec) -> Path:
-    """The cached package folder of ``spec``, compiled here first if missing (waiting for another process
-    that is compiling the same key)."""
+    """The cached package folder of ``spec``, compiled here first where packages are missing (waiting for
+    another process that is compiling the same key): the first set, then the later ones."""
     final, partial, lock_path = _paths(spec.key())
     with open(lock_path, "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (final / DONE).is_file():
             partial.mkdir(exist_ok=True)
-            build_packages(spec, partial)
-            partial.rename(final)  # atomic: a reader sees all of the packages or none
+            _write_timings(partial / DONE, build_packages(spec, partial, [n for n in spec.examples
+                                                                           if n not in spec.later]))
+            partial.rename(final)  # atomic: a reader sees all of the first set or none
+        if not (final / FINAL).is_file():
+            staging = final / "later.partial"
+            staging.mkdir(exist_ok=True)
+            timings = build_packages(spec, staging, list(spec.later))
+            for path in staging.glob("*.pt2"):
+                path.rename(final / path.name)
+            staging.rmdir()
+            _write_timings(final / FINAL, timings)
     return final
 
 
-def load_packages(folder: Path) -> dict[str, Callable]:
-    """The compiled functions in ``folder``, by name."""
+def load_packages(folder: Path, names: list[str] | None = None) -> dict[str, Callable]:
+    """The compiled functions in ``folder`` (those of ``names``; default: every one), by name."""
     from torch._inductor import aoti_load_package
 
-    return {path.stem: _contiguous_arguments(aoti_load_package(str(path))) for path in sorted(folder.glob("*.pt2"))}
+    paths = sorted(folder.glob("*.pt2")) if names is None else [folder / f"{name}.pt2" for name in names]
+    return {path.stem: _contiguous_arguments(aoti_load_package(str(path))) for path in paths}
 
 
 def _contiguous_arguments(function: Callable) -> Callable:
@@ -170,10 +227,10 @@ def _contiguous_arguments(function: Callable) -> Callable:
 
 class BackgroundCompile:
     """The packages of one spec, for a caller that keeps its eager functions until :meth:`poll` returns
-    the compiled ones: compiled by a helper process unless the cache has them (or another process is
-    compiling them: its lock is held), then loaded by a thread, since a first load in a process can spend
-    seconds compiling inductor's instruction-set probes (a C++ compiler in a subprocess: the interpreter
-    lock stays free for the ticks).
+    compiled ones (the first set, later every one): compiled by a helper process unless the cache has
+    them (or another process is compiling them: its lock is held), then loaded by a thread, since a first
+    load in a process can spend seconds compiling inductor's instruction-set probes (a C++ compiler in a
+    subprocess: the interpreter lock stays free for the ticks).
 
     The helper outlives this process if it has to (a short run's successor finds the packages).
     """
@@ -186,10 +243,17 @@ class BackgroundCompile:
         self.started = time.perf_counter()
         self.helper: subprocess.Popen | None = None
         self.failed = False
+        self.served = 0  # package sets handed out: 0, 1 (the first), 2 (every one)
+        self._functions: dict[str, Callable] = {}
         self._loader: threading.Thread | None = None
-        self._loaded: dict[str, Callable] | None = None
-        if not (self.folder / DONE).is_file() and not self._compiling_elsewhere():
+        self._loading = 0  # the set the loader thread loads
+        if not (self.folder / FINAL).is_file() and not self._compiling_elsewhere():
             self._start_helper()
+
+    @property
+    def finished(self) -> bool:
+        """Whether nothing more will come: every package served, or a failure."""
+        return self.failed or self.served == 2
 
     def _compiling_elsewhere(self) -> bool:
         """Whether another process holds the lock of this key (it compiles the same packages)."""
@@ -210,48 +274,62 @@ class BackgroundCompile:
         with open(request, "wb") as file:
             pickle.dump(self.spec, file)
         environment = {**os.environ, "OMP_NUM_THREADS": "1"}  # leave the other core to the eager ticks
-        with open(self.log_path, "w") as output:
+        with open(self.log_path, "a") as output:
             self.helper = subprocess.Popen([sys.executable, "-c", _HELPER, str(request)],
                                            stdout=output, stderr=subprocess.STDOUT, env=environment)
         log.info("compiling the sampling kernels ahead of time in a helper process (pid %d, log %s); "
                  "eager ticks meanwhile", self.helper.pid, self.log_path)
 
-    def _load(self) -> None:
+    def _load(self, names: list[str]) -> None:
         try:
-            self._loaded = load_packages(self.folder)
+            self._functions = {**self._functions, **load_packages(self.folder, names)}
         except Exception:
-            log.exception("loading the compiled sampling kernels from %s failed: the sampler stays eager", self.folder)
+            log.exception("loading the compiled sampling kernels from %s failed", self.folder)
             self.failed = True
 
-    def poll(self) -> dict[str, Callable] | None:
-        """The compiled functions once the packages are there and loaded (None before, and for good after a
-        failure)."""
-        if self.failed:
-            return None
-        if self._loader is None:
-            if (self.folder / DONE).is_file():
-                self._loader = threading.Thread(target=self._load, name="kernel-loader", daemon=True)
-                self._loader.start()
-            elif self.helper is not None and self.helper.poll() not in (None, 0):
-                self.failed = True
-                log.warning("the kernel compile failed (exit %s; see %s): the sampler stays eager",
-                            self.helper.returncode, self.log_path)
-            elif self.helper is None and not self._compiling_elsewhere():
-                self._start_helper()  # the other process stopped without the packages: compile them here
-            return None
-        return None if self._loader.is_alive() else self._loaded
+    def _ready(self) -> int:
+        """The package sets on disk: 0, 1 or 2."""
+        return 2 if (self.folder / FINAL).is_file() else 1 if (self.folder / DONE).is_file() else 0
 
-    def wait(self, report_every: float = 15.0) -> dict[str, Callable] | None:
-        """Block until the packages are loaded (or the compile failed), saying how far the helper is."""
+    def poll(self) -> dict[str, Callable] | None:
+        """Every compiled function loaded so far, by name, when a set has been loaded since the last call;
+        else None."""
+        if self.finished:
+            return None
+        if self._loader is not None:
+            if self._loader.is_alive() or self.failed:
+                return None
+            self._loader, self.served = None, self._loading
+            return self._functions
+        ready = self._ready()
+        if ready > self.served:
+            first = [name for name in self.spec.examples if name not in self.spec.later]
+            names = {(0, 1): first, (0, 2): list(self.spec.examples), (1, 2): list(self.spec.later)}[self.served, ready]
+            self._loader = threading.Thread(target=self._load, args=(names,), name="kernel-loader", daemon=True)
+            self._loading = ready
+            self._loader.start()
+        elif self.helper is not None and self.helper.poll() not in (None, 0):
+            self.failed = True
+            log.warning("the kernel compile failed (exit %s; see %s): the sampler stays %s", self.helper.returncode,
+                        self.log_path, "on the first compiled set" if self.served else "eager")
+        elif self.helper is None and not self._compiling_elsewhere():
+            self._start_helper()  # the other process stopped short of every package: compile the rest here
+        return None
+
+    def wait(self, serve: Callable[[dict[str, Callable]], object], report_every: float = 15.0) -> None:
+        """Block until every package is loaded (or a failure), handing each set to ``serve`` as it comes
+        (what :meth:`poll` returns) and saying how far the helper is."""
         last = time.perf_counter()
-        while (functions := self.poll()) is None and not self.failed:
+        while not self.finished:
+            if (functions := self.poll()) is not None:
+                serve(functions)
             time.sleep(0.1)
             if time.perf_counter() - last >= report_every:
                 last = time.perf_counter()
-                done = sorted(path.stem for path in self.partial.glob("*.pt2"))
+                done = sorted(path.stem for folder in (self.partial, self.folder, self.folder / "later.partial")
+                              for path in folder.glob("*.pt2"))
                 log.info("  compiling the sampling kernels: %.0f s, done: %s", last - self.started,
                          ", ".join(done) or "none yet")
-        return functions
 
 
 def main() -> None:

@@ -2,9 +2,9 @@
 
 ``RolloutKernel.score`` is a pure function of the parameters and one small ``RolloutBatch``: feasible
 forces from the spline, the batched single-rigid-body rollout, the residual cost. Every quantity in it
-is a component tensor over the K samples, so torch.compile turns it into one loop over the samples, in
-which each sample's forces, states and residuals stay in registers (the planner compiles it once per
-shape).
+is a component tensor over the K samples, so the compiler turns it into one loop over the samples, in
+which each sample's forces, states and residuals stay in registers; with the horizon unrolled (the
+fastest) or as a loop over its steps (a graph of one step, which compiles in a fraction of the time).
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import torch
+from torch._higher_order_ops import scan
 
 from quadsbs.dynamics.srbd import RigidBody, leg_forces, leg_wrenches, stacked_wrenches
 from quadsbs.dynamics.srbd import rollout_steps as rigid_body_rollout_steps
@@ -77,19 +78,45 @@ class RolloutKernel:
             terms.extend(step)
         return [term.expand(k) for term in terms]
 
-    def costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor,
-              fused: bool = True) -> torch.Tensor:
+    def costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor, fused: bool = True,
+              loop: bool = False) -> torch.Tensor:
         """(K,) costs of (K, D) parameters under ``contact`` (N, 4) or (N, 4, K): the sum of the squares of
-        :meth:`residuals`, added up step by step as the rollout goes."""
+        :meth:`residuals`, added up step by step as the rollout goes; ``loop``: the fused arrangement as a
+        loop over the horizon instead of unrolled."""
         cost = self.cost.total(self.cost.knot_residuals(params))
+        if fused and loop:
+            return cost + self._scanned_step_costs(params, batch, contact)
         for step in self.step_residuals(params, batch, contact, fused):
             cost = cost + self.cost.total(step)
         return cost
 
+    def _scanned_step_costs(self, params: torch.Tensor, batch: RolloutBatch, contact: torch.Tensor) -> torch.Tensor:
+        """(K,) the steps' share of :meth:`costs`, as a loop over the horizon (torch's ``scan``): the graph
+        holds one step, so that its compile does not grow with the horizon (docs/architecture.md)."""
+        # A view, not the input itself: AOTInductor frees a graph input handed to its loop after one step.
+        knots = self.spline.knot_groups(params)
+        feasible = self.spline._feasible_about(batch.normal)
+
+        def step(carry, inputs):
+            state, cost = carry
+            weights, stance, reference = inputs
+            legs = self.spline.legs_at(self.spline.knot_rows(knots), weights, stance.unbind(0), feasible)
+            components = next(rigid_body_rollout_steps(self.body, state, leg_wrenches([legs], batch.feet), self.dt,
+                                                       batch.wrench))
+            cost = cost + self.cost.total([*self.cost.state_residuals(components, reference),
+                                           *self.cost.force_residuals(legs)])
+            return (torch.stack(torch.broadcast_tensors(*components)), cost), torch.zeros((), dtype=cost.dtype)
+
+        k = params.shape[0]
+        state = batch.x0[:, None].expand(12, k).contiguous()  # the carry keeps one layout from step to step
+        (_, cost), _ = scan(step, (state, params.new_zeros(k)),
+                            (self.spline.step_weight_rows, contact.to(params.dtype), batch.reference))
+        return cost
+
     def score(self, params: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
-              fused: bool = True) -> torch.Tensor:
+              fused: bool = True, loop: bool = False) -> torch.Tensor:
         """(K,) costs; with ``frequencies`` (K,) each sample has its own contact sequence and frequency cost."""
         if frequencies is None:
-            return self.costs(params, batch, batch.contact, fused)
-        costs = self.costs(params, batch, self.contact(batch, frequencies), fused)
+            return self.costs(params, batch, batch.contact, fused, loop)
+        costs = self.costs(params, batch, self.contact(batch, frequencies), fused, loop)
         return costs + self.cost.frequency_cost(frequencies)

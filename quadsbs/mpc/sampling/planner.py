@@ -126,9 +126,9 @@ class SamplingMPC(PredictiveController):
         """The strata's draw around the optimizers' current state, by the functions in use."""
         return self.functions.draw(key, self._count, self.strata.means, self.strata.stds, self.strata.step_frequency)
 
-    def _score_flat(self, params: torch.Tensor, frequencies: torch.Tensor | None, *batch,
-                    fused: bool = True) -> torch.Tensor:
-        return self.kernel.score(params.T, frequencies, RolloutBatch(*batch), fused)
+    def _score_flat(self, params: torch.Tensor, frequencies: torch.Tensor | None, *batch, fused: bool = True,
+                    loop: bool = False) -> torch.Tensor:
+        return self.kernel.score(params.T, frequencies, RolloutBatch(*batch), fused, loop)
 
     def _solution_forces_flat(self, mean: torch.Tensor, step_frequency: torch.Tensor, *batch) -> torch.Tensor:
         return self.solution_forces(mean, RolloutBatch(*batch), step_frequency)
@@ -181,6 +181,13 @@ class SamplingMPC(PredictiveController):
         return SamplerFunctions(self.strata.draw, partial(self._score_flat, fused=fused), self._solution_forces_flat,
                                 normal_equations)
 
+    def compiled_functions(self) -> dict[str, Callable]:
+        """What the helper compiles, by package name: the fused functions, the rollout both as a loop over
+        the horizon (``score``: served first) and unrolled (``score_unrolled``: the fastest)."""
+        functions = self.sampler_functions(fused=True)._asdict()
+        return {**functions, "score": partial(self._score_flat, fused=True, loop=True),
+                "score_unrolled": functions["score"]}
+
     def kernel_spec(self, batch: RolloutBatch) -> KernelSpec:
         """This controller's recipe for the helper: config, model and example arguments of each function
         at ``_EXAMPLE_SAMPLES`` samples (the count is a dynamic dimension), on the CPU."""
@@ -193,33 +200,43 @@ class SamplingMPC(PredictiveController):
             _map(torch.Tensor.cpu, v) for v in (key, like, means, stds, frequencies, self.strata.step_frequency,
                                                 self.strata.candidate_contact(batch)))
         batch = RolloutBatch(*(_map(torch.Tensor.cpu, v) for v in batch))
-        examples = {"draw": (key, like, means, stds, frequency),
-                    "score": (torch.zeros(d, k, dtype=self.dtype), frequencies, *batch),
-                    "solution_forces": (means[0], frequency, *batch)}
+        score = (torch.zeros(d, k, dtype=self.dtype), frequencies, *batch)
+        examples = {"draw": (key, like, means, stds, frequency), "score": score,
+                    "solution_forces": (means[0], frequency, *batch), "score_unrolled": score}
         if self.gauss_newton is not None:
             examples["normal_equations"] = (means, contact, *batch)
+        # The unrolled graphs take minutes to compile: they come after the first set serves.
+        later = tuple(name for name in ("score_unrolled", "normal_equations") if name in examples)
         return KernelSpec(self.cfg, self.mass, self.body_inertia, self.optimizer_class, str(self.device),
-                          str(self.dtype).removeprefix("torch."), k, examples)
+                          str(self.dtype).removeprefix("torch."), k, examples, later)
 
-    def _adopt(self, functions: dict[str, Callable] | None) -> None:
-        """Serve the next solves with the compiled ``functions`` (by name), once there are some."""
-        if functions is not None:
-            self.functions = SamplerFunctions(**{name: functions.get(name) for name in SamplerFunctions._fields})
+    def _adopt(self, functions: dict[str, Callable] | None) -> bool:
+        """Serve the next solves with the compiled ``functions`` (by name) when there are new ones: the
+        unrolled rollout where it is there, else the loop; the eager function where none is compiled yet.
+        Whether it switched."""
+        if functions is None:
+            return False
+        compiled = {**functions, "score": functions.get("score_unrolled", functions.get("score"))}
+        self.functions = SamplerFunctions(*(compiled.get(name) or eager
+                                            for name, eager in self.eager._asdict().items()))
+        if self.compiled_after is None:
             self.compiled_after = time.perf_counter() - self._background.started
+        return True
 
-    def _check_compiled(self, batch: RolloutBatch) -> None:
-        """Start the compile at the first tick; switch to the compiled functions between two ticks once
-        they are there."""
+    def _check_compiled(self, batch: RolloutBatch) -> bool:
+        """Start the compile at the first tick; switch to compiled functions between two ticks whenever a
+        set of them is there. Whether it switched."""
         if self._background is None:
             self._background = BackgroundCompile(self.kernel_spec(batch))
-        self._adopt(self._background.poll())
+        return self._adopt(self._background.poll())
 
     def wait_until_compiled(self) -> None:
-        """Block until the compiled functions serve (after a first tick has started their compile)."""
-        if self._background is not None and self.functions is self.eager:
-            self._adopt(self._background.wait())
+        """Block until every compiled function serves (after a first tick has started their compile)."""
+        if self._background is not None and not self._background.finished:
+            self._background.wait(self._adopt)
             if self.functions is not self.eager:
-                log.info("compiled sampling kernels ready %.1f s after the first tick", self.compiled_after)
+                log.info("compiled sampling kernels ready %.1f s after the first tick",
+                         time.perf_counter() - self._background.started)
 
     def compile_now(self, problem: MPCProblem) -> None:
         """Compile (or load from the cache) for ``problem``'s layout and use the compiled functions."""
@@ -229,10 +246,9 @@ class SamplingMPC(PredictiveController):
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         batch = self.batch(problem)
-        eager_tick, switched = self._last_tick, False
-        if self.cfg.solve.compile and self.functions is self.eager:
-            self._check_compiled(batch)
-            switched = self.functions is not self.eager
+        last_tick, was_eager, switched = self._last_tick, self.functions is self.eager, False
+        if self.cfg.solve.compile and (self._background is None or not self._background.finished):
+            switched = self._check_compiled(batch)
         try:
             solution = self._solve_with(batch)
         except Exception:
@@ -244,9 +260,13 @@ class SamplingMPC(PredictiveController):
         if self.cfg.solve.compile and self.functions is self.eager:
             self.eager_ticks += 1
         elif switched:
-            log.info("compiled sampling kernels in use %.1f s after the first tick; %s", self.compiled_after,
-                     f"tick {1e3 * eager_tick:.1f} -> {1e3 * self._last_tick:.1f} ms" if self.eager_ticks
-                     else f"loaded from the cache, first tick {1e3 * self._last_tick:.1f} ms")
+            what = ("compiled sampling kernels" if was_eager else "the unrolled rollout kernel") + (
+                "" if self._background.finished else " (the rollout as a loop over the horizon until the "
+                                                     "unrolled one is compiled)")
+            change = (f"tick {1e3 * last_tick:.1f} -> {1e3 * self._last_tick:.1f} ms" if self.eager_ticks
+                      else f"loaded from the cache, first tick {1e3 * self._last_tick:.1f} ms")
+            log.info("%s in use %.1f s after the first tick; %s", what,
+                     time.perf_counter() - self._background.started, change)
         return solution
 
     def _solve_with(self, batch: RolloutBatch) -> MPCSolution:

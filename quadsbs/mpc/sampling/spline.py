@@ -105,7 +105,7 @@ class ForceSpline:
         span = (0.0, (n - 1) * cfg.dt)
         # Python floats: constants that torch.compile bakes into the kernel.
         self.step_weights = tuple(map(tuple, spline_matrix(p, np.arange(n) * cfg.dt, span).tolist()))  # (N, P)
-        self._step_weights = self._tensor(self.step_weights)
+        self.step_weight_rows = self._tensor(self.step_weights)  # the same as a tensor: read step by step in a loop
         # The same spline read one control period later: the warm start of the next tick.
         self.shift_matrix = self._tensor(spline_matrix(p, knot_times(p, n, cfg.dt) + 1.0 / cfg.solve.frequency, span))
         self.weight = mass * GRAVITY
@@ -139,19 +139,33 @@ class ForceSpline:
         uses it and the (N, 4, 3, K) forces never exist in memory. The parameters should be stored
         samples last (``params.T`` contiguous), so that each knot's K values are read contiguously.
         """
-        p, feasible = self.num_knots, self._feasible_about(normal)
-        rows = params.T.unbind(0)
-        knots = [rows[i * p:(i + 1) * p] for i in range(4 * 3)]  # per (leg, component), leg-major
+        feasible = self._feasible_about(normal)
+        knots = self.knot_rows(self.knot_groups(params))
         for weights, stance_now in zip(self.step_weights, contact.to(self.dtype).unbind(0), strict=True):
-            stance = stance_now.unbind(0)  # 4 flags, or 4 x (K,)
-            share = self.weight / (stance[0] + stance[1] + stance[2] + stance[3]).clamp_min(1.0)  # m g / n_stance
-            legs = []
-            for leg in range(4):
-                x, y, z = (sum(w * knot for w, knot in zip(weights, knots[3 * leg + c], strict=True) if w != 0.0)
-                           for c in range(3))
-                x, y, z = feasible(x, y, z + share * stance[leg], self.mu, self.f_min, self.f_max)
-                legs.append((x * stance[leg], y * stance[leg], z * stance[leg]))
-            yield legs
+            yield self.legs_at(knots, weights, stance_now.unbind(0), feasible)
+
+    def knot_groups(self, params: torch.Tensor) -> torch.Tensor:
+        """(12, P, K) view of (K, D) parameters: the P knots of each (leg, component), leg-major."""
+        return params.T.reshape(4 * 3, self.num_knots, params.shape[0])
+
+    @staticmethod
+    def knot_rows(groups: torch.Tensor) -> list[tuple[torch.Tensor, ...]]:
+        """:meth:`knot_groups` as 12 tuples of P rows (K,)."""
+        return [group.unbind(0) for group in groups.unbind(0)]
+
+    def legs_at(self, knots: list[tuple[torch.Tensor, ...]], weights, stance, feasible) -> LegForces:
+        """One step's four feasible leg forces (x, y, z), each (K,): ``knots`` from :meth:`knot_rows`,
+        ``weights`` the step's P spline weights (floats, zeros skipped, or a (P,) tensor in a loop over the
+        steps), ``stance`` 4 flags (floats or (K,)), ``feasible`` from :meth:`_feasible_about`."""
+        weights = weights.unbind(0) if isinstance(weights, torch.Tensor) else weights
+        share = self.weight / (stance[0] + stance[1] + stance[2] + stance[3]).clamp_min(1.0)  # m g / n_stance
+        legs = []
+        for leg in range(4):
+            x, y, z = (sum(w * knot for w, knot in zip(weights, knots[3 * leg + c], strict=True)
+                           if not isinstance(w, float) or w != 0.0) for c in range(3))
+            x, y, z = feasible(x, y, z + share * stance[leg], self.mu, self.f_min, self.f_max)
+            legs.append((x * stance[leg], y * stance[leg], z * stance[leg]))
+        return legs
 
     def forces(self, params: torch.Tensor, contact: torch.Tensor, normal: torch.Tensor | None = None) -> torch.Tensor:
         """(N, 4, 3, K) feasible forces of (K, D) parameters: :meth:`step_forces`' arithmetic on whole
@@ -159,7 +173,7 @@ class ForceSpline:
         path's arrangement."""
         p, k = self.num_knots, params.shape[0]
         knots = params.T.reshape(4, 3, p, k)
-        raw = torch.einsum("np,lcpk->nlck", self._step_weights, knots)  # (N, 4, 3, K)
+        raw = torch.einsum("np,lcpk->nlck", self.step_weight_rows, knots)  # (N, 4, 3, K)
         stance = contact.to(self.dtype)
         stance = stance if stance.dim() == 3 else stance[..., None]  # (N, 4, K) or (N, 4, 1)
         share = self.weight / stance.sum(dim=1, keepdim=True).clamp_min(1.0)  # m g / n_stance
