@@ -36,7 +36,7 @@ def main() -> None:
 
     from quadsbs.bench import build_case, machine
     from quadsbs.files import write_json
-    from quadsbs.mpc.sampling.compiled import DONE, FINAL, load_packages
+    from quadsbs.mpc.sampling.compiled import DONE, load_packages
     from quadsbs.mpc.sampling.planner import SamplerFunctions
 
     start = time.perf_counter()
@@ -56,17 +56,17 @@ def main() -> None:
     begin = time.perf_counter()
     mpc.compile_now(problems[0])
     every = time.perf_counter() - begin
+    if mpc._background.helper is not None:
+        mpc._background.helper.wait()  # its exit, not a tick, should have the other core
     first = mpc.compiled_after  # from the compile's start until the first set served
     compiled_ms = tick_ms(mpc, args.repeats)
     folder = next(path.parent for path in cache.glob(f"*/{DONE}"))
-    # The first set alone, as served while the unrolled rollout compiles, in a controller of its own.
-    spec = mpc.kernel_spec(mpc.batch(problems[0]))
-    first_set = load_packages(folder, [name for name in spec.examples if name not in spec.later])
+    # The loop over the horizon, as served while the unrolled rollout compiles, in a controller of its own.
+    first_set = load_packages(folder, ["score", "draw", "solution_forces"])
     eager.functions = SamplerFunctions(*(first_set.get(name) or function
                                          for name, function in eager.eager._asdict().items()))
     loop_ms = tick_ms(eager, args.repeats)
-    phases = {name: row for marker in (DONE, FINAL) for name, row in
-              json.loads((folder / marker).read_text())["timings"].items()}
+    phases = json.loads((folder / DONE).read_text())["timings"]
     cpp_lines = sum(len(p.read_text(errors="ignore").splitlines()) for p in cache.rglob("*.cpp"))
     print(f"{args.controller}, K = {args.samples:,}, N = {args.horizon}, {torch.get_num_threads()} threads")
     print(f"  cold compile (helper process): first set serving after {first:.1f} s, every package after "

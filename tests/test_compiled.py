@@ -1,5 +1,5 @@
 """The sampler starts eager and switches to the ahead-of-time compiled functions when a helper process has
-built them (first the rollout as a loop over the horizon, then unrolled); each switch changes the
+built them (one by one: the rollout as a loop over the horizon first, unrolled last); each switch changes the
 solutions by float rounding only, and one package serves every sample count."""
 
 import time
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from quadsbs.mpc.sampling.compiled import DONE, FINAL
+from quadsbs.mpc.sampling.compiled import DONE
 from tests.test_sampling import make, problem
 
 # A short horizon and two knots: small graphs, so that the helper's compile takes about a minute.
@@ -47,15 +47,15 @@ def test_ticks_run_eager_until_the_helper_is_done_then_compiled_with_the_same_so
         assert time.perf_counter() - start < 600, "the helper did not finish in 10 minutes"
     assert ticks >= 2 and fast.eager_ticks == ticks - 1
     assert 0 < fast.compiled_after < time.perf_counter() - start
-    first_set = fast.functions
-    while not fast._background.finished:  # the first set serves while the unrolled rollout compiles
+    first = fast.functions
+    while not fast._background.finished:  # the loop over the horizon serves while the unrolled rollout compiles
         np.testing.assert_allclose(fast.solve(p).forces, reference.solve(p).forces, rtol=1e-4, atol=1e-3)
         assert time.perf_counter() - start < 600, "the helper did not finish in 10 minutes"
-    assert not fast._background.failed and fast._background.served == 2
-    assert fast.functions.score is not first_set.score and fast.functions.draw is first_set.draw
+    assert not fast._background.failed and set(fast._background.functions) == set(fast._background.spec.examples)
+    assert fast.functions.score is fast._background.functions["score_unrolled"] is not first.score
     for _ in range(5):
         np.testing.assert_allclose(fast.solve(p).forces, reference.solve(p).forces, rtol=1e-4, atol=1e-3)
-    assert len(list(kernel_cache.glob(f"*/{DONE}"))) == len(list(kernel_cache.glob(f"*/{FINAL}"))) == 1
+    assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1
 
 
 @pytest.mark.parametrize("count", [97, 600])

@@ -8,9 +8,9 @@ shapes the code (the controller's config less the sample count and the loop sett
 device, dtype, torch's version and this package's source), so a new sample count, a second run, a
 sweep's next job and an evaluation worker all load the same files.
 
-The packages come in two sets: first the functions with the rollout as a loop over the horizon (a
-small graph: about a minute on a cold cache), which the sampler serves at once; then the rollout with
-the horizon unrolled (minutes, and the fastest tick), which replaces it when it is there.
+Each package serves as soon as it is compiled: first the rollout as a loop over the horizon (a small
+graph, the eager tick's largest part), then the draw and the solution's forces, then the rollout with the
+horizon unrolled (minutes, and the fastest tick), which replaces the loop when it is there.
 
 A helper process, not a thread, compiles: tracing and code generation are Python that would hold the
 interpreter lock and stall every eager tick meanwhile (docs/architecture.md).
@@ -43,8 +43,7 @@ _MAX_FUSION_SIZE = 4096
 _LOOP_SETTINGS = ("num_samples", "solve")  # not in the graphs
 _SOURCES = ("mpc/sampling", "dynamics", "geometry.py", "constants.py")  # the code the graphs are traced from
 _HELPER = "from quadsbs.mpc.sampling.compiled import main; main()"  # the helper process's program
-DONE = "done.json"  # a folder with it holds the first set of packages
-FINAL = "final.json"  # written last: the folder holds every package
+DONE = "done.json"  # written last: the folder holds every package
 
 
 def compile_options() -> dict[str, object]:
@@ -113,8 +112,7 @@ class KernelSpec(NamedTuple):
     device: str
     dtype: str
     count: int  # the sample count of the examples: every dimension of that size is exported dynamic
-    examples: dict[str, tuple]  # function name -> example arguments (CPU tensors, moved to ``device``)
-    later: tuple[str, ...] = ()  # the names compiled after the first set is served
+    examples: dict[str, tuple]  # function name -> example arguments (CPU tensors), in the order of compiling
 
     def key(self) -> str:
         settings = {k: v for k, v in dataclasses.asdict(self.cfg).items() if k not in _LOOP_SETTINGS}
@@ -149,61 +147,45 @@ def _dynamic_shapes(examples: tuple, count: int):
 
 
 def _paths(key: str) -> tuple[Path, Path, Path]:
-    """The package folder of ``key``, the folder it is built in, and the lock of whoever builds it."""
+    """The package folder of ``key``, the folder each package is built in, and the lock of whoever builds
+    them."""
     root = cache_root()
     root.mkdir(parents=True, exist_ok=True)
     return root / key, root / f"{key}.partial", root / f"{key}.lock"
 
 
-def build_packages(spec: KernelSpec, folder: Path, names: list[str]) -> dict[str, dict]:
-    """Export and compile the functions ``names`` of ``spec`` into ``folder`` (in this process); their
-    timings."""
+def ensure_packages(spec: KernelSpec) -> Path:
+    """The cached package folder of ``spec``, each missing package compiled here first, in order (waiting
+    for another process that is compiling the same key); each appears in the folder by one rename."""
     from quadsbs.mpc.sampling.planner import SamplingMPC
 
-    cfg = dataclasses.replace(spec.cfg, solve=dataclasses.replace(spec.cfg.solve, compile=False))
-    mpc = SamplingMPC(cfg, spec.mass, spec.body_inertia, spec.optimizer, device=spec.device, dtype=spec.dtype)
-    device = torch.device(spec.device)
-    timings = {}
-    _plan_loop_buffers_in_their_graph()
-    functions = mpc.compiled_functions()
-    for name in names:
-        start = time.perf_counter()
-        args = tuple(v.to(device) if isinstance(v, torch.Tensor) else v for v in spec.examples[name])
-        program = torch.export.export(_Exported(functions[name]), args,
-                                      dynamic_shapes=_dynamic_shapes(args, spec.count), strict=False)
-        traced = time.perf_counter()
-        torch._inductor.aoti_compile_and_package(program, package_path=str(folder / f"{name}.pt2"),
-                                                 inductor_configs=compile_options())
-        timings[name] = {"export_s": traced - start, "compile_s": time.perf_counter() - traced,
-                         "nodes": len(program.graph.nodes)}
-        log.info("compiled %s: export %.1f s, AOTInductor %.1f s, %d nodes", name, traced - start,
-                 timings[name]["compile_s"], timings[name]["nodes"])
-    return timings
-
-
-def _write_timings(path: Path, timings: dict[str, dict]) -> None:
-    path.write_text(json.dumps({"timings": timings, "torch": torch.__version__}, indent=1))
-
-
-def ensure_packages(spec: KernelSpec) -> Path:
-    """The cached package folder of ``spec``, compiled here first where packages are missing (waiting for
-    another process that is compiling the same key): the first set, then the later ones."""
     final, partial, lock_path = _paths(spec.key())
     with open(lock_path, "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (final / DONE).is_file():
-            partial.mkdir(exist_ok=True)
-            _write_timings(partial / DONE, build_packages(spec, partial, [n for n in spec.examples
-                                                                           if n not in spec.later]))
-            partial.rename(final)  # atomic: a reader sees all of the first set or none
-        if not (final / FINAL).is_file():
-            staging = final / "later.partial"
-            staging.mkdir(exist_ok=True)
-            timings = build_packages(spec, staging, list(spec.later))
-            for path in staging.glob("*.pt2"):
-                path.rename(final / path.name)
-            staging.rmdir()
-            _write_timings(final / FINAL, timings)
+        if (final / DONE).is_file():
+            return final
+        final.mkdir(exist_ok=True)
+        partial.mkdir(exist_ok=True)
+        cfg = dataclasses.replace(spec.cfg, solve=dataclasses.replace(spec.cfg.solve, compile=False))
+        mpc = SamplingMPC(cfg, spec.mass, spec.body_inertia, spec.optimizer, device=spec.device, dtype=spec.dtype)
+        functions, device, timings = mpc.compiled_functions(), torch.device(spec.device), {}
+        _plan_loop_buffers_in_their_graph()
+        for name, examples in spec.examples.items():
+            if (final / f"{name}.pt2").is_file():
+                continue
+            start = time.perf_counter()
+            args = tuple(v.to(device) if isinstance(v, torch.Tensor) else v for v in examples)
+            program = torch.export.export(_Exported(functions[name]), args,
+                                          dynamic_shapes=_dynamic_shapes(args, spec.count), strict=False)
+            traced = time.perf_counter()
+            torch._inductor.aoti_compile_and_package(program, package_path=str(partial / f"{name}.pt2"),
+                                                     inductor_configs=compile_options())
+            (partial / f"{name}.pt2").rename(final / f"{name}.pt2")  # atomic: a reader sees all of it or none
+            timings[name] = {"export_s": traced - start, "compile_s": time.perf_counter() - traced,
+                             "nodes": len(program.graph.nodes)}
+            log.info("compiled %s: export %.1f s, AOTInductor %.1f s, %d nodes", name, traced - start,
+                     timings[name]["compile_s"], timings[name]["nodes"])
+        (final / DONE).write_text(json.dumps({"timings": timings, "torch": torch.__version__}, indent=1))
     return final
 
 
@@ -227,10 +209,10 @@ def _contiguous_arguments(function: Callable) -> Callable:
 
 class BackgroundCompile:
     """The packages of one spec, for a caller that keeps its eager functions until :meth:`poll` returns
-    compiled ones (the first set, later every one): compiled by a helper process unless the cache has
-    them (or another process is compiling them: its lock is held), then loaded by a thread, since a first
-    load in a process can spend seconds compiling inductor's instruction-set probes (a C++ compiler in a
-    subprocess: the interpreter lock stays free for the ticks).
+    compiled ones (more as each is compiled): compiled by a helper process unless the cache has them (or
+    another process is compiling them: its lock is held), then loaded by a thread, since a first load in a
+    process can spend seconds compiling inductor's instruction-set probes (a C++ compiler in a subprocess:
+    the interpreter lock stays free for the ticks).
 
     The helper outlives this process if it has to (a short run's successor finds the packages).
     """
@@ -243,17 +225,15 @@ class BackgroundCompile:
         self.started = time.perf_counter()
         self.helper: subprocess.Popen | None = None
         self.failed = False
-        self.served = 0  # package sets handed out: 0, 1 (the first), 2 (every one)
-        self._functions: dict[str, Callable] = {}
+        self.functions: dict[str, Callable] = {}  # loaded so far, by name
         self._loader: threading.Thread | None = None
-        self._loading = 0  # the set the loader thread loads
-        if not (self.folder / FINAL).is_file() and not self._compiling_elsewhere():
+        if not (self.folder / DONE).is_file() and not self._compiling_elsewhere():
             self._start_helper()
 
     @property
     def finished(self) -> bool:
-        """Whether nothing more will come: every package served, or a failure."""
-        return self.failed or self.served == 2
+        """Whether nothing more will come: every package loaded and handed out by :meth:`poll`, or a failure."""
+        return self.failed or (self._loader is None and len(self.functions) == len(self.spec.examples))
 
     def _compiling_elsewhere(self) -> bool:
         """Whether another process holds the lock of this key (it compiles the same packages)."""
@@ -282,43 +262,37 @@ class BackgroundCompile:
 
     def _load(self, names: list[str]) -> None:
         try:
-            self._functions = {**self._functions, **load_packages(self.folder, names)}
+            self.functions = {**self.functions, **load_packages(self.folder, names)}
         except Exception:
             log.exception("loading the compiled sampling kernels from %s failed", self.folder)
             self.failed = True
 
-    def _ready(self) -> int:
-        """The package sets on disk: 0, 1 or 2."""
-        return 2 if (self.folder / FINAL).is_file() else 1 if (self.folder / DONE).is_file() else 0
-
     def poll(self) -> dict[str, Callable] | None:
-        """Every compiled function loaded so far, by name, when a set has been loaded since the last call;
+        """Every compiled function loaded so far, by name, when more have been loaded since the last call;
         else None."""
+        if self._loader is not None:
+            if self._loader.is_alive():
+                return None
+            self._loader = None
+            return None if self.failed else self.functions
         if self.finished:
             return None
-        if self._loader is not None:
-            if self._loader.is_alive() or self.failed:
-                return None
-            self._loader, self.served = None, self._loading
-            return self._functions
-        ready = self._ready()
-        if ready > self.served:
-            first = [name for name in self.spec.examples if name not in self.spec.later]
-            names = {(0, 1): first, (0, 2): list(self.spec.examples), (1, 2): list(self.spec.later)}[self.served, ready]
-            self._loader = threading.Thread(target=self._load, args=(names,), name="kernel-loader", daemon=True)
-            self._loading = ready
+        new = [name for name in self.spec.examples
+               if name not in self.functions and (self.folder / f"{name}.pt2").is_file()]
+        if new:
+            self._loader = threading.Thread(target=self._load, args=(new,), name="kernel-loader", daemon=True)
             self._loader.start()
         elif self.helper is not None and self.helper.poll() not in (None, 0):
             self.failed = True
-            log.warning("the kernel compile failed (exit %s; see %s): the sampler stays %s", self.helper.returncode,
-                        self.log_path, "on the first compiled set" if self.served else "eager")
-        elif self.helper is None and not self._compiling_elsewhere():
-            self._start_helper()  # the other process stopped short of every package: compile the rest here
+            log.warning("the kernel compile failed (exit %s; see %s): the sampler keeps what it has (%s)",
+                        self.helper.returncode, self.log_path, ", ".join(self.functions) or "eager")
+        elif (self.helper is None or self.helper.poll() is not None) and not self._compiling_elsewhere():
+            self._start_helper()  # whoever compiled stopped short of every package: compile the rest here
         return None
 
     def wait(self, serve: Callable[[dict[str, Callable]], object], report_every: float = 15.0) -> None:
-        """Block until every package is loaded (or a failure), handing each set to ``serve`` as it comes
-        (what :meth:`poll` returns) and saying how far the helper is."""
+        """Block until every package is loaded (or a failure), handing what :meth:`poll` returns to
+        ``serve`` as it comes and saying how far the helper is."""
         last = time.perf_counter()
         while not self.finished:
             if (functions := self.poll()) is not None:
@@ -326,10 +300,8 @@ class BackgroundCompile:
             time.sleep(0.1)
             if time.perf_counter() - last >= report_every:
                 last = time.perf_counter()
-                done = sorted(path.stem for folder in (self.partial, self.folder, self.folder / "later.partial")
-                              for path in folder.glob("*.pt2"))
                 log.info("  compiling the sampling kernels: %.0f s, done: %s", last - self.started,
-                         ", ".join(done) or "none yet")
+                         ", ".join(sorted(path.stem for path in self.folder.glob("*.pt2"))) or "none yet")
 
 
 def main() -> None:

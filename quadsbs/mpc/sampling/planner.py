@@ -85,6 +85,8 @@ class SamplingMPC(PredictiveController):
         self.eager = self.sampler_functions(fused=False)
         self.functions = self.eager  # until the compiled ones are loaded
         self._background: BackgroundCompile | None = None
+        self._packages: set[str] = set()  # the compiled functions in use, by package name
+        self._new_packages: list[str] = []  # those the last switch added
         self._last_tick = 0.0  # [s] the last solve's time, for the switch's log line
 
     @property
@@ -201,14 +203,14 @@ class SamplingMPC(PredictiveController):
                                                 self.strata.candidate_contact(batch)))
         batch = RolloutBatch(*(_map(torch.Tensor.cpu, v) for v in batch))
         score = (torch.zeros(d, k, dtype=self.dtype), frequencies, *batch)
-        examples = {"draw": (key, like, means, stds, frequency), "score": score,
+        # In the order of compiling: the loop over the horizon first (most of an eager tick, and a small
+        # graph), the unrolled graphs last (minutes).
+        examples = {"score": score, "draw": (key, like, means, stds, frequency),
                     "solution_forces": (means[0], frequency, *batch), "score_unrolled": score}
         if self.gauss_newton is not None:
             examples["normal_equations"] = (means, contact, *batch)
-        # The unrolled graphs take minutes to compile: they come after the first set serves.
-        later = tuple(name for name in ("score_unrolled", "normal_equations") if name in examples)
         return KernelSpec(self.cfg, self.mass, self.body_inertia, self.optimizer_class, str(self.device),
-                          str(self.dtype).removeprefix("torch."), k, examples, later)
+                          str(self.dtype).removeprefix("torch."), k, examples)
 
     def _adopt(self, functions: dict[str, Callable] | None) -> bool:
         """Serve the next solves with the compiled ``functions`` (by name) when there are new ones: the
@@ -221,6 +223,7 @@ class SamplingMPC(PredictiveController):
                                             for name, eager in self.eager._asdict().items()))
         if self.compiled_after is None:
             self.compiled_after = time.perf_counter() - self._background.started
+        self._new_packages, self._packages = sorted(set(functions) - self._packages), set(functions)
         return True
 
     def _check_compiled(self, batch: RolloutBatch) -> bool:
@@ -246,7 +249,7 @@ class SamplingMPC(PredictiveController):
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         batch = self.batch(problem)
-        last_tick, was_eager, switched = self._last_tick, self.functions is self.eager, False
+        last_tick, switched = self._last_tick, False
         if self.cfg.solve.compile and (self._background is None or not self._background.finished):
             switched = self._check_compiled(batch)
         try:
@@ -260,13 +263,11 @@ class SamplingMPC(PredictiveController):
         if self.cfg.solve.compile and self.functions is self.eager:
             self.eager_ticks += 1
         elif switched:
-            what = ("compiled sampling kernels" if was_eager else "the unrolled rollout kernel") + (
-                "" if self._background.finished else " (the rollout as a loop over the horizon until the "
-                                                     "unrolled one is compiled)")
             change = (f"tick {1e3 * last_tick:.1f} -> {1e3 * self._last_tick:.1f} ms" if self.eager_ticks
                       else f"loaded from the cache, first tick {1e3 * self._last_tick:.1f} ms")
-            log.info("%s in use %.1f s after the first tick; %s", what,
-                     time.perf_counter() - self._background.started, change)
+            log.info("compiled sampling kernels in use %.1f s after the first tick (%s%s); %s",
+                     time.perf_counter() - self._background.started, ", ".join(self._new_packages),
+                     "" if self._background.finished else "; more to come", change)
         return solution
 
     def _solve_with(self, batch: RolloutBatch) -> MPCSolution:
