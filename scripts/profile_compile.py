@@ -2,9 +2,10 @@
 
 Builds the controller's kernel packages (``quadsbs/mpc/sampling/compiled.py``) in fresh, empty kernel
 and inductor caches (unless ``--cache`` names a folder for both) and prints, per function, the export
-and AOTInductor times and the graph's node count, the wall time until the first set serves and until
-every package does, and the generated C++'s line count; then the eager tick, the tick on the first set
-(the rollout as a loop over the horizon) and on every package (median of ``--repeats``). Writes JSON.
+and AOTInductor times and the graph's node count, the wall time until the first package (the rollout as
+a loop over the horizon) serves and until every package does, and the generated C++'s line count; then
+the eager tick, the tick with the loop (draw and forces compiled) and with every package (the rollout
+unrolled), medians of ``--repeats``. Writes JSON (``first_set_s``, ``first_set_tick_ms``: the loop's).
 """
 
 from __future__ import annotations
@@ -69,12 +70,13 @@ def main() -> None:
     phases = json.loads((folder / DONE).read_text())["timings"]
     cpp_lines = sum(len(p.read_text(errors="ignore").splitlines()) for p in cache.rglob("*.cpp"))
     print(f"{args.controller}, K = {args.samples:,}, N = {args.horizon}, {torch.get_num_threads()} threads")
-    print(f"  cold compile (helper process): first set serving after {first:.1f} s, every package after "
-          f"{every:.1f} s; generated C++ {cpp_lines:,} lines")
+    print(f"  cold compile (helper process): the rollout as a loop over the horizon serving after {first:.1f} s, "
+          f"every package after {every:.1f} s; generated C++ {cpp_lines:,} lines")
     for name, row in phases.items():
         print(f"    {name:<18} export {row['export_s']:6.1f} s  AOTInductor {row['compile_s']:6.1f} s  "
               f"{row['nodes']:5d} nodes")
-    print(f"  tick: eager {eager_ms:.2f} ms, first set {loop_ms:.2f} ms, every package {compiled_ms:.2f} ms (median)")
+    print(f"  tick (median): eager {eager_ms:.2f} ms, the loop with the draw and forces compiled {loop_ms:.2f} ms, "
+          f"every package (the rollout unrolled) {compiled_ms:.2f} ms")
     write_json(args.out, {"machine": machine(), "controller": args.controller, "num_samples": args.samples,
                           "horizon": args.horizon, "threads": torch.get_num_threads(), "first_set_s": first,
                           "cold_compile_s": every, "phases_s": phases, "cpp_lines": cpp_lines,
