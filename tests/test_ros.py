@@ -117,12 +117,17 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
     for name, parameters in (("odometry", []), ("estimator", noisy)):
         summary = tmp_path / f"{name}.json"
         controller = _start([*CONTROLLER, *LOCK_STEP])
-        sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=5.0", "-p", f"summary:={summary}",
-                      *parameters])
         node = rclpy.create_node("quadsbs_test_command")
         publisher = node.create_publisher(Twist, "cmd_vel", 10)
         command = Twist()
         command.linear.x = 0.5
+        # The simulator starts once the controller hears cmd_vel: on a loaded machine discovery took long
+        # enough that the robot stood for part of the 5 s (1.93 m walked once in CI).
+        deadline = time.monotonic() + 60
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=5.0", "-p", f"summary:={summary}",
+                      *parameters])
         try:
             deadline = time.monotonic() + 180
             while sim.poll() is None and time.monotonic() < deadline:
