@@ -150,10 +150,27 @@ def test_an_immediate_switch_retimes_the_swing_in_progress_without_a_phase_jump(
             assert controller.gait.step_frequency == cfg.gait.step_frequency
 
 
+def test_a_switch_on_level_waits_for_full_stance_while_a_swing_steps_down(config, robot_named):
+    """``immediate_on_level`` re-times swings in progress as ``immediate`` does, except while a swinging leg
+    lands more than 3 cm above or below where it lifted off (a stair down)."""
+    cfg = config("controller=naive_adaptive", "controller.gait_adaptation.switch=immediate_on_level")
+    robot = robot_named("aliengo")
+    controller = LocomotionController(robot, cfg.gait, FixedFrequencyMPC(robot.mass, first=16, cfg=cfg.controller))
+    controller.legs.lift_off[:] = robot.nominal_foot_positions
+    contact = np.array([False, True, True, False])  # FL and RR swing
+    targets = robot.nominal_foot_positions.copy()
+    assert controller._may_retime_swings(contact, targets)  # level: at once
+    targets[0, 2] -= 0.12  # FL steps down a stair
+    assert not controller._may_retime_swings(contact, targets)
+    assert controller._may_retime_swings(~contact, targets)  # the leg stepping down is in stance: at once
+    targets[0, 2] += 0.10  # 2 cm down: level
+    assert controller._may_retime_swings(contact, targets)
+
+
 def test_bad_switch_and_budget_settings_are_refused(config):
     with pytest.raises(ConfigCompositionException, match="controller.gait_adaptation.switch") as error:
         config("controller=naive", "controller.gait_adaptation.switch=sometimes")
-    assert "expected one of [full_stance, immediate]" in str(error.value.__cause__)
+    assert "expected one of [full_stance, immediate, immediate_on_level]" in str(error.value.__cause__)
     with pytest.raises(ConfigError, match="controller.solve.time_budget_ms"):
         config("controller=naive", "controller.solve.time_budget_ms=-1")
 

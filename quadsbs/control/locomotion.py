@@ -53,6 +53,7 @@ from quadsbs.state import RobotState, VelocityCommand
 from quadsbs.threads import ThreadPolicy
 
 log = logging.getLogger("quadsbs")
+_LEVEL_SWING = 0.03  # [m] a swing landing within this of its lift-off height is level (gait_adaptation.switch)
 
 
 @dataclass(frozen=True)
@@ -117,8 +118,8 @@ class LocomotionController:
         self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
                          if mpc.cfg.observer.enabled else None)
         adaptation = mpc.cfg.step_frequency_adaptation
-        # A chosen step frequency re-times the swings in progress (else it waits for full stance).
-        self._switch_in_swing = adaptation is not None and adaptation.switch == FrequencySwitch.immediate
+        # When a chosen step frequency may re-time the swings in progress (else it waits for full stance).
+        self._switch = None if adaptation is None else adaptation.switch
         # [Hz] the rate the sampler regularises towards (None: no gait adaptation)
         self.nominal_step_frequency = None if adaptation is None else adaptation.nominal
         self._solver: Executor | None = None  # set by solve_in_background()
@@ -126,6 +127,13 @@ class LocomotionController:
         self._in_flight: tuple[float, Future[MPCSolution]] | None = None
         self._recipe: _MPCRecipe | None = None  # how from_config built the MPC, for a helper process
         self.reset()
+
+    def _may_retime_swings(self, contact: np.ndarray, targets: np.ndarray) -> bool:
+        """Whether a step-frequency switch may re-time the swings in progress now (``gait_adaptation.switch``)."""
+        if self._switch == FrequencySwitch.immediate_on_level:
+            swing = ~contact
+            return bool(np.all(np.abs(targets[swing, 2] - self.legs.lift_off[swing, 2]) <= _LEVEL_SWING))
+        return self._switch == FrequencySwitch.immediate
 
     def solve_in_background(self, process: bool = False) -> None:
         """From now on, run each MPC solve beside the torque loop, as on a robot: a call of
@@ -321,7 +329,7 @@ class LocomotionController:
                 self.mpc.fallbacks += solution.fallback  # the helper's MPC counted it; the counts read this one
         if solution is not None and solution.step_frequency is not None:
             gait.request_step_frequency(solution.step_frequency)
-        gait.apply_requested_step_frequency(self._switch_in_swing)
+        gait.apply_requested_step_frequency(self._may_retime_swings(contact, targets))
         forces = self.scheduler.forces
         progress = gait.swing_progress()  # after a step-frequency switch has re-timed the swings
         if waiting is not None:
