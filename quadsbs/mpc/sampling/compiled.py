@@ -25,6 +25,7 @@ import json
 import logging
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 import threading
@@ -186,6 +187,7 @@ def ensure_packages(spec: KernelSpec) -> Path:
             log.info("compiled %s: export %.1f s, AOTInductor %.1f s, %d nodes", name, traced - start,
                      timings[name]["compile_s"], timings[name]["nodes"])
         (final / DONE).write_text(json.dumps({"timings": timings, "torch": torch.__version__}, indent=1))
+        shutil.rmtree(partial, ignore_errors=True)
     return final
 
 

@@ -95,7 +95,7 @@ class RolloutKernel:
         holds one step, so that its compile does not grow with the horizon (docs/architecture.md)."""
         # A view, not the input itself: AOTInductor frees a graph input handed to its loop after one step.
         knots = self.spline.knot_groups(params)
-        feasible = self.spline._feasible_about(batch.normal)
+        feasible = self.spline.feasible_about(batch.normal)
 
         def step(carry, inputs):
             state, cost = carry
@@ -105,6 +105,7 @@ class RolloutKernel:
                                                        batch.wrench))
             cost = cost + self.cost.total([*self.cost.state_residuals(components, reference),
                                            *self.cost.force_residuals(legs)])
+            # scan wants an output per step; the cost is all that is kept.
             return (torch.stack(torch.broadcast_tensors(*components)), cost), torch.zeros((), dtype=cost.dtype)
 
         k = params.shape[0]

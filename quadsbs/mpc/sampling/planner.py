@@ -227,8 +227,8 @@ class SamplingMPC(PredictiveController):
         return True
 
     def _check_compiled(self, batch: RolloutBatch) -> bool:
-        """Start the compile at the first tick; switch to compiled functions between two ticks whenever a
-        set of them is there. Whether it switched."""
+        """Start the compile at the first tick; switch to compiled functions between two ticks whenever
+        more of them are loaded. Whether it switched."""
         if self._background is None:
             self._background = BackgroundCompile(self.kernel_spec(batch))
         return self._adopt(self._background.poll())

@@ -123,7 +123,7 @@ class ForceSpline:
         scale = torch.tensor([horizontal_scale, horizontal_scale, 1.0], device=self.device, dtype=self.dtype)
         return scale[None, :, None].expand(4, 3, self.num_knots).reshape(-1)
 
-    def _feasible_about(self, normal: torch.Tensor | None):
+    def feasible_about(self, normal: torch.Tensor | None):
         """The feasibility of each force: about world z, or about the ground's ``normal`` (3,)."""
         if normal is None:
             return self._feasible
@@ -139,7 +139,7 @@ class ForceSpline:
         uses it and the (N, 4, 3, K) forces never exist in memory. The parameters should be stored
         samples last (``params.T`` contiguous), so that each knot's K values are read contiguously.
         """
-        feasible = self._feasible_about(normal)
+        feasible = self.feasible_about(normal)
         knots = self.knot_rows(self.knot_groups(params))
         for weights, stance_now in zip(self.step_weights, contact.to(self.dtype).unbind(0), strict=True):
             yield self.legs_at(knots, weights, stance_now.unbind(0), feasible)
@@ -156,7 +156,7 @@ class ForceSpline:
     def legs_at(self, knots: list[tuple[torch.Tensor, ...]], weights, stance, feasible) -> LegForces:
         """One step's four feasible leg forces (x, y, z), each (K,): ``knots`` from :meth:`knot_rows`,
         ``weights`` the step's P spline weights (floats, zeros skipped, or a (P,) tensor in a loop over the
-        steps), ``stance`` 4 flags (floats or (K,)), ``feasible`` from :meth:`_feasible_about`."""
+        steps), ``stance`` 4 flags (floats or (K,)), ``feasible`` from :meth:`feasible_about`."""
         weights = weights.unbind(0) if isinstance(weights, torch.Tensor) else weights
         share = self.weight / (stance[0] + stance[1] + stance[2] + stance[3]).clamp_min(1.0)  # m g / n_stance
         legs = []
@@ -177,7 +177,7 @@ class ForceSpline:
         stance = contact.to(self.dtype)
         stance = stance if stance.dim() == 3 else stance[..., None]  # (N, 4, K) or (N, 4, 1)
         share = self.weight / stance.sum(dim=1, keepdim=True).clamp_min(1.0)  # m g / n_stance
-        x, y, z = self._feasible_about(normal)(raw[:, :, 0], raw[:, :, 1], raw[:, :, 2] + share * stance, self.mu,
+        x, y, z = self.feasible_about(normal)(raw[:, :, 0], raw[:, :, 1], raw[:, :, 2] + share * stance, self.mu,
                                                self.f_min, self.f_max)
         return torch.stack([x * stance, y * stance, z * stance], dim=2)
 
