@@ -65,6 +65,11 @@ class GaitSchedule:
         """Ask for a new rate; :meth:`apply_requested_step_frequency` switches to it in full stance."""
         self._requested_frequency = step_frequency
 
+    @property
+    def requested_step_frequency(self) -> float | None:
+        """The rate asked for and not yet switched to (None: none)."""
+        return self._requested_frequency
+
     def apply_requested_step_frequency(self, in_swing: bool = False) -> None:
         """Switch to the requested rate; unless ``in_swing``, only while all four feet are in stance.
 

@@ -329,7 +329,8 @@ class LocomotionController:
                 self.mpc.fallbacks += solution.fallback  # the helper's MPC counted it; the counts read this one
         if solution is not None and solution.step_frequency is not None:
             gait.request_step_frequency(solution.step_frequency)
-        gait.apply_requested_step_frequency(self._may_retime_swings(contact, targets))
+        if gait.requested_step_frequency is not None:  # the swings' check only when there is a switch to make
+            gait.apply_requested_step_frequency(self._may_retime_swings(contact, targets))
         forces = self.scheduler.forces
         progress = gait.swing_progress()  # after a step-frequency switch has re-timed the swings
         if waiting is not None:

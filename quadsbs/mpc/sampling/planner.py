@@ -85,8 +85,7 @@ class SamplingMPC(PredictiveController):
         self.eager = self.sampler_functions(fused=False)
         self.functions = self.eager  # until the compiled ones are loaded
         self._background: BackgroundCompile | None = None
-        self._packages: set[str] = set()  # the compiled functions in use, by package name
-        self._new_packages: list[str] = []  # those the last switch added
+        self._served: dict[str, Callable] = {}  # the compiled functions in use, by package name
         self._last_tick = 0.0  # [s] the last solve's time, for the switch's log line
 
     @property
@@ -212,23 +211,24 @@ class SamplingMPC(PredictiveController):
         return KernelSpec(self.cfg, self.mass, self.body_inertia, self.optimizer_class, str(self.device),
                           str(self.dtype).removeprefix("torch."), k, examples)
 
-    def _adopt(self, functions: dict[str, Callable] | None) -> bool:
+    def _adopt(self, functions: dict[str, Callable] | None) -> list[str]:
         """Serve the next solves with the compiled ``functions`` (by name) when there are new ones: the
         unrolled rollout where it is there, else the loop; the eager function where none is compiled yet.
-        Whether it switched."""
+        The package names this switch added (none: no switch)."""
         if functions is None:
-            return False
+            return []
+        added = sorted(set(functions) - set(self._served))
+        self._served = dict(functions)
         compiled = {**functions, "score": functions.get("score_unrolled", functions.get("score"))}
         self.functions = SamplerFunctions(*(compiled.get(name) or eager
                                             for name, eager in self.eager._asdict().items()))
         if self.compiled_after is None:
             self.compiled_after = time.perf_counter() - self._background.started
-        self._new_packages, self._packages = sorted(set(functions) - self._packages), set(functions)
-        return True
+        return added
 
-    def _check_compiled(self, batch: RolloutBatch) -> bool:
+    def _check_compiled(self, batch: RolloutBatch) -> list[str]:
         """Start the compile at the first tick; switch to compiled functions between two ticks whenever
-        more of them are loaded. Whether it switched."""
+        more of them are loaded. The package names the switch added."""
         if self._background is None:
             self._background = BackgroundCompile(self.kernel_spec(batch))
         return self._adopt(self._background.poll())
@@ -249,7 +249,7 @@ class SamplingMPC(PredictiveController):
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         batch = self.batch(problem)
-        last_tick, switched = self._last_tick, False
+        last_tick, switched = self._last_tick, []
         if self.cfg.solve.compile and (self._background is None or not self._background.finished):
             switched = self._check_compiled(batch)
         try:
@@ -266,7 +266,7 @@ class SamplingMPC(PredictiveController):
             change = (f"tick {1e3 * last_tick:.1f} -> {1e3 * self._last_tick:.1f} ms" if self.eager_ticks
                       else f"loaded from the cache, first tick {1e3 * self._last_tick:.1f} ms")
             log.info("compiled sampling kernels in use %.1f s after the first tick (%s%s); %s",
-                     time.perf_counter() - self._background.started, ", ".join(self._new_packages),
+                     time.perf_counter() - self._background.started, ", ".join(switched),
                      "" if self._background.finished else "; more to come", change)
         return solution
 

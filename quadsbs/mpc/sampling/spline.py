@@ -171,8 +171,7 @@ class ForceSpline:
         """(N, 4, 3, K) feasible forces of (K, D) parameters: :meth:`step_forces`' arithmetic on whole
         tensors (one product for the spline, the projection over every leg and step at once), the eager
         path's arrangement."""
-        p, k = self.num_knots, params.shape[0]
-        knots = params.T.reshape(4, 3, p, k)
+        knots = self.knot_groups(params).unflatten(0, (4, 3))  # (4, 3, P, K)
         raw = torch.einsum("np,lcpk->nlck", self.step_weight_rows, knots)  # (N, 4, 3, K)
         stance = contact.to(self.dtype)
         stance = stance if stance.dim() == 3 else stance[..., None]  # (N, 4, K) or (N, 4, 1)
