@@ -36,7 +36,9 @@ class PerceptionConfig:
     """``perception``: footholds and swing apexes from a height map (off: blind)."""
 
     enabled: bool = False
-    cells: int = 9  # the grid's side per leg (odd: the nominal foothold is its centre cell)
+    # The grid's side per leg (odd: the nominal foothold is its centre cell): 11 x 3 cm reaches 15 cm either
+    # way, past a 10 cm gap and 3 cm of margin to the stone beyond.
+    cells: int = 11
     resolution: float = 0.03  # [m] between cells
     margin: float = 0.03  # [m] around a cell that must be level: the foot's radius and its landing error
     edge_height: float = 0.02  # [m] a height difference within ``margin`` beyond this is an edge
