@@ -12,6 +12,7 @@ episode's last ``--last`` seconds. Prints each panel's outcome.
 from __future__ import annotations
 
 import argparse
+import logging
 
 import matplotlib
 
@@ -94,10 +95,14 @@ def main() -> None:
     parser.add_argument("--last", type=float, default=3.0, help="seconds before the episode's end drawn")
     parser.add_argument("--out", default="footholds.png")
     args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")  # a first compile says what it does
     variants = [(" ".join(args.overrides), args.overrides)]
     if args.compare is not None:
         variants.append(("+ " + " ".join(args.compare), [*args.overrides, *args.compare]))
-    runs = [(title, touch_downs(overrides)) for title, overrides in variants]
+    runs = []
+    for title, overrides in variants:
+        print(f"running {title} ...", flush=True)
+        runs.append((title, touch_downs(overrides)))
     fig, axes = plt.subplots(len(runs), 1, figsize=(12, 4.2 * len(runs)), squeeze=False)
     for ax, (title, run) in zip(axes[:, 0], runs, strict=True):
         print(f"{title}: {run['outcome']}")
