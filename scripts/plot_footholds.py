@@ -54,7 +54,7 @@ def touch_downs(overrides: list[str]) -> dict:
     return {"cfg": cfg, "robot": robot, "path": np.array(path), "landings": landings,
             "fell": result.fall_reason is not None,
             "outcome": f"{result.fall_reason} at {result.sim_time:.2f} s" if result.fall_reason else
-            f"walked {result.sim_time:.0f} s"}
+            f"walked {result.sim_time:.1f} s"}
 
 
 def draw(ax, run: dict, title: str, last: float) -> None:
