@@ -62,8 +62,9 @@ class GaitSchedule:
         self.step_frequency = float(step_frequency)
 
     def request_step_frequency(self, step_frequency: float) -> None:
-        """Ask for a new rate; :meth:`apply_requested_step_frequency` switches to it in full stance."""
-        self._requested_frequency = step_frequency
+        """Ask for a new rate; :meth:`apply_requested_step_frequency` switches to it in full stance. Asking for
+        the rate of now withdraws a request still waiting."""
+        self._requested_frequency = None if step_frequency == self.step_frequency else step_frequency
 
     @property
     def requested_step_frequency(self) -> float | None:

@@ -60,3 +60,19 @@ def test_stand_keeps_all_legs_in_stance(config):
         schedule.advance(0.002)
         assert schedule.contact().all()
     assert schedule.schedule().contact_sequence(12, 0.02).all()
+
+
+def test_asking_for_the_rate_of_now_withdraws_a_waiting_request(config):
+    schedule = GaitSchedule(config("gait=trot").gait)
+    schedule.advance(0.3)
+    assert not schedule.contact().all()  # mid-swing: a request waits for full stance
+    nominal = schedule.step_frequency
+    schedule.request_step_frequency(2.4)
+    schedule.apply_requested_step_frequency()
+    assert schedule.requested_step_frequency == 2.4 and schedule.step_frequency == nominal
+    schedule.request_step_frequency(nominal)
+    assert schedule.requested_step_frequency is None
+    while not schedule.contact().all():
+        schedule.advance(0.002)
+    schedule.apply_requested_step_frequency()
+    assert schedule.step_frequency == nominal

@@ -85,7 +85,7 @@ class SamplingMPC(PredictiveController):
         self.eager = self.sampler_functions(fused=False)
         self.functions = self.eager  # until the compiled ones are loaded
         self._background: BackgroundCompile | None = None
-        self._served: dict[str, Callable] = {}  # the compiled functions in use, by package name
+        self._served: set[str] = set()  # the package names of the compiled functions in use
         self._last_tick = 0.0  # [s] the last solve's time, for the switch's log line
 
     @property
@@ -217,8 +217,8 @@ class SamplingMPC(PredictiveController):
         The package names this switch added (none: no switch)."""
         if functions is None:
             return []
-        added = sorted(set(functions) - set(self._served))
-        self._served = dict(functions)
+        added = sorted(set(functions) - self._served)
+        self._served = set(functions)
         compiled = {**functions, "score": functions.get("score_unrolled", functions.get("score"))}
         self.functions = SamplerFunctions(*(compiled.get(name) or eager
                                             for name, eager in self.eager._asdict().items()))
