@@ -24,7 +24,8 @@ from pathlib import Path
 BIN = Path(sys.executable).parent
 
 
-def run(controller: str, duration: float, folder: Path, solve: str, overrides: str = "") -> dict:
+def run(controller: str, duration: float, folder: Path, solve: str, overrides: str = "",
+        real_time_factor: float = 1.0) -> dict:
     import rclpy
     from geometry_msgs.msg import Twist
 
@@ -34,23 +35,26 @@ def run(controller: str, duration: float, folder: Path, solve: str, overrides: s
                                      f"controller:={controller}", "-p", f"stats:={stats}", "-p", "use_sim_time:=true",
                                      "-p", f"background_solve:={str(solve != 'inline').lower()}",
                                      "-p", f"solve_in_process:={str(solve == 'process').lower()}",
-                                     "-p", f"overrides:={overrides}"],
+                                     # rcl refuses an empty parameter value
+                                     *(["-p", f"overrides:={overrides}"] if overrides else [])],
                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log = []  # the controller's output, shown if it writes no stats
     # The simulator steps only once efforts arrive: start it once the controller has warmed up.
     while node_process.poll() is None:
-        line = node_process.stdout.readline()
-        if "publishing joint_efforts" in line:
+        log.append(node_process.stdout.readline())
+        if "publishing joint_efforts" in log[-1]:
             break
-    threading.Thread(target=node_process.stdout.read, daemon=True).start()  # keep its pipe from filling
+    threading.Thread(target=lambda: log.extend(node_process.stdout), daemon=True).start()  # keep its pipe from filling
     sim = subprocess.Popen([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "mode:=realtime", "-p",
-                            f"duration:={duration}", "-p", f"summary:={summary}"], env=env,
+                            f"duration:={duration}", "-p", f"summary:={summary}",
+                            "-p", f"real_time_factor:={real_time_factor}"], env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     node = rclpy.create_node("quadsbs_bench_command")
     publisher = node.create_publisher(Twist, "cmd_vel", 10)
     command = Twist()
     command.linear.x = 0.5
     start = time.monotonic()
-    while sim.poll() is None and time.monotonic() < start + 10 * duration + 60:
+    while sim.poll() is None and time.monotonic() < start + 10 * duration / real_time_factor + 60:
         publisher.publish(command)
         rclpy.spin_once(node, timeout_sec=0.05)
     wall = time.monotonic() - start
@@ -59,6 +63,9 @@ def run(controller: str, duration: float, folder: Path, solve: str, overrides: s
         if process.poll() is None:
             process.terminate()
         process.wait(timeout=60)
+    if not stats.exists():
+        raise SystemExit(f"{controller}: the controller node wrote no stats (exit {node_process.returncode}); "
+                         "its output:\n" + "".join(log[-40:]))
     outcome = json.loads(summary.read_text())
     return {"controller": controller, "wall_s": wall, "sim": outcome, **json.loads(stats.read_text())}
 
@@ -70,6 +77,8 @@ def main() -> None:
     parser.add_argument("--solve", choices=["thread", "process", "inline"], default="thread",
                         help="the MPC beside the torque loop in a thread or a helper process, or inside it")
     parser.add_argument("--overrides", default="", help="Hydra overrides for the controller node, space-separated")
+    parser.add_argument("--real-time-factor", type=float, default=1.0,
+                        help="sim time per wall time (0.25: the simulator runs at a quarter of real time)")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -82,8 +91,10 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers:
-            rows.append({**run(controller, args.duration, Path(folder), args.solve, args.overrides),
-                         "solve_in": args.solve, "overrides": args.overrides})
+            rows.append({**run(controller, args.duration, Path(folder), args.solve, args.overrides,
+                             args.real_time_factor),
+                         "solve_in": args.solve, "overrides": args.overrides,
+                         "real_time_factor": args.real_time_factor})
     rclpy.shutdown()
     print(f"{'controller':<14}{'period p50/p99 ms':>19}{'state age p50/p99 ms':>22}{'solve p50 ms':>14}"
           f"{'overruns':>10}{'sim s / wall s':>16}  outcome")

@@ -175,3 +175,51 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
     assert after[0] < 0.05 + 0.025 + 0.2, after[:5]  # the stale limit, a watchdog period, scheduling
     assert len(after) >= 3, f"{after}\n{controller_log[-3000:]}"  # and they keep coming
     assert "damped stand-down" in controller_log
+
+
+def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_each_state_once(ros_context):
+    """Sim time at half of wall time; every published state is a new one (an effort arriving between two
+    steps wakes the loop but sends nothing)."""
+    import threading
+
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64MultiArray
+
+    from quadsbs.ros.sim_node import make_node
+    from quadsbs.validation import ConfigError
+
+    with pytest.raises(ConfigError, match="real_time_factor must be a number"):
+        make_node(parameter_overrides=[Parameter("real_time_factor", value="fast")])
+    sim = make_node(parameter_overrides=[Parameter("mode", value="realtime"), Parameter("duration", value=0.2),
+                                         Parameter("real_time_factor", value=0.5),
+                                         Parameter("effort_timeout", value=1)])  # an integer is taken as well
+    stamps: list[float] = []  # of the states heard
+    heard: list[float] = []  # wall time of each
+    driver = rclpy.create_node("quadsbs_test_driver")
+    efforts = driver.create_publisher(Float64MultiArray, "joint_efforts", 10)
+
+    def answer(msg: JointState) -> None:
+        stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        heard.append(time.monotonic())
+        efforts.publish(Float64MultiArray(data=[0.0] * 12))
+
+    driver.create_subscription(JointState, "joint_states", answer, 100)
+    executor = SingleThreadedExecutor()
+    executor.add_node(driver)
+    spinning = threading.Thread(target=executor.spin, daemon=True)
+    spinning.start()
+    try:
+        sim.run()
+        ended = time.monotonic()
+        time.sleep(0.2)  # the last states in flight
+    finally:
+        executor.shutdown()
+        sim.destroy_node()
+        driver.destroy_node()
+    assert sim.world.time == pytest.approx(0.2) and sim.real_time_factor == 0.5
+    first = next(i for i, t in enumerate(stamps) if t > 0)  # the clock starts with the first efforts
+    stepped = stamps[first:]
+    assert len(stepped) == len(set(stepped)), "a state was published twice"
+    # 0.2 s of sim time at half speed: at least 0.4 s of wall time from the first step's state on (less the
+    # first step's own 4 ms).
+    assert ended - heard[first] >= 0.4 - 0.005

@@ -1,5 +1,5 @@
 """What both ROS 2 nodes share: discovery kept on this machine unless the environment says otherwise, the
-Hydra configs from ROS parameters, the topics' QoS, and a node's main loop."""
+Hydra configs from ROS parameters, numeric parameters, the topics' QoS, the executor, and a node's main loop."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from quadsbs.validation import ConfigError
 log = logging.getLogger("quadsbs")
 
 DISCOVERY_VARIABLES = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")
+EXECUTORS = ("events", "single_threaded")
 
 
 def localhost_discovery(environ: MutableMapping[str, str] = os.environ) -> dict[str, str]:
@@ -33,6 +34,38 @@ def config_from_parameters(node, defaults: dict[str, str]) -> Config:
     groups = {name: node.declare_parameter(name, value).value for name, value in defaults.items()}
     overrides = shlex.split(node.declare_parameter("overrides", "").value)
     return load_config([f"{name}={value}" for name, value in groups.items()] + overrides)
+
+
+def number_parameter(node, name: str, default: float) -> float:
+    """A float parameter that also takes an integer (``-p duration:=10`` as well as ``10.0``); anything else
+    is refused naming the parameter."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    value = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"parameter {name} must be a number (got {value!r})")
+    return float(value)
+
+
+def make_executor(node):
+    """The node's executor, from its ``executor`` parameter: ``single_threaded`` (default: rclpy's Python
+    executor, one for the whole run) or ``events`` (rclpy's experimental EventsExecutor, which dispatches
+    callbacks in C++: less CPU time per message; docs/ros2.md has the measurement). Spin it with
+    ``spin_once`` in a loop: the EventsExecutor's ``spin()`` ran no callbacks and ignored SIGTERM here
+    (rclpy 9.1.2)."""
+    kind = node.declare_parameter("executor", "single_threaded").value
+    if kind not in EXECUTORS:
+        raise ConfigError(f"executor must be one of {list(EXECUTORS)} (got {kind!r})")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor()
+    else:
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    return executor
 
 
 def sensor_qos():

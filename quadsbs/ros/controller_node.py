@@ -36,7 +36,7 @@ from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.robots.description import load_robot
-from quadsbs.ros.common import config_from_parameters, run_node, sensor_qos
+from quadsbs.ros.common import config_from_parameters, make_executor, number_parameter, run_node, sensor_qos
 from quadsbs.ros.messages import JointMap, RejectedMessage, read_command, read_imu, read_odometry, seconds
 from quadsbs.state import RobotState, SensorReadings, VelocityCommand
 
@@ -61,9 +61,9 @@ def _node_class():
                 from quadsbs.validation import ConfigError
 
                 raise ConfigError(f"trigger must be one of {list(TRIGGERS)} (got {self.trigger!r})")
-            self.stale_after = float(self.declare_parameter("stale_after", 0.05).value)
-            self.command_timeout = float(self.declare_parameter("command_timeout", 0.5).value)
-            self.damping = float(self.declare_parameter("stand_down_damping", 2.0).value)
+            self.stale_after = number_parameter(self, "stale_after", 0.05)
+            self.command_timeout = number_parameter(self, "command_timeout", 0.5)
+            self.damping = number_parameter(self, "stand_down_damping", 2.0)
             background = bool(self.declare_parameter("background_solve", True).value)
             in_process = bool(self.declare_parameter("solve_in_process", False).value)
             self.robot = load_robot(cfg.robot)
@@ -244,7 +244,9 @@ def _node_class():
         def run(self) -> None:
             import rclpy
 
-            rclpy.spin(self)
+            executor = make_executor(self)
+            while rclpy.ok():  # not executor.spin(): see make_executor
+                executor.spin_once(timeout_sec=0.1)
 
         def finish(self) -> None:
             """Stop the background solver; write ``stats``, if asked for."""

@@ -10,7 +10,9 @@ have arrived.
 ``trigger:=joint_states``), so a run reproduces whatever the machine's speed; if none come within
 ``effort_timeout`` seconds of wall time the state is sent again (counted). ``mode:=realtime``: sim time
 follows wall time with the latest efforts, as a robot would run: each wake runs the steps that wall time
-asks for (several when late, counted as ``steps_behind``) and publishes the state after them.
+asks for (several when late, counted as ``steps_behind``) and publishes the state after them;
+``real_time_factor`` (default 1) below 1 slows sim time against wall time (0.25: a sim second in four
+wall seconds), to give a slow machine's controller the time a faster one would have.
 
 ``duration`` (sim seconds, 0: until stopped) ends the run, as does a fall; ``summary`` names a JSON file
 for the run's outcome (fall, distance, messages).
@@ -26,7 +28,7 @@ import numpy as np
 from quadsbs.experiments.episode import make_world
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.robots.description import load_robot
-from quadsbs.ros.common import config_from_parameters, run_node
+from quadsbs.ros.common import config_from_parameters, make_executor, number_parameter, run_node
 from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.sensors import Sensors
 
@@ -50,10 +52,15 @@ def _node_class():
                 from quadsbs.validation import ConfigError
 
                 raise ConfigError(f"mode must be one of {list(MODES)} (got {self.mode!r})")
-            self.duration = float(self.declare_parameter("duration", 0.0).value)
+            self.duration = number_parameter(self, "duration", 0.0)
             self.with_odometry = bool(self.declare_parameter("odometry", True).value)
-            self.effort_timeout = float(self.declare_parameter("effort_timeout", 1.0).value)
+            self.effort_timeout = number_parameter(self, "effort_timeout", 1.0)
             self.summary_path = self.declare_parameter("summary", "").value
+            self.real_time_factor = number_parameter(self, "real_time_factor", 1.0)
+            if not self.real_time_factor > 0:
+                from quadsbs.validation import ConfigError
+
+                raise ConfigError(f"real_time_factor must be positive (got {self.real_time_factor})")
             self.cfg = cfg
             robot = load_robot(cfg.robot)
             self.world = make_world(cfg, robot)
@@ -129,33 +136,35 @@ def _node_class():
         def run_realtime(self) -> None:
             import rclpy
 
-            dt, started = self.cfg.sim_dt, None
+            executor = make_executor(self)
+            dt, started = self.cfg.sim_dt / self.real_time_factor, None  # wall seconds per step
             while rclpy.ok() and not self.finished():
-                rclpy.spin_once(self, timeout_sec=0.0)
                 if self.efforts is None:  # wait for the controller before the clock starts
                     self.publish_state()
-                    rclpy.spin_once(self, timeout_sec=0.01)
+                    executor.spin_once(timeout_sec=0.01)
                     continue
-                started = time.monotonic() - self.world.time if started is None else started
+                started = time.monotonic() - self.world.time / self.real_time_factor if started is None else started
                 due = int((time.monotonic() - started) / dt + 1e-9)
-                done = int(round(self.world.time / dt))
-                self.steps_behind += max(due - done - 1, 0)
-                for _ in range(max(due - done, 0)):
-                    self.step()
-                    if self.finished():
-                        break
-                self.publish_state()
-                rclpy.spin_once(self, timeout_sec=max(started + (due + 1) * dt - time.monotonic(), 0.0))
+                done = int(round(self.world.time / self.cfg.sim_dt))
+                if due > done:  # a wake for an effort that came early publishes nothing new
+                    self.steps_behind += due - done - 1
+                    for _ in range(due - done):
+                        self.step()
+                        if self.finished():
+                            break
+                    self.publish_state()
+                executor.spin_once(timeout_sec=max(started + (due + 1) * dt - time.monotonic(), 0.0))
 
         def run_lockstep(self) -> None:
             import rclpy
 
+            executor = make_executor(self)
             while rclpy.ok() and not self.finished():
                 before = self.received
                 self.publish_state()
                 sent = time.monotonic()
                 while self.received == before and rclpy.ok():
-                    rclpy.spin_once(self, timeout_sec=0.05)
+                    executor.spin_once(timeout_sec=0.05)
                     if self.received == before and time.monotonic() - sent > self.effort_timeout:
                         self.resends += 1
                         self.publish_state()
@@ -178,7 +187,8 @@ def _node_class():
             outcome = {"sim_time": self.world.time, "fell": self.fall_reason is not None,
                        "fall_reason": self.fall_reason, "start": self.start.tolist(), "end": end.tolist(),
                        "efforts_received": self.received, "efforts_rejected": self.rejected,
-                       "states_resent": self.resends, "steps_behind": self.steps_behind}
+                       "states_resent": self.resends, "steps_behind": self.steps_behind,
+                       "real_time_factor": self.real_time_factor}
             with open(self.summary_path, "w") as f:
                 json.dump(outcome, f, indent=2)
             self.get_logger().info(f"summary: {outcome}")
