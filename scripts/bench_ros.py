@@ -25,7 +25,7 @@ BIN = Path(sys.executable).parent
 
 
 def run(controller: str, duration: float, folder: Path, solve: str, overrides: str = "",
-        real_time_factor: float = 1.0) -> dict:
+        real_time_factor: float = 1.0, executor: str = "single_threaded") -> dict:
     import rclpy
     from geometry_msgs.msg import Twist
 
@@ -35,6 +35,7 @@ def run(controller: str, duration: float, folder: Path, solve: str, overrides: s
                                      f"controller:={controller}", "-p", f"stats:={stats}", "-p", "use_sim_time:=true",
                                      "-p", f"background_solve:={str(solve != 'inline').lower()}",
                                      "-p", f"solve_in_process:={str(solve == 'process').lower()}",
+                                     "-p", f"executor:={executor}",
                                      # rcl refuses an empty parameter value
                                      *(["-p", f"overrides:={overrides}"] if overrides else [])],
                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -47,7 +48,7 @@ def run(controller: str, duration: float, folder: Path, solve: str, overrides: s
     threading.Thread(target=lambda: log.extend(node_process.stdout), daemon=True).start()  # keep its pipe from filling
     sim = subprocess.Popen([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "mode:=realtime", "-p",
                             f"duration:={duration}", "-p", f"summary:={summary}",
-                            "-p", f"real_time_factor:={real_time_factor}"], env=env,
+                            "-p", f"real_time_factor:={real_time_factor}", "-p", f"executor:={executor}"], env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     node = rclpy.create_node("quadsbs_bench_command")
     publisher = node.create_publisher(Twist, "cmd_vel", 10)
@@ -79,6 +80,8 @@ def main() -> None:
     parser.add_argument("--overrides", default="", help="Hydra overrides for the controller node, space-separated")
     parser.add_argument("--real-time-factor", type=float, default=1.0,
                         help="sim time per wall time (0.25: the simulator runs at a quarter of real time)")
+    parser.add_argument("--executor", choices=["single_threaded", "events"], default="single_threaded",
+                        help="both nodes' rclpy executor")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -92,9 +95,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers:
             rows.append({**run(controller, args.duration, Path(folder), args.solve, args.overrides,
-                             args.real_time_factor),
+                             args.real_time_factor, args.executor),
                          "solve_in": args.solve, "overrides": args.overrides,
-                         "real_time_factor": args.real_time_factor})
+                         "real_time_factor": args.real_time_factor, "executor": args.executor})
     rclpy.shutdown()
     print(f"{'controller':<14}{'period p50/p99 ms':>19}{'state age p50/p99 ms':>22}{'solve p50 ms':>14}"
           f"{'overruns':>10}{'sim s / wall s':>16}  outcome")
