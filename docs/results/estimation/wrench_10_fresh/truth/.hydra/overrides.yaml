@@ -1,0 +1,6 @@
+- scenario=random_wrench_20
+- scenario.random_wrench_bound=10
+- controllers=[convex_mpc,naive_adaptive_gn_observer]
+- episodes=60
+- seed=4000
+- workers=2
