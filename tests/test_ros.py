@@ -223,3 +223,24 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
     # 0.2 s of sim time at half speed: at least 0.4 s of wall time from the first step's state on (less the
     # first step's own 4 ms).
     assert ended - heard[first] >= 0.4 - 0.005
+
+
+def test_the_executor_parameter_is_checked_and_either_executor_runs_the_nodes_callbacks(ros_context):
+    import functools
+
+    from quadsbs.ros.common import executor_kind, make_executor
+    from quadsbs.validation import ConfigError
+
+    with pytest.raises(ConfigError, match=r"executor must be one of \['events', 'single_threaded'\]"):
+        executor_kind(rclpy.create_node("quadsbs_test_bad", parameter_overrides=[Parameter("executor", value="x")]))
+    for kind in ("single_threaded", "events"):
+        node = rclpy.create_node(f"quadsbs_test_{kind}", parameter_overrides=[Parameter("executor", value=kind)])
+        ticks: list[int] = []
+        node.create_timer(0.005, functools.partial(ticks.append, 1))
+        executor = make_executor(node, executor_kind(node))
+        deadline = time.monotonic() + 5.0
+        while len(ticks) < 3 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        node.destroy_node()
+        assert len(ticks) >= 3, kind

@@ -47,15 +47,20 @@ def number_parameter(node, name: str, default: float) -> float:
     return float(value)
 
 
-def make_executor(node):
-    """The node's executor, from its ``executor`` parameter: ``single_threaded`` (default: rclpy's Python
-    executor, one for the whole run) or ``events`` (rclpy's experimental EventsExecutor, which dispatches
-    callbacks in C++: less CPU time per message; docs/ros2.md has the measurement). Spin it with
-    ``spin_once`` in a loop: the EventsExecutor's ``spin()`` ran no callbacks and ignored SIGTERM here
-    (rclpy 9.1.2)."""
+def executor_kind(node) -> str:
+    """The node's ``executor`` parameter, checked (declare it in the constructor: a typo then ends the node
+    before its warm-up): ``single_threaded`` (default: rclpy's Python executor) or ``events`` (rclpy's
+    experimental EventsExecutor, which dispatches callbacks in C++: less CPU time per message; measured in
+    docs/results.md, "ROS 2 nodes")."""
     kind = node.declare_parameter("executor", "single_threaded").value
     if kind not in EXECUTORS:
         raise ConfigError(f"executor must be one of {list(EXECUTORS)} (got {kind!r})")
+    return kind
+
+
+def make_executor(node, kind: str):
+    """One executor of ``kind`` for the node's whole run. Spin it with ``spin_once`` in a loop: the
+    EventsExecutor's ``spin()`` ran no callbacks and ignored SIGTERM here (rclpy 9.1.2)."""
     if kind == "events":
         from rclpy.experimental import EventsExecutor
 

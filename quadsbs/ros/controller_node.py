@@ -36,7 +36,14 @@ from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.robots.description import load_robot
-from quadsbs.ros.common import config_from_parameters, make_executor, number_parameter, run_node, sensor_qos
+from quadsbs.ros.common import (
+    config_from_parameters,
+    executor_kind,
+    make_executor,
+    number_parameter,
+    run_node,
+    sensor_qos,
+)
 from quadsbs.ros.messages import JointMap, RejectedMessage, read_command, read_imu, read_odometry, seconds
 from quadsbs.state import RobotState, SensorReadings, VelocityCommand
 
@@ -61,6 +68,7 @@ def _node_class():
                 from quadsbs.validation import ConfigError
 
                 raise ConfigError(f"trigger must be one of {list(TRIGGERS)} (got {self.trigger!r})")
+            self.executor_kind = executor_kind(self)
             self.stale_after = number_parameter(self, "stale_after", 0.05)
             self.command_timeout = number_parameter(self, "command_timeout", 0.5)
             self.damping = number_parameter(self, "stand_down_damping", 2.0)
@@ -244,7 +252,7 @@ def _node_class():
         def run(self) -> None:
             import rclpy
 
-            executor = make_executor(self)
+            executor = make_executor(self, self.executor_kind)
             while rclpy.ok():  # not executor.spin(): see make_executor
                 executor.spin_once(timeout_sec=0.1)
 

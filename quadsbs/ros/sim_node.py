@@ -21,6 +21,7 @@ for the run's outcome (fall, distance, messages).
 from __future__ import annotations
 
 import json
+import math
 import time
 
 import numpy as np
@@ -28,7 +29,7 @@ import numpy as np
 from quadsbs.experiments.episode import make_world
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.robots.description import load_robot
-from quadsbs.ros.common import config_from_parameters, make_executor, number_parameter, run_node
+from quadsbs.ros.common import config_from_parameters, executor_kind, make_executor, number_parameter, run_node
 from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.sensors import Sensors
 
@@ -57,10 +58,11 @@ def _node_class():
             self.effort_timeout = number_parameter(self, "effort_timeout", 1.0)
             self.summary_path = self.declare_parameter("summary", "").value
             self.real_time_factor = number_parameter(self, "real_time_factor", 1.0)
-            if not self.real_time_factor > 0:
+            if not 0 < self.real_time_factor < math.inf:
                 from quadsbs.validation import ConfigError
 
-                raise ConfigError(f"real_time_factor must be positive (got {self.real_time_factor})")
+                raise ConfigError(f"real_time_factor must be positive and finite (got {self.real_time_factor})")
+            self.executor_kind = executor_kind(self)
             self.cfg = cfg
             robot = load_robot(cfg.robot)
             self.world = make_world(cfg, robot)
@@ -136,7 +138,7 @@ def _node_class():
         def run_realtime(self) -> None:
             import rclpy
 
-            executor = make_executor(self)
+            executor = make_executor(self, self.executor_kind)
             dt, started = self.cfg.sim_dt / self.real_time_factor, None  # wall seconds per step
             while rclpy.ok() and not self.finished():
                 if self.efforts is None:  # wait for the controller before the clock starts
@@ -158,7 +160,7 @@ def _node_class():
         def run_lockstep(self) -> None:
             import rclpy
 
-            executor = make_executor(self)
+            executor = make_executor(self, self.executor_kind)
             while rclpy.ok() and not self.finished():
                 before = self.received
                 self.publish_state()
