@@ -188,8 +188,9 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
     from quadsbs.ros.sim_node import make_node
     from quadsbs.validation import ConfigError
 
-    with pytest.raises(ConfigError, match="real_time_factor must be a number"):
-        make_node(parameter_overrides=[Parameter("real_time_factor", value="fast")])
+    for bad in ("fast", 0.0, float("inf")):
+        with pytest.raises(ConfigError, match="real_time_factor must be"):
+            make_node(parameter_overrides=[Parameter("real_time_factor", value=bad)])
     sim = make_node(parameter_overrides=[Parameter("mode", value="realtime"), Parameter("duration", value=0.2),
                                          Parameter("real_time_factor", value=0.5),
                                          Parameter("effort_timeout", value=1)])  # an integer is taken as well
@@ -228,19 +229,46 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
 def test_the_executor_parameter_is_checked_and_either_executor_runs_the_nodes_callbacks(ros_context):
     import functools
 
-    from quadsbs.ros.common import executor_kind, make_executor
+    from quadsbs.ros.common import EXECUTORS, choice_parameter, make_executor
     from quadsbs.validation import ConfigError
 
+    bad = rclpy.create_node("quadsbs_test_bad", parameter_overrides=[Parameter("executor", value="x")])
     with pytest.raises(ConfigError, match=r"executor must be one of \['events', 'single_threaded'\]"):
-        executor_kind(rclpy.create_node("quadsbs_test_bad", parameter_overrides=[Parameter("executor", value="x")]))
-    for kind in ("single_threaded", "events"):
-        node = rclpy.create_node(f"quadsbs_test_{kind}", parameter_overrides=[Parameter("executor", value=kind)])
+        choice_parameter(bad, "executor", "single_threaded", EXECUTORS)
+    bad.destroy_node()
+    for kind in EXECUTORS:
+        node = rclpy.create_node(f"quadsbs_test_{kind}")
         ticks: list[int] = []
         node.create_timer(0.005, functools.partial(ticks.append, 1))
-        executor = make_executor(node, executor_kind(node))
+        executor = make_executor(node, kind)
         deadline = time.monotonic() + 5.0
         while len(ticks) < 3 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         executor.shutdown()
         node.destroy_node()
         assert len(ticks) >= 3, kind
+
+
+def test_the_controller_node_on_the_events_executor_answers_and_ends_on_sigterm(ros_context):
+    """With ``executor.spin()`` the EventsExecutor ran none of the node's callbacks (no efforts in a
+    lock-step pair, rclpy 9.1.2); the node's own loop must answer a joint state, and end on SIGTERM."""
+    from std_msgs.msg import Float64MultiArray
+
+    controller = _start([*CONTROLLER, "-p", "executor:=events"])
+    node = rclpy.create_node("quadsbs_test_events")
+    answers: list[int] = []
+    node.create_subscription(Float64MultiArray, "joint_efforts", lambda msg: answers.append(1), 10)
+    states = node.create_publisher(JointState, "joint_states", 10)
+    state = JointState(name=JOINTS, position=[0.0] * 12, velocity=[0.0] * 12)
+    deadline = time.monotonic() + 120
+    while not answers and controller.poll() is None and time.monotonic() < deadline:
+        states.publish(state)  # no IMU: each answer is the stand-down
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    controller.terminate()
+    try:
+        output = controller.communicate(timeout=10)[0]
+    except subprocess.TimeoutExpired:
+        controller.kill()
+        pytest.fail("still running 10 s after SIGTERM")
+    assert answers, output[-3000:]

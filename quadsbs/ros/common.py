@@ -9,7 +9,7 @@ import shlex
 from collections.abc import Callable, MutableMapping
 
 from quadsbs.config import Config, load_config
-from quadsbs.validation import ConfigError
+from quadsbs.validation import ConfigError, finite, require
 
 log = logging.getLogger("quadsbs")
 
@@ -36,31 +36,31 @@ def config_from_parameters(node, defaults: dict[str, str]) -> Config:
     return load_config([f"{name}={value}" for name, value in groups.items()] + overrides)
 
 
-def number_parameter(node, name: str, default: float) -> float:
-    """A float parameter that also takes an integer (``-p duration:=10`` as well as ``10.0``); anything else
-    is refused naming the parameter."""
+def number_parameter(node, name: str, default: float, positive: bool = True) -> float:
+    """A finite float parameter, above 0 (``positive``) or at least 0; an integer is taken as well
+    (``-p duration:=10`` as ``10.0``). Anything else is refused naming the parameter."""
     from rcl_interfaces.msg import ParameterDescriptor
 
     value = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"parameter {name} must be a number (got {value!r})")
+    number = isinstance(value, int | float) and not isinstance(value, bool) and finite(value)
+    require(number, name, "must be a finite number", value)
+    require(value > 0 if positive else value >= 0, name, "must be positive" if positive else "must be >= 0", value)
     return float(value)
 
 
-def executor_kind(node) -> str:
-    """The node's ``executor`` parameter, checked (declare it in the constructor: a typo then ends the node
-    before its warm-up): ``single_threaded`` (default: rclpy's Python executor) or ``events`` (rclpy's
-    experimental EventsExecutor, which dispatches callbacks in C++: less CPU time per message; measured in
-    docs/results.md, "ROS 2 nodes")."""
-    kind = node.declare_parameter("executor", "single_threaded").value
-    if kind not in EXECUTORS:
-        raise ConfigError(f"executor must be one of {list(EXECUTORS)} (got {kind!r})")
-    return kind
+def choice_parameter(node, name: str, default: str, choices: tuple[str, ...]) -> str:
+    """A string parameter that must be one of ``choices``; a typo is refused listing them."""
+    value = node.declare_parameter(name, default).value
+    require(value in choices, name, f"must be one of {list(choices)}", value)
+    return value
 
 
 def make_executor(node, kind: str):
-    """One executor of ``kind`` for the node's whole run. Spin it with ``spin_once`` in a loop: the
-    EventsExecutor's ``spin()`` ran no callbacks and ignored SIGTERM here (rclpy 9.1.2)."""
+    """One executor for the node's whole run, of ``kind`` (the ``executor`` parameter, one of
+    ``EXECUTORS``): ``single_threaded`` (rclpy's Python executor) or ``events`` (rclpy's experimental
+    EventsExecutor, which dispatches callbacks in C++: less CPU time per message; docs/results.md, "ROS 2
+    nodes"). Spin it with ``spin_once`` in a loop: the EventsExecutor's ``spin()`` ran none of the
+    controller node's callbacks here (rclpy 9.1.2; test_ros.py)."""
     if kind == "events":
         from rclpy.experimental import EventsExecutor
 

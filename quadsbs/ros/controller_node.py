@@ -37,8 +37,9 @@ from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.robots.description import load_robot
 from quadsbs.ros.common import (
+    EXECUTORS,
+    choice_parameter,
     config_from_parameters,
-    executor_kind,
     make_executor,
     number_parameter,
     run_node,
@@ -63,15 +64,11 @@ def _node_class():
         def __init__(self, **node_options):
             super().__init__("quadsbs_controller", **node_options)
             cfg = config_from_parameters(self, {"robot": "aliengo", "controller": "convex_mpc", "gait": "trot"})
-            self.trigger = self.declare_parameter("trigger", "timer").value
-            if self.trigger not in TRIGGERS:
-                from quadsbs.validation import ConfigError
-
-                raise ConfigError(f"trigger must be one of {list(TRIGGERS)} (got {self.trigger!r})")
-            self.executor_kind = executor_kind(self)
+            self.trigger = choice_parameter(self, "trigger", "timer", TRIGGERS)
+            self.executor_kind = choice_parameter(self, "executor", "single_threaded", EXECUTORS)
             self.stale_after = number_parameter(self, "stale_after", 0.05)
             self.command_timeout = number_parameter(self, "command_timeout", 0.5)
-            self.damping = number_parameter(self, "stand_down_damping", 2.0)
+            self.damping = number_parameter(self, "stand_down_damping", 2.0, positive=False)
             background = bool(self.declare_parameter("background_solve", True).value)
             in_process = bool(self.declare_parameter("solve_in_process", False).value)
             self.robot = load_robot(cfg.robot)

@@ -21,7 +21,6 @@ for the run's outcome (fall, distance, messages).
 from __future__ import annotations
 
 import json
-import math
 import time
 
 import numpy as np
@@ -29,7 +28,14 @@ import numpy as np
 from quadsbs.experiments.episode import make_world
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.robots.description import load_robot
-from quadsbs.ros.common import config_from_parameters, executor_kind, make_executor, number_parameter, run_node
+from quadsbs.ros.common import (
+    EXECUTORS,
+    choice_parameter,
+    config_from_parameters,
+    make_executor,
+    number_parameter,
+    run_node,
+)
 from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.sensors import Sensors
 
@@ -48,21 +54,13 @@ def _node_class():
         def __init__(self, **node_options):
             super().__init__("quadsbs_sim", **node_options)
             cfg = config_from_parameters(self, {"robot": "aliengo"})
-            self.mode = self.declare_parameter("mode", "lockstep").value
-            if self.mode not in MODES:
-                from quadsbs.validation import ConfigError
-
-                raise ConfigError(f"mode must be one of {list(MODES)} (got {self.mode!r})")
-            self.duration = number_parameter(self, "duration", 0.0)
+            self.mode = choice_parameter(self, "mode", "lockstep", MODES)
+            self.duration = number_parameter(self, "duration", 0.0, positive=False)
             self.with_odometry = bool(self.declare_parameter("odometry", True).value)
             self.effort_timeout = number_parameter(self, "effort_timeout", 1.0)
             self.summary_path = self.declare_parameter("summary", "").value
             self.real_time_factor = number_parameter(self, "real_time_factor", 1.0)
-            if not 0 < self.real_time_factor < math.inf:
-                from quadsbs.validation import ConfigError
-
-                raise ConfigError(f"real_time_factor must be positive and finite (got {self.real_time_factor})")
-            self.executor_kind = executor_kind(self)
+            self.executor_kind = choice_parameter(self, "executor", "single_threaded", EXECUTORS)
             self.cfg = cfg
             robot = load_robot(cfg.robot)
             self.world = make_world(cfg, robot)
