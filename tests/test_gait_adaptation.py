@@ -182,7 +182,7 @@ def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cos
     from tests.test_sampling import flat, make, problem
 
     cfg = config("controller=naive_adaptive", "controller.num_samples=300", f"controller.solve.compile={compile}",
-                 "controller.horizon=6")  # a short horizon: a compile of about a minute
+                 "controller.horizon=3", "controller.spline.num_knots=2")  # small graphs: a short compile
     robot = robot_named("aliengo")
     mpc = make(cfg, robot, seed=3)
     p = problem(robot, cfg)
