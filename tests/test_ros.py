@@ -179,10 +179,12 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
 
 def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_each_state_once(ros_context):
     """Sim time at half of wall time; every published state is a new one (an effort arriving between two
-    steps wakes the loop but sends nothing)."""
+    steps wakes the loop but sends nothing); a step's /clock comes after its state, so that a controller on a
+    timer computes from that step's state, not the one before."""
     import threading
 
     from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray
 
     from quadsbs.ros.sim_node import make_node
@@ -205,6 +207,11 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
         efforts.publish(Float64MultiArray(data=[0.0] * 12))
 
     driver.create_subscription(JointState, "joint_states", answer, 100)
+    # At each /clock, the stamp of the latest state heard (subscribed after joint_states: a wait that finds
+    # both runs the joint state first, as a timer fires only on the wait after its clock's).
+    clock_and_state: list[tuple[float, float]] = []
+    driver.create_subscription(Clock, "/clock", lambda msg: clock_and_state.append(
+        (msg.clock.sec + 1e-9 * msg.clock.nanosec, stamps[-1] if stamps else -1.0)), 100)
     executor = SingleThreadedExecutor()
     executor.add_node(driver)
     spinning = threading.Thread(target=executor.spin, daemon=True)
@@ -224,6 +231,10 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
     # 0.2 s of sim time at half speed: at least 0.4 s of wall time from the first step's state on (less the
     # first step's own 4 ms).
     assert ended - heard[first] >= 0.4 - 0.005
+    ticking = [(clock, state) for clock, state in clock_and_state if clock > 0]
+    assert len(ticking) >= 50
+    # 1.0 here; with /clock published first 0.6 (the rest found the step before's state)
+    assert np.mean([state == clock for clock, state in ticking]) >= 0.9
 
 
 def test_the_executor_parameter_is_checked_and_either_executor_runs_the_nodes_callbacks(ros_context):

@@ -98,7 +98,6 @@ def _node_class():
             _, clock_type, joint_type, imu_type, odometry_type = self._types
             world, stamp = self.world, self._stamp()
             state = world.state()
-            self.clock.publish(clock_type(clock=stamp))
             reading = self.sensors.read(world.time, state.base_quaternion, state.base_angular_velocity,
                                         world.base_acceleration(), state.joint_positions, state.joint_velocities)
             imu = imu_type()
@@ -122,7 +121,10 @@ def _node_class():
             joints = joint_type(name=self.joint_names, position=reading.joint_positions.tolist(),
                                 velocity=reading.joint_velocities.tolist())
             joints.header.stamp = stamp
-            self.joint_states.publish(joints)  # last: a lock-step controller answers it
+            self.joint_states.publish(joints)  # a lock-step controller answers it
+            # Last: a controller on a timer fires on the new time, and should find this step's state there,
+            # not the step before's.
+            self.clock.publish(clock_type(clock=stamp))
 
         def step(self) -> None:
             world = self.world
