@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 
 from quadsbs.ros.common import localhost_discovery  # noqa: E402
-from quadsbs.ros.messages import JointMap, RejectedMessage, read_imu, read_odometry  # noqa: E402
+from quadsbs.ros.messages import JointMap, RejectedMessage, read_contact, read_imu, read_odometry  # noqa: E402
 
 BIN = Path(sys.executable).parent
 JOINTS = [f"{leg}_{part}_joint" for leg in ("FL", "FR", "RL", "RR") for part in ("hip", "thigh", "calf")]
@@ -66,6 +66,18 @@ def test_imu_and_odometry_are_read_in_their_frames():
     np.testing.assert_allclose(velocity, [0.0, 1.0, 0.0], atol=1e-12)  # ... is +y in the world
 
 
+def test_foot_contact_is_read_as_flags_or_as_forces_against_a_threshold():
+    from std_msgs.msg import Float64MultiArray
+
+    np.testing.assert_array_equal(read_contact(Float64MultiArray(data=[1.0, 0.0, 0.0, 1.0]), 0.5),
+                                  [True, False, False, True])
+    np.testing.assert_array_equal(read_contact(Float64MultiArray(data=[80.0, 5.0, 19.0, 120.0]), 20.0),
+                                  [True, False, False, True])  # foot forces [N]
+    for bad, why in (([1.0, 0.0, 1.0], "4 values"), ([1.0, float("nan"), 0.0, 1.0], "non-finite")):
+        with pytest.raises(RejectedMessage, match=why):
+            read_contact(Float64MultiArray(data=bad), 0.5)
+
+
 @pytest.fixture
 def ros_context():
     rclpy.init()
@@ -88,6 +100,35 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
         node.joint_state = (node._wall() - 1.0, np.zeros(12), np.full(12, 0.3))  # a second old
         node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
         np.testing.assert_allclose(node.torques(0.0), -node.damping * 0.3)  # damped stand-down
+        from std_msgs.msg import Float64MultiArray
+
+        node._on_contact(Float64MultiArray(data=[1.0, float("nan"), 0.0, 1.0]))
+        node._on_contact(Float64MultiArray(data=[1.0] * 5))
+        assert node.rejected["foot_contact"] == 2 and node.contact is None
+    finally:
+        node.destroy_node()
+
+
+def test_with_measured_stance_the_filter_takes_fresh_foot_contact_and_else_the_schedule(ros_context):
+    from std_msgs.msg import Float64MultiArray
+
+    from quadsbs.ros.controller_node import make_node
+
+    node = make_node(parameter_overrides=[Parameter("trigger", value="joint_states"),
+                                          Parameter("background_solve", value=False),
+                                          Parameter("overrides", value="estimator.contact=measured")])
+    try:
+        node.joint_state = (node._wall(), node.robot.stance_joint_positions.copy(), np.zeros(12))
+        node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
+        node.torques(0.0)
+        node.torques(0.002)  # no foot_contact yet: the schedule's stance (standing: all four feet)
+        assert node.stance_from_schedule == 2 and (node.estimator.in_stance > 0).all()
+        node._on_contact(Float64MultiArray(data=[1.0, 0.0, 0.0, 1.0]))
+        node.joint_state = (node._wall(), *node.joint_state[1:])
+        node.imu = (node._wall(), *node.imu[1:])
+        node.torques(0.004)
+        assert node.stance_from_schedule == 2
+        np.testing.assert_array_equal(node.estimator.in_stance > 0, [True, False, False, True])
     finally:
         node.destroy_node()
 
@@ -112,11 +153,13 @@ def _stop(*processes: subprocess.Popen) -> list[str]:
 
 def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(tmp_path, ros_context):
     """Lock-step, 5 s at 0.5 m/s: with ground-truth odometry, then with the controller's own estimator
-    on noisy sensors (no odometry)."""
+    on noisy sensors (no odometry), its stance from the gait schedule and from the simulator's foot_contact."""
     noisy = ["-p", "odometry:=false", "-p", "overrides:=scenario.sensors.enabled=true"]
-    for name, parameters in (("odometry", []), ("estimator", noisy)):
+    measured = ["-p", "overrides:=estimator.contact=measured", "-p", f"stats:={tmp_path / 'stats.json'}"]
+    for name, parameters, stance in (("odometry", [], []), ("estimator", noisy, []),
+                                     ("estimator, measured stance", noisy, measured)):
         summary = tmp_path / f"{name}.json"
-        controller = _start([*CONTROLLER, *LOCK_STEP])
+        controller = _start([*CONTROLLER, *LOCK_STEP, *stance])
         node = rclpy.create_node("quadsbs_test_command")
         publisher = node.create_publisher(Twist, "cmd_vel", 10)
         command = Twist()
@@ -144,6 +187,10 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
         assert 2500 <= outcome["efforts_received"] <= 2500 + outcome["states_resent"], (outcome, logs)
         assert outcome["efforts_rejected"] == 0, (outcome, logs)
         assert outcome["end"][0] - outcome["start"][0] >= 2.0, (outcome, logs)  # 0.5 m/s for 5 s, from standing
+        if stance:  # foot_contact, published before each state, was fresh at every tick but the first few
+            # (a first state can come before the controller's foot_contact subscription is matched: 1 seen)
+            stats = json.loads((tmp_path / "stats.json").read_text())
+            assert stats["stance_from_schedule"] <= 5, (stats["stance_from_schedule"], logs)
 
 
 def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the_stale_limit(ros_context):

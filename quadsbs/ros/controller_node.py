@@ -2,7 +2,10 @@
 
 Subscribes ``joint_states`` (sensor_msgs/JointState, joints mapped by name), ``imu`` (sensor_msgs/Imu),
 optionally ``odom`` (nav_msgs/Odometry: base pose and twist from an external estimator; without fresh
-odometry the node's own kinematic-inertial filter gives them) and ``cmd_vel`` (geometry_msgs/Twist).
+odometry the node's own kinematic-inertial filter gives them), optionally ``foot_contact``
+(std_msgs/Float64MultiArray, a value per foot, FL, FR, RL, RR, touching above ``contact_threshold``: the
+filter's stance with ``estimator.contact=measured``, the schedule's while none is fresh) and ``cmd_vel``
+(geometry_msgs/Twist).
 Publishes the 12 joint efforts on ``joint_efforts`` (std_msgs/Float64MultiArray, our joint order, what
 ros2_control's forward command controller takes) at the torque rate (``1 / sim_dt`` of the config),
 and ``diagnostics`` (diagnostic_msgs/DiagnosticArray) once a second.
@@ -45,7 +48,15 @@ from quadsbs.ros.common import (
     run_node,
     sensor_qos,
 )
-from quadsbs.ros.messages import JointMap, RejectedMessage, read_command, read_imu, read_odometry, seconds
+from quadsbs.ros.messages import (
+    JointMap,
+    RejectedMessage,
+    read_command,
+    read_contact,
+    read_imu,
+    read_odometry,
+    seconds,
+)
 from quadsbs.state import RobotState, SensorReadings, VelocityCommand
 
 TRIGGERS = ("timer", "joint_states")
@@ -69,6 +80,7 @@ def _node_class():
             self.stale_after = number_parameter(self, "stale_after", 0.05)
             self.command_timeout = number_parameter(self, "command_timeout", 0.5)
             self.damping = number_parameter(self, "stand_down_damping", 2.0, positive=False)
+            self.contact_threshold = number_parameter(self, "contact_threshold", 0.5, positive=False)
             background = bool(self.declare_parameter("background_solve", True).value)
             in_process = bool(self.declare_parameter("solve_in_process", False).value)
             self.robot = load_robot(cfg.robot)
@@ -79,13 +91,16 @@ def _node_class():
             if background:
                 self.controller.solve_in_background(process=in_process)
             self.estimator = KinematicInertialEstimator(self.robot, cfg.estimator)
+            self.measured_stance = cfg.estimator.contact == "measured"
             self.joints = JointMap(cfg.robot.joints)
             self.joint_state: tuple[float, np.ndarray, np.ndarray] | None = None  # (received, q, qd)
             self.imu: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
             self.odometry: tuple[float, np.ndarray, np.ndarray] | None = None  # (received, position, velocity)
+            self.contact: tuple[float, np.ndarray] | None = None  # (received, (4,) bool)
             self.command, self.command_time = VelocityCommand(), -np.inf
             self.rejected: collections.Counter[str] = collections.Counter()
             self.stand_downs = self.ticks = 0
+            self.stance_from_schedule = 0  # ticks that wanted measured stance and had no fresh foot_contact
             self.standing_down = True
             self.solve_times: collections.deque[float] = collections.deque(maxlen=200)
             self.source = "none yet"
@@ -99,6 +114,7 @@ def _node_class():
             self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
             self.create_subscription(Imu, "imu", self._on_imu, qos)
             self.create_subscription(Odometry, "odom", self._on_odometry, qos)
+            self.create_subscription(Float64MultiArray, "foot_contact", self._on_contact, qos)
             self.create_subscription(Twist, "cmd_vel", self._on_command, 10)
             self.efforts = self.create_publisher(Float64MultiArray, "joint_efforts", 10)
             self.diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", 10)
@@ -151,6 +167,12 @@ def _node_class():
                 return
             self.odometry = (self._wall(), position, velocity)
 
+        def _on_contact(self, msg) -> None:
+            try:
+                self.contact = (self._wall(), read_contact(msg, self.contact_threshold))
+            except RejectedMessage as error:
+                self._reject("foot_contact", error)
+
         def _on_command(self, msg) -> None:
             try:
                 self.command, self.command_time = read_command(msg), self._wall()
@@ -195,15 +217,23 @@ def _node_class():
                 self.standing_down = False
             _, q, qd = self.joint_state
             _, orientation, angular_velocity, specific_force = self.imu
-            readings = SensorReadings(now, orientation, angular_velocity, specific_force, q, qd)
+            touching = self.contact[1] if self.contact is not None and wall - self.contact[0] <= self.stale_after \
+                else None
+            readings = SensorReadings(now, orientation, angular_velocity, specific_force, q, qd, touching)
             if self.estimator.time is None:
                 self.estimator.reset(self._start_position(readings), readings)
+            stance = self.controller.last.contact
+            if self.measured_stance:
+                if touching is None:
+                    self.stance_from_schedule += 1
+                else:
+                    stance = touching
             # Run even while odometry is fresh: if it stops, the filter takes over with its velocity tracked,
             # not from rest.
-            state = self.estimator.update(readings, self.controller.last.contact)
+            state = self.estimator.update(readings, stance)
             self.source = "kinematic-inertial estimator"
             if self.odometry is not None and wall - self.odometry[0] <= self.stale_after:
-                state = RobotState(self.odometry[1], orientation, self.odometry[2], angular_velocity, q, qd)
+                state = RobotState(self.odometry[1], orientation, self.odometry[2], angular_velocity, q, qd, touching)
                 self.source = "odometry"
             command = self.command if wall - self.command_time <= self.command_timeout else VelocityCommand()
             torques = self.controller.compute_torques(state, command, now)
@@ -236,6 +266,7 @@ def _node_class():
                 "rejected messages": sum(self.rejected.values()),
                 **{f"rejected {topic}": n for topic, n in self.rejected.items()},
                 "stand-downs": self.stand_downs,
+                "stance from schedule (no fresh foot_contact)": self.stance_from_schedule,
                 "estimator innovation rms m": f"{np.sqrt(np.mean(self.estimator.innovation[:12] ** 2)):.4f}",
             }
             status = status_type(name="quadsbs controller", hardware_id=self.robot.name,
@@ -266,7 +297,8 @@ def _node_class():
             stats = {"trigger": self.trigger, "controller": self.controller.mpc.cfg.name, "ticks": self.ticks,
                      "period": percentiles(self.periods), "state_age": percentiles(self.state_ages),
                      "solve": percentiles(list(self.solve_times)), "overruns": self.controller.counts.overruns,
-                     "stand_downs": self.stand_downs, "rejected": dict(self.rejected)}
+                     "stand_downs": self.stand_downs, "stance_from_schedule": self.stance_from_schedule,
+                     "rejected": dict(self.rejected)}
             with open(self.stats_path, "w") as f:
                 json.dump(stats, f, indent=2)
 

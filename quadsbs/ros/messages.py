@@ -4,7 +4,9 @@
 Frames follow REP 103/105: ``sensor_msgs/Imu`` orientation body to world (x, y, z, w), angular velocity
 and linear acceleration (specific force: +g up at rest) in the body frame; ``nav_msgs/Odometry`` pose in
 its ``header.frame_id`` (the world / odom frame), twist in its ``child_frame_id`` (the body frame);
-``geometry_msgs/Twist`` on ``cmd_vel`` in the yaw-aligned base frame (linear.x, linear.y, angular.z).
+``geometry_msgs/Twist`` on ``cmd_vel`` in the yaw-aligned base frame (linear.x, linear.y, angular.z);
+``std_msgs/Float64MultiArray`` on ``foot_contact``: one value per foot, FL, FR, RL, RR (0/1 flags, or foot
+forces with a threshold in newtons).
 """
 
 from __future__ import annotations
@@ -91,6 +93,15 @@ def read_odometry(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     linear_body = _vector(twist.linear, "odometry linear velocity")
     return (_vector(pose.position, "odometry position"), orientation,
             rotation_from_quaternion(orientation) @ linear_body, _vector(twist.angular, "odometry angular velocity"))
+
+
+def read_contact(msg, threshold: float) -> np.ndarray:
+    """(4,) bool, FL, FR, RL, RR: which feet touch the ground, from a ``std_msgs/Float64MultiArray`` of four
+    values (a foot touches where its value exceeds ``threshold``)."""
+    values = np.asarray(msg.data, dtype=float)
+    if values.shape != (4,):
+        raise RejectedMessage(f"foot_contact needs 4 values (FL, FR, RL, RR), got {values.size}")
+    return _finite(values, "foot_contact") > threshold
 
 
 def read_command(msg) -> VelocityCommand:

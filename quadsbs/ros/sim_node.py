@@ -1,8 +1,9 @@
 """``quadsbs-ros-sim``: our MuJoCo world behind the controller node's topics (docs/ros2.md).
 
 Publishes ``joint_states``, ``imu`` (through ``scenario.sensors``: noise, bias, delay when enabled),
-ground-truth ``odom`` (``odometry:=false`` leaves it out, so that the controller estimates its state) and
-``/clock`` (sim time), every simulation step; applies the efforts it receives on ``joint_efforts``; the
+ground-truth ``odom`` (``odometry:=false`` leaves it out, so that the controller estimates its state),
+``foot_contact`` (each foot's contact flag, 1 or 0, as foot switches would give it) and ``/clock`` (sim
+time), every simulation step; applies the efforts it receives on ``joint_efforts``; the
 scenario's disturbances and terrain act as in ``quadsbs.run``. It steps only once the first efforts
 have arrived.
 
@@ -75,6 +76,7 @@ def _node_class():
             self.joint_states = self.create_publisher(JointState, "joint_states", 10)
             self.imu = self.create_publisher(Imu, "imu", 10)
             self.odom = self.create_publisher(Odometry, "odom", 10)
+            self.foot_contact = self.create_publisher(Float64MultiArray, "foot_contact", 10)
             self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, 10)
             self._types = Time, Clock, JointState, Imu, Odometry
             self.steps_behind = 0  # real time: steps run late, to catch up with wall time
@@ -99,7 +101,8 @@ def _node_class():
             world, stamp = self.world, self._stamp()
             state = world.state()
             reading = self.sensors.read(world.time, state.base_quaternion, state.base_angular_velocity,
-                                        world.base_acceleration(), state.joint_positions, state.joint_velocities)
+                                        world.base_acceleration(), state.joint_positions, state.joint_velocities,
+                                        state.foot_contact)
             imu = imu_type()
             imu.header.stamp, imu.header.frame_id = stamp, "base"
             w, x, y, z = reading.orientation
@@ -118,6 +121,7 @@ def _node_class():
                 odom.twist.twist.angular.x, odom.twist.twist.angular.y, odom.twist.twist.angular.z = (
                     state.base_angular_velocity)
                 self.odom.publish(odom)
+            self.foot_contact.publish(Float64MultiArray(data=reading.foot_contact.astype(float).tolist()))
             joints = joint_type(name=self.joint_names, position=reading.joint_positions.tolist(),
                                 velocity=reading.joint_velocities.tolist())
             joints.header.stamp = stamp
