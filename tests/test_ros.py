@@ -21,6 +21,7 @@ from geometry_msgs.msg import Twist  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from quadsbs.ros.common import localhost_discovery  # noqa: E402
 from quadsbs.ros.messages import JointMap, RejectedMessage, read_contact, read_imu, read_odometry  # noqa: E402
@@ -67,8 +68,6 @@ def test_imu_and_odometry_are_read_in_their_frames():
 
 
 def test_foot_contact_is_read_as_flags_or_as_forces_against_a_threshold():
-    from std_msgs.msg import Float64MultiArray
-
     np.testing.assert_array_equal(read_contact(Float64MultiArray(data=[1.0, 0.0, 0.0, 1.0]), 0.5),
                                   [True, False, False, True])
     np.testing.assert_array_equal(read_contact(Float64MultiArray(data=[80.0, 5.0, 19.0, 120.0]), 20.0),
@@ -100,8 +99,6 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
         node.joint_state = (node._wall() - 1.0, np.zeros(12), np.full(12, 0.3))  # a second old
         node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
         np.testing.assert_allclose(node.torques(0.0), -node.damping * 0.3)  # damped stand-down
-        from std_msgs.msg import Float64MultiArray
-
         node._on_contact(Float64MultiArray(data=[1.0, float("nan"), 0.0, 1.0]))
         node._on_contact(Float64MultiArray(data=[1.0] * 5))
         assert node.rejected["foot_contact"] == 2 and node.contact is None
@@ -110,8 +107,6 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
 
 
 def test_with_measured_stance_the_filter_takes_fresh_foot_contact_and_else_the_schedule(ros_context):
-    from std_msgs.msg import Float64MultiArray
-
     from quadsbs.ros.controller_node import make_node
 
     node = make_node(parameter_overrides=[Parameter("trigger", value="joint_states"),
@@ -194,8 +189,6 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
 
 
 def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the_stale_limit(ros_context):
-    from std_msgs.msg import Float64MultiArray
-
     controller = _start([*CONTROLLER, "-p", "stale_after:=0.05"])
     sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=0.0"])
     node = rclpy.create_node("quadsbs_test_listener")
@@ -232,7 +225,6 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
 
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64MultiArray
 
     from quadsbs.ros.sim_node import make_node
     from quadsbs.validation import ConfigError
@@ -310,8 +302,6 @@ def test_the_executor_parameter_is_checked_and_either_executor_runs_the_nodes_ca
 def test_the_controller_node_on_the_events_executor_answers_and_ends_on_sigterm(ros_context):
     """With ``executor.spin()`` the EventsExecutor ran none of the node's callbacks (no efforts in a
     lock-step pair, rclpy 9.1.2); the node's own loop must answer a joint state, and end on SIGTERM."""
-    from std_msgs.msg import Float64MultiArray
-
     controller = _start([*CONTROLLER, "-p", "executor:=events"])
     node = rclpy.create_node("quadsbs_test_events")
     answers: list[int] = []
