@@ -1,5 +1,5 @@
-"""The layers hold: no module imports from a layer above its own, and the torch side loads without the
-simulator and the rigid-body library."""
+"""The layers hold: no module imports from a layer above its own, the torch side loads without the
+simulator and the rigid-body library, and only the ROS nodes import ROS."""
 
 import ast
 import subprocess
@@ -70,6 +70,27 @@ def test_the_torch_rollout_and_the_mpcs_load_without_mujoco_or_pinocchio(module)
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "", f"{module} loads {run.stdout.strip()}"
+
+
+ROS_PACKAGES = {"rclpy", "std_msgs", "sensor_msgs", "geometry_msgs", "nav_msgs", "diagnostic_msgs", "rosgraph_msgs",
+                "builtin_interfaces"}
+
+
+def test_only_the_ros_nodes_import_ros():
+    """``quadsbs[ros]`` is optional: outside ``quadsbs.ros`` no module imports rclpy or a message package."""
+    found = []
+    for path in MODULES:
+        if module_name(path).startswith("quadsbs.ros"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            found += [f"{module_name(path)} line {node.lineno}: {n}" for n in names if n.split(".")[0] in ROS_PACKAGES]
+    assert not found, found
 
 
 def test_the_public_api():
