@@ -175,20 +175,16 @@ def test_bad_switch_and_budget_settings_are_refused(config):
         config("controller=naive", "controller.solve.time_budget_ms=-1")
 
 
-@pytest.mark.parametrize("compile", ["false", "true"])
-def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cost(config, robot_named, compile):
+def check_strata_scores(mpc, robot, cfg) -> None:
     """Each stratum is scored under its frequency's contact sequence as a fixed gait: the same costs as the
-    per-sample contact sequences and frequency costs."""
-    from tests.test_sampling import flat, make, problem
+    per-sample contact sequences and frequency costs. ``mpc``: a sampler of ``cfg`` with gait adaptation
+    and 300 samples, eager or compiling (tests/test_compiled.py runs it on the compiled functions)."""
+    from tests.test_sampling import flat, problem
 
-    cfg = config("controller=naive_adaptive", "controller.num_samples=300", f"controller.solve.compile={compile}",
-                 "controller.horizon=3", "controller.spline.num_knots=2")  # small graphs: a short compile
-    robot = robot_named("aliengo")
-    mpc = make(cfg, robot, seed=3)
     p = problem(robot, cfg)
     p.schedule = ContactSchedule(np.array([0.62, 0.12, 0.12, 0.62]), 1.3, 0.65)  # legs switch at different steps per f
     mpc.compile_now(p)
-    assert (mpc.functions is mpc.eager) == (compile == "false")
+    assert (mpc.functions is mpc.eager) == (not mpc.cfg.solve.compile)
     batch = mpc.batch(p)
     samples, frequencies = mpc.sample(mpc.noise.next_key())
     assert frequencies is None
@@ -197,3 +193,10 @@ def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cos
     assert not all(torch.equal(strata[0].contact, s.contact) for s in strata[1:])
     per_sample = mpc.kernel.score(flat(samples), mpc.strata.frequency_set.repeat_interleave(100), batch)
     torch.testing.assert_close(mpc.score(samples, None, batch, strata), per_sample, rtol=1e-5, atol=1e-3)
+
+
+def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cost(config, robot_named):
+    from tests.test_sampling import make
+
+    cfg = config("controller=naive_adaptive", "controller.num_samples=300", "controller.horizon=6")
+    check_strata_scores(make(cfg, robot_named("aliengo"), seed=3), robot_named("aliengo"), cfg)
