@@ -199,4 +199,5 @@ def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cos
     from tests.test_sampling import make
 
     cfg = config("controller=naive_adaptive", "controller.num_samples=300", "controller.horizon=6")
-    check_strata_scores(make(cfg, robot_named("aliengo"), seed=3), robot_named("aliengo"), cfg)
+    robot = robot_named("aliengo")
+    check_strata_scores(make(cfg, robot, seed=3), robot, cfg)
