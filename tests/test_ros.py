@@ -24,7 +24,14 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from quadsbs.ros.common import localhost_discovery  # noqa: E402
-from quadsbs.ros.messages import JointMap, RejectedMessage, read_contact, read_imu, read_odometry  # noqa: E402
+from quadsbs.ros.messages import (  # noqa: E402
+    JointMap,
+    RejectedMessage,
+    read_contact,
+    read_imu,
+    read_odometry,
+    seconds,
+)
 
 BIN = Path(sys.executable).parent
 JOINTS = [f"{leg}_{part}_joint" for leg in ("FL", "FR", "RL", "RR") for part in ("hip", "thigh", "calf")]
@@ -99,6 +106,8 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
         node.joint_state = (node._wall() - 1.0, np.zeros(12), np.full(12, 0.3))  # a second old
         node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
         np.testing.assert_allclose(node.torques(0.0), -node.damping * 0.3)  # damped stand-down
+        # nothing reads foot_contact here (schedule stance, no perception): no callback a step for it
+        assert "/foot_contact" not in [s.topic_name for s in node.subscriptions]
         node._on_contact(Float64MultiArray(data=[1.0, float("nan"), 0.0, 1.0]))
         node._on_contact(Float64MultiArray(data=[1.0] * 5))
         assert node.rejected["foot_contact"] == 2 and node.contact is None
@@ -113,16 +122,17 @@ def test_with_measured_stance_the_filter_takes_fresh_foot_contact_and_else_the_s
                                           Parameter("background_solve", value=False),
                                           Parameter("overrides", value="estimator.contact=measured")])
     try:
+        assert "/foot_contact" in [s.topic_name for s in node.subscriptions]
         node.joint_state = (node._wall(), node.robot.stance_joint_positions.copy(), np.zeros(12))
         node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
         node.torques(0.0)
         node.torques(0.002)  # no foot_contact yet: the schedule's stance (standing: all four feet)
-        assert node.stance_from_schedule == 2 and (node.estimator.in_stance > 0).all()
+        assert node.estimator.stance_from_schedule == 2 and (node.estimator.in_stance > 0).all()
         node._on_contact(Float64MultiArray(data=[1.0, 0.0, 0.0, 1.0]))
         node.joint_state = (node._wall(), *node.joint_state[1:])
         node.imu = (node._wall(), *node.imu[1:])
         node.torques(0.004)
-        assert node.stance_from_schedule == 2
+        assert node.estimator.stance_from_schedule == 2
         np.testing.assert_array_equal(node.estimator.in_stance > 0, [True, False, False, True])
     finally:
         node.destroy_node()
@@ -241,7 +251,7 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
     efforts = driver.create_publisher(Float64MultiArray, "joint_efforts", 10)
 
     def answer(msg: JointState) -> None:
-        stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        stamps.append(seconds(msg.header.stamp))
         heard.append(time.monotonic())
         efforts.publish(Float64MultiArray(data=[0.0] * 12))
 
@@ -250,7 +260,7 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
     # both runs the joint state first, as a timer fires only on the wait after its clock's).
     clock_and_state: list[tuple[float, float]] = []
     driver.create_subscription(Clock, "/clock", lambda msg: clock_and_state.append(
-        (msg.clock.sec + 1e-9 * msg.clock.nanosec, stamps[-1] if stamps else -1.0)), 100)
+        (seconds(msg.clock), stamps[-1] if stamps else -1.0)), 100)
     executor = SingleThreadedExecutor()
     executor.add_node(driver)
     spinning = threading.Thread(target=executor.spin, daemon=True)

@@ -11,7 +11,8 @@ ground stays). A swing leg's measurements get a very large variance, so the filt
 them and lets its foot follow the kinematics; so do a leg's in the first ``stance_settle`` seconds of its
 stance (the MIT filter's trust ramp): a foot the gait puts down is often still descending, and taken as
 still it would lift the estimate, which then drifts upwards. Which legs stand comes from the gait schedule (what the
-controller planned) or from measured contact flags.
+controller planned) or from the readings' measured contact flags (``contact=measured``; the schedule's for a
+reading without flags, counted in ``stance_from_schedule``).
 
 Orientation and angular velocity are the IMU's (its attitude filter and gyroscope), passed through.
 Absolute position is not observable from these sensors: the estimate starts where it is told
@@ -42,7 +43,7 @@ class EstimatorConfig:
     true state. Noise terms are standard deviations: process noise per sqrt(second), measurements per read."""
 
     enabled: bool = False
-    contact: str = "schedule"  # which legs stand: the gait's plan, or the state's measured foot_contact
+    contact: str = "schedule"  # which legs stand: the gait's plan, or the readings' measured foot_contact
     accelerometer_noise: float = 0.5  # [m/s^2/sqrt(s)] drives the velocity's uncertainty
     position_noise: float = 0.01  # [m/sqrt(s)]
     stance_foot_noise: float = 0.02  # [m/sqrt(s)] a stance foot's slip
@@ -99,6 +100,8 @@ class KinematicInertialEstimator:
         self.p = np.eye(18)
         self.time: float | None = None
         self.innovation = np.zeros(24)  # of the last update, stance rows only (swing rows zero)
+        self._measured_stance = cfg.contact == "measured"
+        self.stance_from_schedule = 0  # reads that wanted measured stance and had no contact flags
 
     def reset(self, position: np.ndarray, readings: SensorReadings) -> None:
         """Start at base ``position`` (world), at rest, the feet where the kinematics put them."""
@@ -120,12 +123,18 @@ class KinematicInertialEstimator:
         twists = [pin.getFrameVelocity(self.model, self.data, f, _WORLD_ALIGNED) for f in self._feet]
         return positions, np.array([t.linear for t in twists]), np.array([t.angular for t in twists])
 
-    def update(self, readings: SensorReadings, contact: np.ndarray) -> RobotState:
-        """Fold in one reading; ``contact`` (4,) bool: the legs in stance (the gait's plan or measured).
-        Returns the state the controller is to use."""
+    def update(self, readings: SensorReadings, planned: np.ndarray) -> RobotState:
+        """Fold in one reading; ``planned`` (4,) bool: the gait's stance legs, the filter's stance unless it
+        takes the readings' measured flags. Returns the state the controller is to use."""
         if self.time is None:
             raise RuntimeError("call reset() with the starting pose first")
         cfg = self.cfg
+        contact = planned
+        if self._measured_stance:
+            if readings.foot_contact is None:
+                self.stance_from_schedule += 1
+            else:
+                contact = readings.foot_contact
         dt = readings.time - self.time
         self.time = readings.time
         self.in_stance = np.where(contact, self.in_stance + max(dt, 0.0), 0.0)

@@ -97,7 +97,6 @@ class MeasuredState:
     def __init__(self, cfg: Config, robot: RobotModel, seed: int):
         self.sensors = Sensors(cfg.scenario.sensors, seed)
         self.estimator = KinematicInertialEstimator(robot, cfg.estimator) if cfg.estimator.enabled else None
-        self.measured_contact = cfg.estimator.contact == "measured"
 
     def __call__(self, world: World, state: RobotState, planned_contact: np.ndarray) -> RobotState:
         readings = self.sensors.read(world.time, state.base_quaternion, state.base_angular_velocity,
@@ -109,8 +108,7 @@ class MeasuredState:
                               readings.foot_contact)
         if self.estimator.time is None:
             self.estimator.reset(state.base_position, readings)  # the robot knows where it starts
-        contact = readings.foot_contact if self.measured_contact else planned_contact
-        return self.estimator.update(readings, contact)
+        return self.estimator.update(readings, planned_contact)
 
 
 def make_world(cfg: Config, robot: RobotModel) -> World:

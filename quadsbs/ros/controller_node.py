@@ -4,8 +4,8 @@ Subscribes ``joint_states`` (sensor_msgs/JointState, joints mapped by name), ``i
 optionally ``odom`` (nav_msgs/Odometry: base pose and twist from an external estimator; without fresh
 odometry the node's own kinematic-inertial filter gives them), optionally ``foot_contact``
 (std_msgs/Float64MultiArray, a value per foot, FL, FR, RL, RR, touching above ``contact_threshold``: the
-filter's stance with ``estimator.contact=measured``, the schedule's while none is fresh) and ``cmd_vel``
-(geometry_msgs/Twist).
+filter's stance with ``estimator.contact=measured``, the schedule's while none is fresh; subscribed only
+with that or perception on) and ``cmd_vel`` (geometry_msgs/Twist).
 Publishes the 12 joint efforts on ``joint_efforts`` (std_msgs/Float64MultiArray, our joint order, what
 ros2_control's forward command controller takes) at the torque rate (``1 / sim_dt`` of the config),
 and ``diagnostics`` (diagnostic_msgs/DiagnosticArray) once a second.
@@ -91,7 +91,6 @@ def _node_class():
             if background:
                 self.controller.solve_in_background(process=in_process)
             self.estimator = KinematicInertialEstimator(self.robot, cfg.estimator)
-            self.measured_stance = cfg.estimator.contact == "measured"
             self.joints = JointMap(cfg.robot.joints)
             self.joint_state: tuple[float, np.ndarray, np.ndarray] | None = None  # (received, q, qd)
             self.imu: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -100,7 +99,6 @@ def _node_class():
             self.command, self.command_time = VelocityCommand(), -np.inf
             self.rejected: collections.Counter[str] = collections.Counter()
             self.stand_downs = self.ticks = 0
-            self.stance_from_schedule = 0  # ticks that wanted measured stance and had no fresh foot_contact
             self.standing_down = True
             self.solve_times: collections.deque[float] = collections.deque(maxlen=200)
             self.source = "none yet"
@@ -114,7 +112,8 @@ def _node_class():
             self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
             self.create_subscription(Imu, "imu", self._on_imu, qos)
             self.create_subscription(Odometry, "odom", self._on_odometry, qos)
-            self.create_subscription(Float64MultiArray, "foot_contact", self._on_contact, qos)
+            if cfg.estimator.contact == "measured" or cfg.perception.enabled:  # its readers: a callback a step
+                self.create_subscription(Float64MultiArray, "foot_contact", self._on_contact, qos)
             self.create_subscription(Twist, "cmd_vel", self._on_command, 10)
             self.efforts = self.create_publisher(Float64MultiArray, "joint_efforts", 10)
             self.diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", 10)
@@ -182,10 +181,13 @@ def _node_class():
         def _on_timer(self) -> None:
             self.tick(self._now())
 
+        def _if_fresh(self, received: tuple | None, wall: float) -> tuple | None:
+            """An input (received, value, ...) if it came within ``stale_after`` of ``wall``, else None."""
+            return received if received is not None and wall - received[0] <= self.stale_after else None
+
         def _fresh(self) -> bool:
             wall = self._wall()
-            return (self.joint_state is not None and self.imu is not None
-                    and wall - self.joint_state[0] <= self.stale_after and wall - self.imu[0] <= self.stale_after)
+            return self._if_fresh(self.joint_state, wall) is not None and self._if_fresh(self.imu, wall) is not None
 
         def _watchdog(self) -> None:
             """Tick when nothing else has for ``stale_after`` of wall time: a stand-down when the sensors went
@@ -217,23 +219,17 @@ def _node_class():
                 self.standing_down = False
             _, q, qd = self.joint_state
             _, orientation, angular_velocity, specific_force = self.imu
-            touching = self.contact[1] if self.contact is not None and wall - self.contact[0] <= self.stale_after \
-                else None
+            contact, odometry = self._if_fresh(self.contact, wall), self._if_fresh(self.odometry, wall)
+            touching = None if contact is None else contact[1]
             readings = SensorReadings(now, orientation, angular_velocity, specific_force, q, qd, touching)
             if self.estimator.time is None:
                 self.estimator.reset(self._start_position(readings), readings)
-            stance = self.controller.last.contact
-            if self.measured_stance:
-                if touching is None:
-                    self.stance_from_schedule += 1
-                else:
-                    stance = touching
             # Run even while odometry is fresh: if it stops, the filter takes over with its velocity tracked,
             # not from rest.
-            state = self.estimator.update(readings, stance)
+            state = self.estimator.update(readings, self.controller.last.contact)
             self.source = "kinematic-inertial estimator"
-            if self.odometry is not None and wall - self.odometry[0] <= self.stale_after:
-                state = RobotState(self.odometry[1], orientation, self.odometry[2], angular_velocity, q, qd, touching)
+            if odometry is not None:
+                state = RobotState(odometry[1], orientation, odometry[2], angular_velocity, q, qd, touching)
                 self.source = "odometry"
             command = self.command if wall - self.command_time <= self.command_timeout else VelocityCommand()
             torques = self.controller.compute_torques(state, command, now)
@@ -266,7 +262,7 @@ def _node_class():
                 "rejected messages": sum(self.rejected.values()),
                 **{f"rejected {topic}": n for topic, n in self.rejected.items()},
                 "stand-downs": self.stand_downs,
-                "stance from schedule (no fresh foot_contact)": self.stance_from_schedule,
+                "stance from schedule (no fresh foot_contact)": self.estimator.stance_from_schedule,
                 "estimator innovation rms m": f"{np.sqrt(np.mean(self.estimator.innovation[:12] ** 2)):.4f}",
             }
             status = status_type(name="quadsbs controller", hardware_id=self.robot.name,
@@ -297,7 +293,7 @@ def _node_class():
             stats = {"trigger": self.trigger, "controller": self.controller.mpc.cfg.name, "ticks": self.ticks,
                      "period": percentiles(self.periods), "state_age": percentiles(self.state_ages),
                      "solve": percentiles(list(self.solve_times)), "overruns": self.controller.counts.overruns,
-                     "stand_downs": self.stand_downs, "stance_from_schedule": self.stance_from_schedule,
+                     "stand_downs": self.stand_downs, "stance_from_schedule": self.estimator.stance_from_schedule,
                      "rejected": dict(self.rejected)}
             with open(self.stats_path, "w") as f:
                 json.dump(stats, f, indent=2)
