@@ -210,7 +210,7 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
             rclpy.spin_once(node, timeout_sec=0.02)
         assert len(efforts) >= 200, "the pair never ran"
         sim.kill()
-        killed = time.monotonic()
+        killed, killed_epoch = time.monotonic(), time.time()
         sim.wait(timeout=10)
         # A second of stand-downs; up to two where the machine is loaded (twice in about 25 full-suite runs only
         # the first came within one second).
@@ -221,10 +221,15 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
         controller_log = _stop(controller)[0]
         node.destroy_node()
     after = [t - killed for t in efforts if t > killed + 0.01]  # past what was in flight
-    assert after, f"no stand-down efforts after the simulator died:\n{controller_log[-3000:]}"
-    assert after[0] < 0.05 + 0.025 + 0.2, after[:5]  # the stale limit, a watchdog period, scheduling
-    assert len(after) >= 3, f"{after}\n{controller_log[-3000:]}"  # and they keep coming
-    assert "damped stand-down" in controller_log
+    # When the controller stood down, by its own log's stamp (system time): the arrivals at this third process
+    # add delivery and this process's scheduling (once, in a full suite, all came in a burst 1.0 s late).
+    said = [line for line in controller_log.splitlines() if "damped stand-down" in line]
+    assert said, controller_log[-3000:]
+    stood_down = float(said[0].split("] [")[1].split("]")[0]) - killed_epoch
+    report = (f"stand-down logged {stood_down:.3f} s after the kill, efforts heard at {after[:5]}\n"
+              f"{controller_log[-3000:]}")
+    assert 0 < stood_down < 0.05 + 0.025 + 0.2, report  # the stale limit, a watchdog period, scheduling
+    assert len(after) >= 3, report  # and the efforts keep coming
 
 
 def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_each_state_once(ros_context):
