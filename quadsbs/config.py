@@ -28,6 +28,7 @@ from quadsbs.estimation.kinematic_inertial import EstimatorConfig
 from quadsbs.gait import GaitConfig
 from quadsbs.legs.perception import PerceptionConfig
 from quadsbs.legs.terrain import TerrainEstimateConfig
+from quadsbs.motors import MotorConfig
 from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.registry import CONTROLLERS, controller_entry
 from quadsbs.robots.config import RobotConfig
@@ -51,6 +52,7 @@ class Config:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     # The controller's base position and velocity from the kinematic-inertial filter (off: the plant's)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    motors: MotorConfig = field(default_factory=MotorConfig)  # efforts or joint targets, the host loop's rate
     command: VelocityCommand = field(default_factory=VelocityCommand)
     duration: float = 10.0  # simulated time [s]
     seed: int = 0
@@ -89,6 +91,7 @@ class Config:
         period = 1.0 / self.controller.solve.frequency
         require(finite(self.duration) and self.duration >= period, "duration",
                 f"must be finite and at least one MPC period ({period:g} s)", self.duration)
+        self.motors.steps_per_tick(self.sim_dt)  # the host rate divides the physics rate
         ratio = 1.0 / (self.controller.solve.frequency * self.sim_dt)
         require(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "controller.solve.frequency",
                 f"must divide the simulation rate 1/sim_dt = {1 / self.sim_dt:g} Hz", self.controller.solve.frequency)

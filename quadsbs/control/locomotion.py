@@ -38,10 +38,11 @@ from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.control.scheduling import SolveScheduler
 from quadsbs.gait import GaitConfig, GaitSchedule, paired_legs
 from quadsbs.geometry import euler_zyx
-from quadsbs.legs.controller import LegController
+from quadsbs.legs.controller import LegCommand, LegController
 from quadsbs.legs.perception import FootholdPerception, HeightMap, PerceptionConfig
 from quadsbs.legs.terrain import FLAT, GroundPlane, TerrainEstimateConfig, TerrainEstimator
 from quadsbs.legs.touch_down import TouchDown
+from quadsbs.motors import JointCommand
 from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
@@ -213,7 +214,8 @@ class LocomotionController:
         gait = cfg.gait
         if c.step_frequency_adaptation is not None:  # start at the nominal rate the sampler regularises towards
             gait = dataclasses.replace(gait, step_frequency=c.step_frequency_adaptation.nominal)
-        built = cls(robot, gait, mpc, torque_period=cfg.sim_dt, threads=ThreadPolicy(cfg.threads),
+        host_period = cfg.sim_dt * cfg.motors.steps_per_tick(cfg.sim_dt)
+        built = cls(robot, gait, mpc, torque_period=host_period, threads=ThreadPolicy(cfg.threads),
                     terrain=cfg.terrain_estimate, perception=cfg.perception)
         built._recipe = _MPCRecipe(c, robot.mass, robot.inertia(c.model.inertia), cfg.device, cfg.dtype, cfg.seed,
                                    cfg.threads)
@@ -234,6 +236,7 @@ class LocomotionController:
         if self.touch_down is not None:
             self.touch_down.reset()
         self._dynamics: LegDynamics | None = None  # the legs' at the last good sample
+        self._leg_command: LegCommand | None = None  # the last call's; None when that call refused its sample
         self.rejected_samples = self.time_resyncs = 0
         if self.observer is not None:
             self.observer.reset()
@@ -340,12 +343,22 @@ class LocomotionController:
         if self.observer is not None:
             self.observer.apply(self.legs.applied_forces(dynamics, contact, command), dynamics.foot_positions,
                                 body.position)
-        self._dynamics = dynamics
+        self._dynamics, self._leg_command = dynamics, command
         self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0),
                                 foot_positions=dynamics.foot_positions, footholds=targets, mpc=solution,
                                 torque_fallback=command.fell_back, step_frequency=gait.step_frequency,
                                 wrench_estimate=wrench)
         return command.torques
+
+    def compute_joint_command(self, state: RobotState, command: VelocityCommand, time: float) -> JointCommand:
+        """The tick of :meth:`compute_torques` as a motor driver's joint command (``quadsbs.motors``): swing
+        legs as joint targets with gains, the rest feed-forward; a refused sample's held torques as bare
+        efforts. For a plant whose drivers close the PD at every physics step (``motors.command``)."""
+        torques = self.compute_torques(state, command, time)
+        if self._leg_command is None:
+            return JointCommand.effort(torques)
+        return self.legs.joint_command(self._dynamics, self._leg_command, state.joint_positions,
+                                       state.joint_velocities)
 
     def _perceive(self, nominal: np.ndarray, contact: np.ndarray, dynamics: LegDynamics, yaw: float,
                   velocity: np.ndarray, ground: GroundPlane | None, refresh: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -371,6 +384,7 @@ class LocomotionController:
         """Answer a bad sample without using it: the last good tick's stance forces through its Jacobians
         (before any good sample, no torque at all)."""
         self.rejected_samples += 1
+        self._leg_command = None
         self.last = dataclasses.replace(self.last, mpc=None, torque_fallback=False)
         if self._dynamics is None:
             return np.zeros(12)

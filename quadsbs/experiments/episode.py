@@ -13,6 +13,7 @@ from quadsbs.config import Config
 from quadsbs.control.locomotion import ControlCounts, LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
+from quadsbs.motors import JointCommand
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.sensors import Sensors
@@ -152,6 +153,12 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration, robot.similarity)
     measured = MeasuredState(cfg, robot, cfg.seed) if cfg.estimator.enabled or cfg.scenario.sensors.enabled else None
     fall_reason = None
+    # The host loop every few physics steps (motors.host_rate); between its ticks the plant holds its
+    # efforts, or its drivers track the joint targets (motors.command).
+    steps_per_tick = cfg.motors.steps_per_tick(cfg.sim_dt)
+    joint_targets = cfg.motors.command == "joint_targets"
+    motor: JointCommand | None = None
+    torques = np.zeros(12)
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
     with ExitStack() as outputs:  # closed (a video discarded) however the loop ends
         recorder = live = None
@@ -173,15 +180,23 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                     break
                 command = live.command
             state = world.state()
-            seen = state if measured is None else measured(world, state, controller.last.contact)
-            torques = controller.compute_torques(seen, command, t)
             world.wrench = disturbance.wrench(t, state.base_quaternion)
             info = controller.last
-            if info.mpc is not None:
-                _record(log, t, state, command, info, world, None if measured is None else seen)
-                if progress is not None and len(log) % 100 == 0:
-                    progress(t)
-            world.step(torques)
+            if step % steps_per_tick == 0:
+                seen = state if measured is None else measured(world, state, controller.last.contact)
+                if joint_targets:
+                    motor = controller.compute_joint_command(seen, command, t)
+                else:
+                    torques = controller.compute_torques(seen, command, t)
+                info = controller.last
+                if info.mpc is not None:
+                    _record(log, t, state, command, info, world, None if measured is None else seen)
+                    if progress is not None and len(log) % 100 == 0:
+                        progress(t)
+            if motor is None:
+                world.step(torques)
+            else:
+                world.drive(motor)
             if recorder is not None:
                 recorder.capture(world.data)
             if live is not None:

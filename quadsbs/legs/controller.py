@@ -3,6 +3,8 @@
 Stance legs turn the MPC's forces into ``tau = -J^T f``; swing legs track a cubic swing trajectory
 to their foothold with a Cartesian PD and an inertial feed-forward from Pinocchio. If that produces
 anything non-finite (a singular leg, a bad estimate), every leg holds the weight with J^T f alone.
+:meth:`LegController.joint_command` gives the same tick as a motor driver's joint command (targets, gains
+and feed-forward, ``quadsbs.motors``), for a driver that closes the swing PD at its own rate.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from quadsbs.legs.foothold import foothold_reference
 from quadsbs.legs.swing import swing_reference
 from quadsbs.legs.terrain import GroundPlane
 from quadsbs.legs.torques import stance_torques, swing_torques
+from quadsbs.motors import JointCommand
 from quadsbs.mpc.problem import safe_forces
 from quadsbs.robots.description import RobotModel
 from quadsbs.robots.kinematics import LegDynamics, LegKinematics
@@ -27,6 +30,10 @@ class LegCommand(NamedTuple):
     torques: np.ndarray  # (12,) clipped to the limits
     fell_back: bool  # whether non-finite torques were replaced by stance torques of the safe force
     compensation: np.ndarray  # (12,) the passive damping and friction compensation inside ``torques``
+    swing: np.ndarray  # (4,) bool: the legs tracking a swing reference (none after a fallback)
+    # (4, 3) each swing foot's reference less its measured position and velocity (world; zero on stance legs)
+    position_error: np.ndarray
+    velocity_error: np.ndarray
 
 
 class LegController:
@@ -78,14 +85,17 @@ class LegController:
         robot = self.robot
         torques = stance_torques(legs.jacobians, forces)  # (4, 3); swing legs replaced below
         swing = ~contact
+        position_error, velocity_error = np.zeros((4, 3)), np.zeros((4, 3))
         if swing.any():
             position, velocity, acceleration = swing_reference(
                 self.lift_off[swing], targets[swing], robot.step_height, swing_progress[swing], swing_duration,
                 None if apex is None else apex[swing])
+            position_error[swing] = position - legs.foot_positions[swing]
+            velocity_error[swing] = velocity - legs.foot_velocities[swing]
             torques[swing] = swing_torques(
                 legs.jacobians[swing], legs.mass_matrices[swing], legs.nonlinear_torques[swing],
-                legs.foot_positions[swing], legs.foot_velocities[swing], legs.foot_bias_accelerations[swing],
-                position, velocity, acceleration, robot.swing_kp, robot.swing_kd)
+                position_error[swing], velocity_error[swing], legs.foot_bias_accelerations[swing], acceleration,
+                robot.swing_kp, robot.swing_kd)
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity), unless
         # robot.passive_joint_compensation is off.
         qd = joint_velocities
@@ -97,7 +107,36 @@ class LegController:
             torques = stance_torques(legs.jacobians, safe_forces(contact, robot.weight)).reshape(-1)
             torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
             compensation = np.zeros(12)
-        return LegCommand(self._clip(torques), fell_back, compensation)
+            swing = np.zeros(4, dtype=bool)
+        return LegCommand(self._clip(torques), fell_back, compensation, swing, position_error, velocity_error)
+
+    def joint_command(self, legs: LegDynamics, command: LegCommand, joint_positions: np.ndarray,
+                      joint_velocities: np.ndarray) -> JointCommand:
+        """``command`` (of :meth:`torques` on ``legs``) as a driver's joint command: a swing leg's Cartesian
+        PD becomes joint targets, one Newton step of inverse kinematics (q + J^-1 e_p, qd + J^-1 e_v), with
+        the diagonal of J^T K J as its gains (a driver's gains are per joint), and the rest of its torque
+        feed-forward; a stance leg's torque is all feed-forward. At the state it was computed for, the
+        driver's torque differs from ``command.torques`` only by the PD's coupling between joints."""
+        swing = command.swing
+        if not swing.any():
+            return JointCommand.effort(command.torques)
+        robot = self.robot
+        jacobians = legs.jacobians[swing]
+        e_p, e_v = command.position_error[swing], command.velocity_error[swing]
+        pd = np.einsum("...ji,...j->...i", jacobians, robot.swing_kp * e_p + robot.swing_kd * e_v)
+        try:
+            step = np.linalg.solve(jacobians, np.stack([e_p, e_v], axis=-1))  # (n, 3, 2): dq, dqd
+        except np.linalg.LinAlgError:  # a leg at a singularity: its torque as it is
+            return JointCommand.effort(command.torques)
+        columns = (jacobians**2).sum(axis=1)  # diag(J^T J), (n, 3)
+        position = np.array(joint_positions, dtype=float).reshape(4, 3)
+        velocity = np.array(joint_velocities, dtype=float).reshape(4, 3)
+        kp, kd, torque = np.zeros((4, 3)), np.zeros((4, 3)), command.torques.reshape(4, 3).copy()
+        position[swing] += step[..., 0]
+        velocity[swing] += step[..., 1]
+        kp[swing], kd[swing] = robot.swing_kp * columns, robot.swing_kd * columns
+        torque[swing] -= pd
+        return JointCommand(position.ravel(), velocity.ravel(), kp.ravel(), kd.ravel(), torque.ravel())
 
     def hold(self, legs: LegDynamics, forces: np.ndarray) -> np.ndarray:
         """Joint torques (12,) that push ``forces`` (4, 3; zero on swing legs) through the Jacobians of ``legs``,

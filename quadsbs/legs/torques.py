@@ -15,11 +15,11 @@ def stance_torques(jacobians: np.ndarray, forces: np.ndarray) -> np.ndarray:
 
 
 def swing_torques(jacobians: np.ndarray, mass_matrices: np.ndarray, nonlinear_torques: np.ndarray,
-                  foot_positions: np.ndarray, foot_velocities: np.ndarray, bias_accelerations: np.ndarray,
-                  position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, kp: float,
-                  kd: float) -> np.ndarray:
-    """Cartesian PD through J^T plus the inertial feed-forward M J^-1 (a_des - Jdot qdot) + h."""
-    error = kp * (position - foot_positions) + kd * (velocity - foot_velocities)
+                  position_error: np.ndarray, velocity_error: np.ndarray, bias_accelerations: np.ndarray,
+                  acceleration: np.ndarray, kp: float, kd: float) -> np.ndarray:
+    """Cartesian PD on the foot's errors (reference less measured) through J^T plus the inertial
+    feed-forward M J^-1 (a_des - Jdot qdot) + h."""
+    error = kp * position_error + kd * velocity_error
     target = acceleration - bias_accelerations
     try:
         joint_acceleration = np.linalg.solve(jacobians, target[..., None])[..., 0]

@@ -7,6 +7,11 @@ its ``header.frame_id`` (the world / odom frame), twist in its ``child_frame_id`
 ``geometry_msgs/Twist`` on ``cmd_vel`` in the yaw-aligned base frame (linear.x, linear.y, angular.z);
 ``std_msgs/Float64MultiArray`` on ``foot_contact``: one value per foot, FL, FR, RL, RR (0/1 flags, or foot
 forces with a threshold in newtons).
+
+The low-level interface carries a robot's whole state and whole command in one message each way per tick,
+as a robot's own low-level bus does (Unitree's LowState and LowCmd): ``low_state`` and ``joint_command``,
+both ``std_msgs/Float64MultiArray`` laid out as ``LOW_STATE_FIELDS`` and ``quadsbs.motors.COMMAND_ROWS``
+(joints in the robot config's order), written into one message allocated once (:class:`PackedMessage`).
 """
 
 from __future__ import annotations
@@ -16,7 +21,19 @@ import math
 import numpy as np
 
 from quadsbs.geometry import rotation_from_quaternion
-from quadsbs.state import VelocityCommand
+from quadsbs.motors import COMMAND_ROWS, JointCommand
+from quadsbs.state import SensorReadings, VelocityCommand
+
+# low_state's fields in order, with their sizes: the reading's time [s] (the plant's clock), joints (our
+# order), the IMU's orientation body to world (w, x, y, z), gyroscope (body) and accelerometer (specific
+# force, body), and one value per foot, FL, FR, RL, RR (contact flags or foot forces [N]).
+LOW_STATE_FIELDS = (("time", 1), ("joint_positions", 12), ("joint_velocities", 12), ("orientation", 4),
+                    ("angular_velocity", 3), ("specific_force", 3), ("foot_contact", 4))
+LOW_STATE_SIZE = sum(size for _, size in LOW_STATE_FIELDS)
+_OFFSETS = np.cumsum([0] + [size for _, size in LOW_STATE_FIELDS])
+LOW_STATE = {name: slice(int(a), int(b)) for (name, _), a, b in zip(LOW_STATE_FIELDS, _OFFSETS[:-1], _OFFSETS[1:],
+                                                                   strict=True)}
+COMMAND_SIZE = 12 * len(COMMAND_ROWS)
 
 
 class RejectedMessage(ValueError):
@@ -110,3 +127,57 @@ def read_command(msg) -> VelocityCommand:
     if not all(math.isfinite(v) for v in (vx, vy, yaw_rate)):
         raise RejectedMessage("cmd_vel holds a non-finite value")
     return VelocityCommand(vx=float(vx), vy=float(vy), yaw_rate=float(yaw_rate))
+
+
+class PackedMessage:
+    """One ``std_msgs/Float64MultiArray`` of ``size`` values, allocated once, its labelled layout set, and
+    ``values``: a NumPy view of its data to write into before each publish."""
+
+    def __init__(self, message_type, size: int, labels: list[tuple[str, int]]):
+        from std_msgs.msg import MultiArrayDimension
+
+        self.message = message_type()
+        self.message.layout.dim = [MultiArrayDimension(label=label, size=n, stride=n) for label, n in labels]
+        self.message.data = np.zeros(size).tolist()
+        self.values = np.frombuffer(self.message.data, dtype=np.float64)  # the message's own buffer
+
+
+def low_state_message(message_type) -> PackedMessage:
+    return PackedMessage(message_type, LOW_STATE_SIZE, list(LOW_STATE_FIELDS))
+
+
+def joint_command_message(message_type) -> PackedMessage:
+    return PackedMessage(message_type, COMMAND_SIZE, [(row, 12) for row in COMMAND_ROWS])
+
+
+def pack_low_state(readings: SensorReadings, foot_values: np.ndarray, out: np.ndarray) -> None:
+    """Write ``readings`` (``foot_values``: the four feet's flags or forces) into ``out`` (LOW_STATE_SIZE,)."""
+    out[LOW_STATE["time"]] = readings.time
+    for name in ("joint_positions", "joint_velocities", "orientation", "angular_velocity", "specific_force"):
+        out[LOW_STATE[name]] = getattr(readings, name)
+    out[LOW_STATE["foot_contact"]] = foot_values
+
+
+def read_low_state(msg, threshold: float) -> SensorReadings:
+    """The readings of a ``low_state`` message (a foot touches where its value exceeds ``threshold``);
+    refused unless it holds LOW_STATE_SIZE finite values with a unit quaternion (within 10 %)."""
+    values = np.frombuffer(msg.data, dtype=np.float64) if len(msg.data) else np.zeros(0)
+    if values.shape != (LOW_STATE_SIZE,):
+        raise RejectedMessage(f"low_state needs {LOW_STATE_SIZE} values ({', '.join(n for n, _ in LOW_STATE_FIELDS)})"
+                              f", got {values.size}")
+    _finite(values, "low_state")
+    orientation = values[LOW_STATE["orientation"]]
+    norm = math.sqrt(float(orientation @ orientation))
+    if not 0.9 <= norm <= 1.1:
+        raise RejectedMessage(f"low_state's orientation is not a unit quaternion (norm {norm:.3g})")
+    return SensorReadings(float(values[0]), orientation / norm, values[LOW_STATE["angular_velocity"]].copy(),
+                          values[LOW_STATE["specific_force"]].copy(), values[LOW_STATE["joint_positions"]].copy(),
+                          values[LOW_STATE["joint_velocities"]].copy(), values[LOW_STATE["foot_contact"]] > threshold)
+
+
+def read_joint_command(msg) -> JointCommand:
+    """The ``JointCommand`` of a ``joint_command`` message (COMMAND_SIZE finite values, gains >= 0)."""
+    try:
+        return JointCommand.unpacked(np.frombuffer(msg.data, dtype=np.float64) if len(msg.data) else np.zeros(0))
+    except ValueError as error:
+        raise RejectedMessage(str(error)) from None

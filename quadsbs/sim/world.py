@@ -9,6 +9,7 @@ import numpy as np
 
 from quadsbs.geometry import euler_zyx
 from quadsbs.legs.terrain import fit_plane
+from quadsbs.motors import JointCommand
 from quadsbs.robots.description import RobotModel
 from quadsbs.sim.disturbances import TERMINATIONS
 from quadsbs.sim.terrain import GROUND_GROUP, Terrain, TerrainConfig
@@ -140,6 +141,11 @@ class World:
             if not values.dot(values) < _DIVERGED ** 2:  # NaN compares false too; a dot allocates nothing
                 self.instability = f"simulation unstable (non-finite or huge {what}) at {time:.3f} s"
                 return
+
+    def drive(self, command: JointCommand) -> None:
+        """One step under a joint command, its PD closed on this step's joints, as a motor driver does."""
+        d = self.data
+        self.step(command.torques(d.qpos[self._qpos_index], d.qvel[self._qvel_index]))
 
     def _ground_contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """Robot geoms touching the ground (n,) and a mask of those contacts in ``data.contact`` (ncon,), read as arrays
