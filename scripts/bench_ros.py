@@ -1,12 +1,17 @@
-"""The ROS 2 node pair in real time: ``python scripts/bench_ros.py [--controllers convex_mpc naive] [--duration 10]``.
+"""The ROS 2 node pair in real time: ``python scripts/bench_ros.py [--controllers convex_mpc naive] [--runs 10]``.
 
-For each controller: ``quadsbs-ros-sim mode:=realtime`` and ``quadsbs-ros-controller`` (timer at 500 Hz
-on the simulator's /clock, the MPC beside it in a thread, ``--solve process`` in a helper process, or
-``--solve inline`` inside it) as separate processes, discovery on this
-machine, this process sending cmd_vel 0.5 m/s. Prints the torque loop's period (p50 / p99; 2 ms is on
-time), the age of the joint state each effort was computed from (its arrival to the effort, wall clock),
-the solve time, overruns and whether the robot stayed up; writes JSON. Run it on a quiet machine: the
-nodes share its cores.
+For each controller: ``quadsbs-ros-sim mode:=realtime`` and ``quadsbs-ros-controller`` as separate
+processes, discovery on this machine, this process sending cmd_vel 0.5 m/s. By default the settings that
+hold real time on a 2-core machine: the low-level interface (one ``low_state`` message in and one command
+out per tick, the controller answering each state), rclpy's EventsExecutor, the MPC in a helper process.
+``--interface standard`` uses the sensor topics (joint_states, imu, odom) and the controller's 500 Hz timer
+on the simulator's /clock; ``--solve thread|inline`` puts the MPC beside the torque loop in a thread or
+inside it; ``--motors joint_targets`` sends joint targets, which the simulator's drivers track every step.
+
+Prints, per run, the torque loop's period (p50 / p99; 2 ms is on time), the age of the state each command
+was computed from (its arrival to the command, wall clock), the solve time, the CPU time per tick of each
+loop (controller process, simulator per step, MPC helper per solve; from /proc), overruns and whether the
+robot stayed up; writes JSON. Run it on a quiet machine: the nodes share its cores.
 """
 
 from __future__ import annotations
@@ -25,14 +30,18 @@ BIN = Path(sys.executable).parent
 
 
 def run(controller: str, duration: float, folder: Path, solve: str, overrides: str = "",
-        real_time_factor: float = 1.0, executor: str = "single_threaded") -> dict:
+        real_time_factor: float = 1.0, executor: str = "events", interface: str = "low_level") -> dict:
     import rclpy
     from geometry_msgs.msg import Twist
 
     stats, summary = folder / f"{controller}_stats.json", folder / f"{controller}_sim.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # The low-level controller answers each state (its time in the message); the standard one ticks on a
+    # timer on the simulator's /clock.
+    timing = (["-p", "interface:=low_level", "-p", "trigger:=low_state"] if interface == "low_level"
+              else ["-p", "use_sim_time:=true"])
     node_process = subprocess.Popen([str(BIN / "quadsbs-ros-controller"), "--ros-args", "-p",
-                                     f"controller:={controller}", "-p", f"stats:={stats}", "-p", "use_sim_time:=true",
+                                     f"controller:={controller}", "-p", f"stats:={stats}", *timing,
                                      "-p", f"background_solve:={str(solve != 'inline').lower()}",
                                      "-p", f"solve_in_process:={str(solve == 'process').lower()}",
                                      "-p", f"executor:={executor}",
@@ -43,12 +52,13 @@ def run(controller: str, duration: float, folder: Path, solve: str, overrides: s
     # The simulator steps only once efforts arrive: start it once the controller has warmed up.
     while node_process.poll() is None:
         log.append(node_process.stdout.readline())
-        if "publishing joint_efforts" in log[-1]:
+        if "publishing joint_" in log[-1]:
             break
     threading.Thread(target=lambda: log.extend(node_process.stdout), daemon=True).start()  # keep its pipe from filling
     sim = subprocess.Popen([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "mode:=realtime", "-p",
                             f"duration:={duration}", "-p", f"summary:={summary}",
-                            "-p", f"real_time_factor:={real_time_factor}", "-p", f"executor:={executor}"], env=env,
+                            "-p", f"real_time_factor:={real_time_factor}", "-p", f"executor:={executor}",
+                            "-p", f"interface:={interface}"], env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     node = rclpy.create_node("quadsbs_bench_command")
     publisher = node.create_publisher(Twist, "cmd_vel", 10)
@@ -75,13 +85,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--controllers", nargs="+", default=["convex_mpc", "naive"])
     parser.add_argument("--duration", type=float, default=10.0)
-    parser.add_argument("--solve", choices=["thread", "process", "inline"], default="thread",
+    parser.add_argument("--runs", type=int, default=1, help="runs of each controller")
+    parser.add_argument("--solve", choices=["thread", "process", "inline"], default="process",
                         help="the MPC beside the torque loop in a thread or a helper process, or inside it")
     parser.add_argument("--overrides", default="", help="Hydra overrides for the controller node, space-separated")
     parser.add_argument("--real-time-factor", type=float, default=1.0,
                         help="sim time per wall time (0.25: the simulator runs at a quarter of real time)")
-    parser.add_argument("--executor", choices=["single_threaded", "events"], default="single_threaded",
+    parser.add_argument("--executor", choices=["single_threaded", "events"], default="events",
                         help="both nodes' rclpy executor")
+    parser.add_argument("--interface", choices=["low_level", "standard"], default="low_level",
+                        help="one low_state message each way per tick, or the sensor topics")
+    parser.add_argument("--motors", choices=["effort", "joint_targets"], default="effort",
+                        help="the controller's command: efforts, or joint targets the simulator's drivers track")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -91,24 +106,37 @@ def main() -> None:
     from quadsbs.files import write_json
 
     rclpy.init()
+    overrides = " ".join(filter(None, [args.overrides, f"motors.command={args.motors}"]))
     rows = []
+    print(f"{'controller':<28}{'period p50/p99 ms':>19}{'state age p50/p99':>19}{'solve p50':>10}"
+          f"{'CPU ms: tick / step / solve':>29}{'overruns':>9}{'sim / wall s':>14}  outcome", flush=True)
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers:
-            rows.append({**run(controller, args.duration, Path(folder), args.solve, args.overrides,
-                             args.real_time_factor, args.executor),
-                         "solve_in": args.solve, "overrides": args.overrides,
-                         "real_time_factor": args.real_time_factor, "executor": args.executor})
+            for _ in range(args.runs):
+                r = {**run(controller, args.duration, Path(folder), args.solve, overrides, args.real_time_factor,
+                           args.executor, args.interface),
+                     "solve_in": args.solve, "overrides": overrides, "real_time_factor": args.real_time_factor,
+                     "executor": args.executor, "interface": args.interface}
+                rows.append(r)
+                write_json(args.out, {"machine": machine(), "duration_s": args.duration, "rows": rows})
+                print(_line(r), flush=True)
     rclpy.shutdown()
-    print(f"{'controller':<14}{'period p50/p99 ms':>19}{'state age p50/p99 ms':>22}{'solve p50 ms':>14}"
-          f"{'overruns':>10}{'sim s / wall s':>16}  outcome")
-    for r in rows:
-        sim = r["sim"]
-        outcome = f"fell: {sim['fall_reason']}" if sim["fell"] else "no fall"
-        print(f"{r['controller']:<14}{r['period']['p50_ms']:>9.2f} / {r['period']['p99_ms']:<7.2f}"
-              f"{r['state_age']['p50_ms']:>11.2f} / {r['state_age']['p99_ms']:<8.2f}{r['solve']['p50_ms']:>12.2f}"
-              f"{r['overruns']:>10}{sim['sim_time']:>9.1f} / {r['wall_s']:<5.1f}  {outcome}, "
-              f"{sim['steps_behind']} steps late")
-    write_json(args.out, {"machine": machine(), "duration_s": args.duration, "rows": rows})
+    for controller in args.controllers:
+        mine = [r for r in rows if r["controller"] == controller]
+        print(f"{controller}: walked {args.duration:g} s in {sum(not r['sim']['fell'] for r in mine)} of {len(mine)}")
+
+
+def _line(r: dict) -> str:
+    def ms(value: float | None) -> str:
+        return "-" if value is None else f"{value:.3f}"
+
+    sim, cpu = r["sim"], r["cpu"]
+    outcome = f"fell: {sim['fall_reason']}" if sim["fell"] else "no fall"
+    return (f"{r['controller']:<28}{r['period']['p50_ms']:>9.2f} / {r['period']['p99_ms']:<7.2f}"
+            f"{r['state_age']['p50_ms']:>8.2f} / {r['state_age']['p99_ms']:<8.2f}{r['solve']['p50_ms']:>8.2f}"
+            f"{ms(cpu['per_tick_ms']):>13} / {ms(sim['cpu_per_step_ms'])} / {ms(cpu['helper_per_solve_ms']):<6}"
+            f"{r['overruns']:>9}{sim['sim_time']:>7.1f} / {r['wall_s']:<5.1f}  {outcome}, "
+            f"{sim['steps_behind']} steps late")
 
 
 if __name__ == "__main__":

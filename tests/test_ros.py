@@ -97,7 +97,7 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
     node = make_node(parameter_overrides=[Parameter("trigger", value="joint_states"),
                                           Parameter("background_solve", value=False)])
     try:
-        np.testing.assert_array_equal(node.torques(0.0), np.zeros(12))  # nothing heard yet
+        np.testing.assert_array_equal(node.command_for(0.0).torque, np.zeros(12))  # nothing heard yet
         assert node.standing_down
         bad = JointState(name=JOINTS, position=[float("nan")] * 12, velocity=[0.0] * 12)
         node._on_joint_state(bad)
@@ -105,7 +105,7 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
         assert node.rejected["joint_states"] == 2 and node.joint_state is None
         node.joint_state = (node._wall() - 1.0, np.zeros(12), np.full(12, 0.3))  # a second old
         node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
-        np.testing.assert_allclose(node.torques(0.0), -node.damping * 0.3)  # damped stand-down
+        np.testing.assert_allclose(node.command_for(0.0).torque, -node.damping * 0.3)  # damped stand-down
         # nothing reads foot_contact here (schedule stance, no perception): no callback a step for it
         assert "/foot_contact" not in [s.topic_name for s in node.subscriptions]
         node._on_contact(Float64MultiArray(data=[1.0, float("nan"), 0.0, 1.0]))
@@ -125,13 +125,13 @@ def test_with_measured_stance_the_filter_takes_fresh_foot_contact_and_else_the_s
         assert "/foot_contact" in [s.topic_name for s in node.subscriptions]
         node.joint_state = (node._wall(), node.robot.stance_joint_positions.copy(), np.zeros(12))
         node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
-        node.torques(0.0)
-        node.torques(0.002)  # no foot_contact yet: the schedule's stance (standing: all four feet)
+        node.command_for(0.0).torque
+        node.command_for(0.002).torque  # no foot_contact yet: the schedule's stance (standing: all four feet)
         assert node.estimator.stance_from_schedule == 2 and (node.estimator.in_stance > 0).all()
         node._on_contact(Float64MultiArray(data=[1.0, 0.0, 0.0, 1.0]))
         node.joint_state = (node._wall(), *node.joint_state[1:])
         node.imu = (node._wall(), *node.imu[1:])
-        node.torques(0.004)
+        node.command_for(0.004).torque
         assert node.estimator.stance_from_schedule == 2
         np.testing.assert_array_equal(node.estimator.in_stance > 0, [True, False, False, True])
     finally:

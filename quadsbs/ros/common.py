@@ -1,5 +1,6 @@
 """What both ROS 2 nodes share: discovery kept on this machine unless the environment says otherwise, the
-Hydra configs from ROS parameters, numeric parameters, the topics' QoS, the executor, and a node's main loop."""
+Hydra configs from ROS parameters, numeric parameters, the topics' QoS, the executor, a node's main loop,
+and the CPU time its loops cost."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from quadsbs.config import Config, load_config
 from quadsbs.validation import ConfigError, finite, require
 
 log = logging.getLogger("quadsbs")
+_CLOCK_TICKS = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
 DISCOVERY_VARIABLES = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")
 EXECUTORS = ("events", "single_threaded")
@@ -109,3 +111,50 @@ def run_node(make: Callable[[], object]) -> None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def _cpu_seconds(pid: int | str) -> float:
+    """User plus system CPU time [s] of a process, all its threads, from ``/proc/<pid>/stat`` (0 if gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()  # after the command name, which may hold spaces
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / _CLOCK_TICKS  # utime, stime: fields 14 and 15 of stat
+
+
+def _children() -> list[str]:
+    """This process's child processes (a solve helper), from ``/proc/self/task/*/children``."""
+    pids = []
+    for task in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{task}/children") as f:
+                pids += f.read().split()
+        except OSError:
+            continue
+    return pids
+
+
+class CpuMeter:
+    """CPU time spent by this process (its loop, its DDS threads) and by its child processes (the MPC's helper
+    process) since :meth:`start`, from ``/proc``: what each loop costs a tick, whatever the wall clock did."""
+
+    def __init__(self):
+        self._start: tuple[float, float] | None = None
+
+    @staticmethod
+    def _now() -> tuple[float, float]:
+        return _cpu_seconds("self"), sum(_cpu_seconds(pid) for pid in _children())
+
+    def start(self) -> None:
+        if self._start is None and os.path.exists("/proc/self/stat"):
+            self._start = self._now()
+
+    def per(self, own_count: int, children_count: int = 0) -> tuple[float | None, float | None]:
+        """Milliseconds of CPU per event: this process's per ``own_count`` events (ticks, steps), its
+        children's per ``children_count`` (solves); None where nothing was measured."""
+        if self._start is None:
+            return None, None
+        own, children = (now - then for now, then in zip(self._now(), self._start, strict=True))
+        return (1e3 * own / own_count if own_count else None,
+                1e3 * children / children_count if children_count and children > 0 else None)

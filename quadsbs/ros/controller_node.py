@@ -1,23 +1,31 @@
 """``quadsbs-ros-controller``: the locomotion controller as a ROS 2 node (docs/ros2.md).
 
-Subscribes ``joint_states`` (sensor_msgs/JointState, joints mapped by name), ``imu`` (sensor_msgs/Imu),
-optionally ``odom`` (nav_msgs/Odometry: base pose and twist from an external estimator; without fresh
-odometry the node's own kinematic-inertial filter gives them), optionally ``foot_contact``
-(std_msgs/Float64MultiArray, a value per foot, FL, FR, RL, RR, touching above ``contact_threshold``: the
-filter's stance with ``estimator.contact=measured``, the schedule's while none is fresh; subscribed only
-with that or perception on) and ``cmd_vel`` (geometry_msgs/Twist).
-Publishes the 12 joint efforts on ``joint_efforts`` (std_msgs/Float64MultiArray, our joint order, what
-ros2_control's forward command controller takes) at the torque rate (``1 / sim_dt`` of the config),
-and ``diagnostics`` (diagnostic_msgs/DiagnosticArray) once a second.
+Two interfaces (``interface``). ``standard`` (default): subscribes ``joint_states`` (sensor_msgs/JointState,
+joints mapped by name), ``imu`` (sensor_msgs/Imu), optionally ``odom`` (nav_msgs/Odometry: base pose and
+twist from an external estimator; without fresh odometry the node's own kinematic-inertial filter gives
+them) and optionally ``foot_contact`` (std_msgs/Float64MultiArray, a value per foot, FL, FR, RL, RR,
+touching above ``contact_threshold``: the filter's stance with ``estimator.contact=measured``, the
+schedule's while none is fresh; subscribed only with that or perception on). ``low_level``: one
+``low_state`` message per tick carries joints, IMU and feet together, as a robot's low-level bus does
+(std_msgs/Float64MultiArray, ``quadsbs.ros.messages.LOW_STATE_FIELDS``); the cheap path for real time.
+Both take ``cmd_vel`` (geometry_msgs/Twist).
+
+Publishes, at the torque rate (``motors.host_rate``, else ``1 / sim_dt`` of the config), with
+``motors.command=effort`` (default) the 12 joint efforts on ``joint_efforts`` (std_msgs/Float64MultiArray,
+our joint order, what ros2_control's forward command controller takes), with
+``motors.command=joint_targets`` per joint position and velocity targets, gains and feed-forward torques
+on ``joint_command`` (``quadsbs.motors.COMMAND_ROWS``: a motor driver's command, its PD closed at the
+driver's rate); and ``diagnostics`` (diagnostic_msgs/DiagnosticArray) once a second.
 
 The torque loop never waits for a solve: with ``background_solve`` (default) the MPC runs in a thread
 beside it (``solve_in_process``: in a helper process, out of the torque loop's interpreter lock) and its
-forces act when it finishes. ``trigger:=joint_states`` computes one torque per
-JointState instead of on a timer, for a simulator in lock-step (quadsbs-ros-sim) or a driver that
-publishes at the torque rate.
+forces act when it finishes. ``trigger:=joint_states`` (or ``low_state``) computes one command per state
+message (every ``1 / (host_rate sim_dt)``-th with a host rate) instead of on a timer, for a simulator in
+lock-step (quadsbs-ros-sim) or a driver that publishes at the torque rate.
 
 Safety: joint states or IMU older than ``stale_after`` seconds of wall time (or none yet) -> a damped
-stand-down (each joint's torque -``stand_down_damping`` x its velocity), logged once per outage; once
+stand-down (each joint's torque -``stand_down_damping`` x its velocity; as joint targets, the drivers'
+damping mode: zero stiffness, that damping), logged once per outage; once
 joint states have come, a watchdog on the wall clock publishes it even when no message and no /clock
 tick comes any more (a dead simulator or driver). In lock-step, set ``stale_after`` above the
 simulator's slowest step, or a slow step reads as an outage. A message with a non-finite value, the
@@ -38,9 +46,11 @@ import numpy as np
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
 from quadsbs.geometry import rotation_from_quaternion
+from quadsbs.motors import JointCommand
 from quadsbs.robots.description import load_robot
 from quadsbs.ros.common import (
     EXECUTORS,
+    CpuMeter,
     choice_parameter,
     config_from_parameters,
     make_executor,
@@ -50,16 +60,21 @@ from quadsbs.ros.common import (
 )
 from quadsbs.ros.messages import (
     JointMap,
+    PackedMessage,
     RejectedMessage,
+    joint_command_message,
     read_command,
     read_contact,
     read_imu,
+    read_low_state,
     read_odometry,
     seconds,
 )
 from quadsbs.state import RobotState, SensorReadings, VelocityCommand
+from quadsbs.validation import require
 
-TRIGGERS = ("timer", "joint_states")
+TRIGGERS = ("timer", "joint_states", "low_state")
+INTERFACES = ("standard", "low_level")
 
 
 def _node_class():
@@ -69,13 +84,20 @@ def _node_class():
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from sensor_msgs.msg import Imu, JointState
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    from std_msgs.msg import Float64MultiArray
 
     class ControllerNode(Node):
         def __init__(self, **node_options):
             super().__init__("quadsbs_controller", **node_options)
             cfg = config_from_parameters(self, {"robot": "aliengo", "controller": "convex_mpc", "gait": "trot"})
             self.trigger = choice_parameter(self, "trigger", "timer", TRIGGERS)
+            self.interface = choice_parameter(self, "interface", "standard", INTERFACES)
+            state_topic = "low_state" if self.interface == "low_level" else "joint_states"
+            require(self.trigger in ("timer", state_topic), "trigger",
+                    f"must be timer or {state_topic} with interface {self.interface}", self.trigger)
+            self.joint_targets = cfg.motors.command == "joint_targets"
+            self.states_per_tick = cfg.motors.steps_per_tick(cfg.sim_dt)
+            self._states = 0  # state messages since the start: a state trigger ticks on every states_per_tick-th
             self.executor_kind = choice_parameter(self, "executor", "single_threaded", EXECUTORS)
             self.stale_after = number_parameter(self, "stale_after", 0.05)
             self.command_timeout = number_parameter(self, "command_timeout", 0.5)
@@ -98,7 +120,7 @@ def _node_class():
             self.contact: tuple[float, np.ndarray] | None = None  # (received, (4,) bool)
             self.command, self.command_time = VelocityCommand(), -np.inf
             self.rejected: collections.Counter[str] = collections.Counter()
-            self.stand_downs = self.ticks = 0
+            self.stand_downs = self.ticks = self.solves = 0
             self.standing_down = True
             self.solve_times: collections.deque[float] = collections.deque(maxlen=200)
             self.source = "none yet"
@@ -106,26 +128,34 @@ def _node_class():
             self.periods: list[float] = []  # wall time between controlled ticks [s]
             self.state_ages: list[float] = []  # wall time from a joint state's arrival to its efforts [s]
             self._last_tick: float | None = None
+            self.cpu = CpuMeter()  # from the first controlled tick: the torque path's and the helper's CPU time
+            self._metered = (0, 0)  # (ticks, solves) when it started
             self._published = -np.inf  # wall time of the last efforts
 
             qos = sensor_qos()
-            self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
-            self.create_subscription(Imu, "imu", self._on_imu, qos)
-            self.create_subscription(Odometry, "odom", self._on_odometry, qos)
-            if cfg.estimator.contact == "measured" or cfg.perception.enabled:  # its readers: a callback a step
-                self.create_subscription(Float64MultiArray, "foot_contact", self._on_contact, qos)
+            if self.interface == "low_level":
+                self.create_subscription(Float64MultiArray, "low_state", self._on_low_state, qos)
+            else:
+                self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+                self.create_subscription(Imu, "imu", self._on_imu, qos)
+                self.create_subscription(Odometry, "odom", self._on_odometry, qos)
+                if cfg.estimator.contact == "measured" or cfg.perception.enabled:  # its readers: a callback a step
+                    self.create_subscription(Float64MultiArray, "foot_contact", self._on_contact, qos)
             self.create_subscription(Twist, "cmd_vel", self._on_command, 10)
-            self.efforts = self.create_publisher(Float64MultiArray, "joint_efforts", 10)
+            # One message for the run, written in place each tick.
+            self._command_msg = (joint_command_message(Float64MultiArray) if self.joint_targets
+                                 else PackedMessage(Float64MultiArray, 12, [("joints", 12)]))
+            self.commands = self.create_publisher(Float64MultiArray,
+                                                  "joint_command" if self.joint_targets else "joint_efforts", 10)
             self.diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-            self._effort_msg = Float64MultiArray()
-            self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=12, stride=12)]
             if self.trigger == "timer":
-                self.create_timer(cfg.sim_dt, self._on_timer)
+                self.create_timer(cfg.sim_dt * self.states_per_tick, self._on_timer)
             wall = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(min(self.stale_after / 2, 0.02), self._watchdog, clock=wall)
             self.create_timer(1.0, self._publish_diagnostics, clock=wall)
             self._diagnostic_types = DiagnosticArray, DiagnosticStatus, KeyValue
-            self.get_logger().info(f"publishing joint_efforts every {cfg.sim_dt * 1e3:g} ms ({self.trigger}); "
+            self.get_logger().info(f"publishing {self.commands.topic_name.lstrip('/')} every "
+                                   f"{cfg.sim_dt * self.states_per_tick * 1e3:g} ms ({self.trigger}); "
                                    f"joint order {cfg.robot.joints}")
 
         def _now(self) -> float:
@@ -150,7 +180,26 @@ def _node_class():
                 return
             self.joint_state = (self._wall(), q, qd)
             if self.trigger == "joint_states":
-                self.tick(seconds(msg.header.stamp))
+                self._on_state(seconds(msg.header.stamp))
+
+        def _on_low_state(self, msg) -> None:
+            try:
+                readings = read_low_state(msg, self.contact_threshold)
+            except RejectedMessage as error:
+                self._reject("low_state", error)
+                return
+            wall = self._wall()
+            self.joint_state = (wall, readings.joint_positions, readings.joint_velocities)
+            self.imu = (wall, readings.orientation, readings.angular_velocity, readings.specific_force)
+            self.contact = (wall, readings.foot_contact)
+            if self.trigger == "low_state":
+                self._on_state(readings.time)
+
+        def _on_state(self, stamp: float) -> None:
+            """A state message came: tick on every ``states_per_tick``-th (the host rate)."""
+            if self._states % self.states_per_tick == 0:
+                self.tick(stamp)
+            self._states += 1
 
         def _on_imu(self, msg) -> None:
             try:
@@ -199,13 +248,13 @@ def _node_class():
                 self.tick(self._now())
 
         def tick(self, now: float) -> None:
-            """One torque period: the controller's torques, or a damped stand-down without fresh sensors."""
-            torques = self.torques(now)
-            self._effort_msg.data = torques.tolist()
-            self.efforts.publish(self._effort_msg)
+            """One torque period: the controller's command, or a damped stand-down without fresh sensors."""
+            command = self.command_for(now)
+            self._command_msg.values[:] = command.packed() if self.joint_targets else command.torque
+            self.commands.publish(self._command_msg.message)
             self._published = self._wall()
 
-        def torques(self, now: float) -> np.ndarray:
+        def command_for(self, now: float) -> JointCommand:
             wall = self._wall()
             if not self._fresh():
                 if not self.standing_down:
@@ -213,7 +262,10 @@ def _node_class():
                     self.get_logger().error("joint states or IMU stale or missing: damped stand-down")
                 self.standing_down = True
                 velocities = np.zeros(12) if self.joint_state is None else self.joint_state[2]
-                return -self.damping * velocities
+                if self.joint_targets:  # the drivers' damping mode: they damp on their own fresh velocities
+                    zeros = np.zeros(12)
+                    return JointCommand(zeros, zeros, zeros, np.full(12, self.damping), zeros)
+                return JointCommand.effort(-self.damping * velocities)
             if self.standing_down:
                 self.get_logger().info("sensors fresh: controlling")
                 self.standing_down = False
@@ -232,16 +284,23 @@ def _node_class():
                 state = RobotState(odometry[1], orientation, odometry[2], angular_velocity, q, qd, touching)
                 self.source = "odometry"
             command = self.command if wall - self.command_time <= self.command_timeout else VelocityCommand()
-            torques = self.controller.compute_torques(state, command, now)
+            if self.joint_targets:
+                motors = self.controller.compute_joint_command(state, command, now)
+            else:
+                motors = JointCommand.effort(self.controller.compute_torques(state, command, now))
             if self.controller.last.mpc is not None:
                 self.solve_times.append(self.controller.last.mpc.solve_time)
+                self.solves += 1
+            if self.ticks == 0:
+                self.cpu.start()
+                self._metered = (self.ticks, self.solves)
             self.ticks += 1
             done = self._wall()
             if self._last_tick is not None:
                 self.periods.append(done - self._last_tick)
             self._last_tick = done
             self.state_ages.append(done - self.joint_state[0])
-            return torques
+            return motors
 
         def _start_position(self, readings: SensorReadings) -> np.ndarray:
             """Where the estimate starts: above the odometry frame's origin, the lowest foot on z = 0."""
@@ -282,6 +341,7 @@ def _node_class():
 
         def finish(self) -> None:
             """Stop the background solver; write ``stats``, if asked for."""
+            cpu = self.cpu.per(self.ticks - self._metered[0], self.solves - self._metered[1])  # before the helper ends
             self.controller.close()
             if not self.stats_path:
                 return
@@ -290,11 +350,16 @@ def _node_class():
                 v = 1e3 * np.asarray(values)
                 return {f"p{q}_ms": float(np.percentile(v, q)) if len(v) else None for q in (50, 90, 99)}
 
-            stats = {"trigger": self.trigger, "controller": self.controller.mpc.cfg.name, "ticks": self.ticks,
+            stats = {"trigger": self.trigger, "interface": self.interface, "controller": self.controller.mpc.cfg.name,
+                     "motors": "joint_targets" if self.joint_targets else "effort", "ticks": self.ticks,
+                     "solves": self.solves,
                      "period": percentiles(self.periods), "state_age": percentiles(self.state_ages),
                      "solve": percentiles(list(self.solve_times)), "overruns": self.controller.counts.overruns,
                      "stand_downs": self.stand_downs, "stance_from_schedule": self.estimator.stance_from_schedule,
-                     "rejected": dict(self.rejected)}
+                     "rejected": dict(self.rejected),
+                     # CPU time per torque tick (this process: messages, estimator, leg control, and the MPC
+                     # too unless it solves in a helper process) and per solve in the helper process, if any
+                     "cpu": dict(zip(("per_tick_ms", "helper_per_solve_ms"), cpu, strict=True))}
             with open(self.stats_path, "w") as f:
                 json.dump(stats, f, indent=2)
 

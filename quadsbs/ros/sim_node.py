@@ -1,11 +1,13 @@
 """``quadsbs-ros-sim``: our MuJoCo world behind the controller node's topics (docs/ros2.md).
 
-Publishes ``joint_states``, ``imu`` (through ``scenario.sensors``: noise, bias, delay when enabled),
-ground-truth ``odom`` (``odometry:=false`` leaves it out, so that the controller estimates its state),
-``foot_contact`` (each foot's contact flag, 1 or 0, as foot switches would give it) and ``/clock`` (sim
-time), every simulation step; applies the efforts it receives on ``joint_efforts``; the
-scenario's disturbances and terrain act as in ``quadsbs.run``. It steps only once the first efforts
-have arrived.
+Publishes, every simulation step, with ``interface:=standard`` (default) ``joint_states``, ``imu`` (through
+``scenario.sensors``: noise, bias, delay when enabled), ground-truth ``odom`` (``odometry:=false`` leaves
+it out, so that the controller estimates its state) and ``foot_contact`` (each foot's contact flag, 1 or
+0, as foot switches would give it); with ``interface:=low_level`` all of it but odometry in one
+``low_state`` message (``quadsbs.ros.messages.LOW_STATE_FIELDS``); and ``/clock`` (sim time). Applies the
+efforts it receives on ``joint_efforts``, or the joint commands on ``joint_command`` with their PD closed
+at every physics step, as a robot's motor drivers do; the scenario's disturbances and terrain act as in
+``quadsbs.run``. It steps only once the first command has arrived.
 
 ``mode:=lockstep`` (default): each step waits for the efforts answering its state (the controller with
 ``trigger:=joint_states``), so a run reproduces whatever the machine's speed; if none come within
@@ -28,19 +30,23 @@ import numpy as np
 
 from quadsbs.experiments.episode import make_world
 from quadsbs.geometry import rotation_from_quaternion
+from quadsbs.motors import JointCommand
 from quadsbs.robots.description import load_robot
 from quadsbs.ros.common import (
     EXECUTORS,
+    CpuMeter,
     choice_parameter,
     config_from_parameters,
     make_executor,
     number_parameter,
     run_node,
 )
+from quadsbs.ros.messages import RejectedMessage, low_state_message, pack_low_state, read_joint_command
 from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.sensors import Sensors
 
 MODES = ("lockstep", "realtime")
+INTERFACES = ("standard", "low_level")
 
 
 def _node_class():
@@ -56,6 +62,7 @@ def _node_class():
             super().__init__("quadsbs_sim", **node_options)
             cfg = config_from_parameters(self, {"robot": "aliengo"})
             self.mode = choice_parameter(self, "mode", "lockstep", MODES)
+            self.interface = choice_parameter(self, "interface", "standard", INTERFACES)
             self.duration = number_parameter(self, "duration", 0.0, positive=False)
             self.with_odometry = bool(self.declare_parameter("odometry", True).value)
             self.effort_timeout = number_parameter(self, "effort_timeout", 1.0)
@@ -68,18 +75,25 @@ def _node_class():
             self.disturbance = Disturbance(cfg.scenario, cfg.seed, self.duration or 3600.0, robot.similarity)
             self.sensors = Sensors(cfg.scenario.sensors, cfg.seed)
             self.joint_names = list(cfg.robot.joints)
-            self.efforts: np.ndarray | None = None
+            self.command: JointCommand | None = None  # the latest efforts or joint command
             self.received = self.rejected = self.resends = 0
             self.fall_reason: str | None = None
             self.start = self.world.state().base_position.copy()
             self.clock = self.create_publisher(Clock, "/clock", 10)
-            self.joint_states = self.create_publisher(JointState, "joint_states", 10)
-            self.imu = self.create_publisher(Imu, "imu", 10)
-            self.odom = self.create_publisher(Odometry, "odom", 10)
-            self.foot_contact = self.create_publisher(Float64MultiArray, "foot_contact", 10)
+            if self.interface == "low_level":
+                self.low_state = self.create_publisher(Float64MultiArray, "low_state", 10)
+                self._low_state_msg = low_state_message(Float64MultiArray)  # one message, written in place
+            else:
+                self.joint_states = self.create_publisher(JointState, "joint_states", 10)
+                self.imu = self.create_publisher(Imu, "imu", 10)
+                self.odom = self.create_publisher(Odometry, "odom", 10)
+                self.foot_contact = self.create_publisher(Float64MultiArray, "foot_contact", 10)
             self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, 10)
+            self.create_subscription(Float64MultiArray, "joint_command", self._on_joint_command, 10)
             self._types = Time, Clock, JointState, Imu, Odometry
             self.steps_behind = 0  # real time: steps run late, to catch up with wall time
+            self.cpu = CpuMeter()  # from the first step: this node's CPU time per physics step
+            self.steps = 0
             self.get_logger().info(f"{robot.name} on {cfg.terrain.name}, scenario {cfg.scenario.name}, {self.mode}, "
                                    f"step {cfg.sim_dt * 1e3:g} ms")
 
@@ -88,7 +102,15 @@ def _node_class():
             if data.shape != (12,) or not np.isfinite(data).all():
                 self.rejected += 1
                 return
-            self.efforts = data
+            self.command = JointCommand.effort(data)
+            self.received += 1
+
+        def _on_joint_command(self, msg) -> None:
+            try:
+                self.command = read_joint_command(msg)
+            except RejectedMessage:
+                self.rejected += 1
+                return
             self.received += 1
 
         def _stamp(self):
@@ -97,12 +119,23 @@ def _node_class():
             return self._types[0](sec=sec, nanosec=int(round((t - sec) * 1e9)))
 
         def publish_state(self) -> None:
-            _, clock_type, joint_type, imu_type, odometry_type = self._types
+            clock_type = self._types[1]
             world, stamp = self.world, self._stamp()
             state = world.state()
             reading = self.sensors.read(world.time, state.base_quaternion, state.base_angular_velocity,
                                         world.base_acceleration(), state.joint_positions, state.joint_velocities,
                                         state.foot_contact)
+            if self.interface == "low_level":
+                pack_low_state(reading, reading.foot_contact, self._low_state_msg.values)
+                self.low_state.publish(self._low_state_msg.message)  # a lock-step controller answers it
+            else:
+                self._publish_standard(stamp, state, reading)
+            # Last: a controller on a timer fires on the new time, and should find this step's state there,
+            # not the step before's.
+            self.clock.publish(clock_type(clock=stamp))
+
+        def _publish_standard(self, stamp, state, reading) -> None:
+            _, _, joint_type, imu_type, odometry_type = self._types
             imu = imu_type()
             imu.header.stamp, imu.header.frame_id = stamp, "base"
             w, x, y, z = reading.orientation
@@ -126,14 +159,13 @@ def _node_class():
                                 velocity=reading.joint_velocities.tolist())
             joints.header.stamp = stamp
             self.joint_states.publish(joints)  # a lock-step controller answers it
-            # Last: a controller on a timer fires on the new time, and should find this step's state there,
-            # not the step before's.
-            self.clock.publish(clock_type(clock=stamp))
 
         def step(self) -> None:
+            self.cpu.start()
+            self.steps += 1
             world = self.world
             world.wrench = self.disturbance.wrench(world.time, world.state().base_quaternion)
-            world.step(self.efforts)
+            world.drive(self.command)
             self.fall_reason = world.termination()
 
         def finished(self) -> bool:
@@ -145,7 +177,7 @@ def _node_class():
             executor = make_executor(self, self.executor_kind)
             dt, started = self.cfg.sim_dt / self.real_time_factor, None  # wall seconds per step
             while rclpy.ok() and not self.finished():
-                if self.efforts is None:  # wait for the controller before the clock starts
+                if self.command is None:  # wait for the controller before the clock starts
                     self.publish_state()
                     executor.spin_once(timeout_sec=0.01)
                     continue
@@ -194,7 +226,8 @@ def _node_class():
                        "fall_reason": self.fall_reason, "start": self.start.tolist(), "end": end.tolist(),
                        "efforts_received": self.received, "efforts_rejected": self.rejected,
                        "states_resent": self.resends, "steps_behind": self.steps_behind,
-                       "real_time_factor": self.real_time_factor}
+                       "real_time_factor": self.real_time_factor, "steps": self.steps,
+                       "cpu_per_step_ms": self.cpu.per(self.steps)[0]}
             with open(self.summary_path, "w") as f:
                 json.dump(outcome, f, indent=2)
             self.get_logger().info(f"summary: {outcome}")
