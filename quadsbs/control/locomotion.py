@@ -22,9 +22,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import multiprocessing
 from collections.abc import Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from time import perf_counter
 from typing import Any
@@ -33,6 +32,7 @@ import numpy as np
 import torch
 
 from quadsbs.config import Config, load_config
+from quadsbs.control.helper import HelperProcess, MPCRecipe, Reply
 from quadsbs.control.reference import VelocityReference, rigid_body_state
 from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.control.scheduling import SolveScheduler
@@ -43,7 +43,6 @@ from quadsbs.legs.perception import FootholdPerception, HeightMap, PerceptionCon
 from quadsbs.legs.terrain import FLAT, GroundPlane, TerrainEstimateConfig, TerrainEstimator
 from quadsbs.legs.touch_down import TouchDown
 from quadsbs.motors import JointCommand
-from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
@@ -123,10 +122,11 @@ class LocomotionController:
         self._switch = None if adaptation is None else adaptation.switch
         # [Hz] the rate the sampler regularises towards (None: no gait adaptation)
         self.nominal_step_frequency = None if adaptation is None else adaptation.nominal
-        self._solver: Executor | None = None  # set by solve_in_background()
-        self._in_helper = False  # the solver is a helper process with its own MPC
-        self._in_flight: tuple[float, Future[MPCSolution]] | None = None
-        self._recipe: _MPCRecipe | None = None  # how from_config built the MPC, for a helper process
+        # Set by solve_in_background(): a thread beside the torque loop, or a helper process with its own MPC.
+        self._solver: ThreadPoolExecutor | None = None
+        self._helper: HelperProcess | None = None
+        self._in_flight: tuple[float, Future[MPCSolution] | Reply] | None = None  # (started, its answer)
+        self._recipe: MPCRecipe | None = None  # how from_config built the MPC, for a helper process
         self.reset()
 
     def _may_retime_swings(self, contact: np.ndarray, targets: np.ndarray) -> bool:
@@ -147,31 +147,30 @@ class LocomotionController:
         controller made by :meth:`create` or :meth:`from_config`) instead of a thread, so that the solve and
         the torque loop do not share Python's interpreter lock; returns once the helper's compiled kernels
         serve. Call :meth:`close` when done."""
-        if self._solver is not None:
+        if self._solver is not None or self._helper is not None:
             return
         if process:
             if self._recipe is None:
                 raise ValueError("solve_in_background(process=True) needs a controller made by create() or "
                                  "from_config(): the helper process builds its MPC from the config")
-            self._solver = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                                               initializer=_helper_start, initargs=(self._recipe,))
-            self._in_helper = True
+            self._helper = HelperProcess(self._recipe)
         else:
             self._solver = ThreadPoolExecutor(1, thread_name_prefix="quadsbs-mpc")
         self.scheduler.latency = None  # a solve's forces land when it has finished
         if process:
             self.warm_up(wait=False)  # a first solve in the helper starts its kernels' load
-            self._solver.submit(_helper_wait_until_compiled).result()
+            self._helper.submit("wait_until_compiled").result()
 
     def close(self) -> None:
         """Stop the background solver (thread or helper process), if any; later solves run inline."""
-        if self._solver is not None:
-            if self._in_flight is not None:
-                self._in_flight[1].result()
-                self._in_flight = None
-            self._solver.shutdown()
-            self._solver, self._in_helper = None, False
-            self.scheduler.latency = self.mpc.cfg.solve.latency_seconds
+        if self._in_flight is not None:
+            self._in_flight[1].result()
+            self._in_flight = None
+        for solver in (self._solver, self._helper):
+            if solver is not None:
+                solver.shutdown()
+                self.scheduler.latency = self.mpc.cfg.solve.latency_seconds
+        self._solver = self._helper = None
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         self.threads.update()
@@ -217,7 +216,7 @@ class LocomotionController:
         host_period = cfg.sim_dt * cfg.motors.steps_per_tick(cfg.sim_dt)
         built = cls(robot, gait, mpc, torque_period=host_period, threads=ThreadPolicy(cfg.threads),
                     terrain=cfg.terrain_estimate, perception=cfg.perception)
-        built._recipe = _MPCRecipe(c, robot.mass, robot.inertia(c.model.inertia), cfg.device, cfg.dtype, cfg.seed,
+        built._recipe = MPCRecipe(c, robot.mass, robot.inertia(c.model.inertia), cfg.device, cfg.dtype, cfg.seed,
                                    cfg.threads)
         return built
 
@@ -244,8 +243,8 @@ class LocomotionController:
             self._in_flight[1].result()  # a solve of the old episode finishes before the MPC restarts
             self._in_flight = None
         self.mpc.start_episode(seed)
-        if self._in_helper:
-            self._solver.submit(_helper_start_episode, seed).result()
+        if self._helper is not None:
+            self._helper.submit("start_episode", seed).result()
         self.last = ControlTick(step_frequency=self.gait.step_frequency)
 
     def warm_up(self, state: RobotState | None = None, command: VelocityCommand | None = None,
@@ -317,18 +316,19 @@ class LocomotionController:
             feet = np.where(contact[:, None], dynamics.foot_positions, targets)
             problem = MPCProblem(body, feet, gait.schedule(), reference, wrench,
                                  None if ground is None else ground.normal())
-            if self._solver is None:
+            if self._helper is not None:
+                self._in_flight = (time, self._helper.submit("solve", problem))
+            elif self._solver is not None:
+                self._in_flight = (time, self._solver.submit(self._solve, problem))
+            else:
                 solution = self._solve(problem)
                 self.scheduler.submit(time, solution)
-            else:
-                solve = _helper_solve if self._in_helper else self._solve
-                self._in_flight = (time, self._solver.submit(solve, problem))
         if self._in_flight is not None and self._in_flight[1].done():
             started, future = self._in_flight
             self._in_flight = None
             solution = future.result()
             self.scheduler.submit(started, solution)
-            if self._in_helper:
+            if self._helper is not None:
                 self.mpc.fallbacks += solution.fallback  # the helper's MPC counted it; the counts read this one
         if solution is not None and solution.step_frequency is not None:
             gait.request_step_frequency(solution.step_frequency)
@@ -389,40 +389,3 @@ class LocomotionController:
         if self._dynamics is None:
             return np.zeros(12)
         return self.legs.hold(self._dynamics, self.last.forces)
-
-
-@dataclass(frozen=True)
-class _MPCRecipe:
-    """What make_predictive_controller was given: a helper process builds its own MPC from it."""
-
-    cfg: PredictiveConfig
-    mass: float
-    inertia: np.ndarray
-    device: str
-    dtype: str
-    seed: int
-    threads: int
-
-
-_helper: tuple[PredictiveController, ThreadPolicy] | None = None  # the helper process's MPC
-
-
-def _helper_start(recipe: _MPCRecipe) -> None:
-    global _helper
-    mpc = make_predictive_controller(recipe.cfg, recipe.mass, recipe.inertia, device=recipe.device,
-                                     dtype=recipe.dtype, seed=recipe.seed)
-    _helper = mpc, ThreadPolicy(recipe.threads)
-
-
-def _helper_solve(problem: MPCProblem) -> MPCSolution:
-    mpc, threads = _helper
-    threads.update()
-    return mpc.solve(problem)
-
-
-def _helper_start_episode(seed: int | None) -> None:
-    _helper[0].start_episode(seed)
-
-
-def _helper_wait_until_compiled() -> None:
-    _helper[0].wait_until_compiled()

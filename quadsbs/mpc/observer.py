@@ -53,6 +53,11 @@ class WrenchObserver:
     def apply(self, forces: np.ndarray, feet: np.ndarray, com: np.ndarray) -> None:
         """The foot forces (4, 3) at ``feet`` (4, 3) that act until the next call, the CoM at ``com``."""
         force = forces.sum(axis=0) + np.array([0.0, 0.0, -self.mass * GRAVITY])
-        applied = np.concatenate([force, np.cross(feet - com, forces).sum(axis=0)])
+        r = feet - com
+        # r x f leg by leg, written out: np.cross costs more than the torque loop can spare
+        moment = np.stack([r[:, 1] * forces[:, 2] - r[:, 2] * forces[:, 1],
+                           r[:, 2] * forces[:, 0] - r[:, 0] * forces[:, 2],
+                           r[:, 0] * forces[:, 1] - r[:, 1] * forces[:, 0]], axis=1)
+        applied = np.concatenate([force, moment.sum(axis=0)])
         if np.all(np.isfinite(applied)):
             self._applied = applied

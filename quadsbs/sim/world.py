@@ -72,6 +72,9 @@ class World:
         self._base_qvel = int(m.jnt_dofadr[free[0]])
         self._is_ground_geom = np.isin(np.arange(m.ngeom), [m.geom(name).id for name in ground])  # (ngeom,) mask
         self.foot_bodies = np.array([m.body(name).id for name in cfg.feet])
+        self._foot_of_geom = np.full(m.ngeom, 4)  # each geom's foot (leg order), 4 for none: a lookup per step
+        for leg, body in enumerate(self.foot_bodies):
+            self._foot_of_geom[m.geom_bodyid == body] = leg
         self._is_foot_geom = np.isin(m.geom_bodyid, self.foot_bodies)  # (ngeom,) mask
         self._foot_radius = float(m.geom_rbound[self._is_foot_geom].max())
         self._min_height = 0.4 * robot.nominal_height  # lower ends an episode
@@ -161,8 +164,9 @@ class World:
     def foot_contacts(self) -> np.ndarray:
         """(4,) whether each foot touches the ground."""
         geoms, _ = self._ground_contacts()
-        bodies = self.model.geom_bodyid[geoms[self._is_foot_geom[geoms]]]
-        return np.isin(self.foot_bodies, bodies)
+        touching = np.zeros(5, dtype=bool)
+        touching[self._foot_of_geom[geoms]] = True
+        return touching[:4]
 
     def termination(self) -> str | None:
         """Why the episode must end now, or None: the simulation diverged (a non-finite or huge state, or MuJoCo

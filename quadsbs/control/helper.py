@@ -1,0 +1,103 @@
+"""The predictive controller in a helper process of its own, so that its solves and the torque loop do not
+share Python's interpreter lock (``LocomotionController.solve_in_background(process=True)``).
+
+One pipe and one request at a time, answered in order; the caller polls the pipe, so no thread of ours runs
+in the torque loop's process (a ProcessPoolExecutor's feeder and manager threads woke there at every
+solve and took the loop's CPU and its interpreter lock: docs/ros2.md, "CPU per tick").
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+
+import numpy as np
+
+from quadsbs.mpc.config import PredictiveConfig
+from quadsbs.mpc.problem import MPCProblem, MPCSolution
+from quadsbs.mpc.registry import make_predictive_controller
+from quadsbs.threads import ThreadPolicy
+
+
+@dataclass(frozen=True)
+class MPCRecipe:
+    """What make_predictive_controller was given: the helper builds its own MPC from it."""
+
+    cfg: PredictiveConfig
+    mass: float
+    inertia: np.ndarray
+    device: str
+    dtype: str
+    seed: int
+    threads: int
+
+
+class Reply:
+    """The answer to one request, read from the pipe once it has come (``done`` does not block)."""
+
+    def __init__(self, connection: Connection):
+        self._connection, self._answered, self._value = connection, False, None
+
+    def done(self) -> bool:
+        return self._answered or self._connection.poll()
+
+    def result(self):
+        if not self._answered:
+            ok, self._value = self._connection.recv()
+            self._answered = True
+            if not ok:
+                raise RuntimeError(f"the MPC helper process failed: {self._value}")
+        return self._value
+
+
+class HelperProcess:
+    """A spawned process holding the MPC of ``recipe``; :meth:`submit` sends it one request (``solve``,
+    ``start_episode``, ``wait_until_compiled``) and returns its :class:`Reply`. The previous reply must have
+    been read first."""
+
+    def __init__(self, recipe: MPCRecipe):
+        context = multiprocessing.get_context("spawn")
+        self._connection, theirs = context.Pipe()
+        self._process = context.Process(target=_serve, args=(theirs, recipe), name="quadsbs-mpc", daemon=True)
+        self._process.start()
+        theirs.close()
+
+    def submit(self, request: str, *args) -> Reply:
+        self._connection.send((request, args))
+        return Reply(self._connection)
+
+    def shutdown(self) -> None:
+        try:
+            self._connection.send(None)
+        except (BrokenPipeError, OSError):
+            pass
+        self._process.join(timeout=10)
+        if self._process.is_alive():
+            self._process.kill()
+        self._connection.close()
+
+
+def _serve(connection: Connection, recipe: MPCRecipe) -> None:
+    """The helper's loop: build the MPC, then answer each request with (ok, value) until told to stop."""
+    mpc = make_predictive_controller(recipe.cfg, recipe.mass, recipe.inertia, device=recipe.device,
+                                     dtype=recipe.dtype, seed=recipe.seed)
+    threads = ThreadPolicy(recipe.threads)
+
+    def solve(problem: MPCProblem) -> MPCSolution:
+        threads.update()
+        return mpc.solve(problem)
+
+    handlers = {"solve": solve, "start_episode": mpc.start_episode, "wait_until_compiled": mpc.wait_until_compiled}
+    while True:
+        try:
+            message = connection.recv()
+        except EOFError:  # the controller's process is gone
+            return
+        if message is None:
+            return
+        request, args = message
+        try:
+            connection.send((True, handlers[request](*args)))
+        except Exception as error:  # noqa: BLE001 - reported to the caller, which raises it
+            connection.send((False, repr(error)))
