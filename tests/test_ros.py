@@ -125,13 +125,13 @@ def test_with_measured_stance_the_filter_takes_fresh_foot_contact_and_else_the_s
         assert "/foot_contact" in [s.topic_name for s in node.subscriptions]
         node.joint_state = (node._wall(), node.robot.stance_joint_positions.copy(), np.zeros(12))
         node.imu = (node._wall(), np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]))
-        node.command_for(0.0).torque
-        node.command_for(0.002).torque  # no foot_contact yet: the schedule's stance (standing: all four feet)
+        node.command_for(0.0)
+        node.command_for(0.002)  # no foot_contact yet: the schedule's stance (standing: all four feet)
         assert node.estimator.stance_from_schedule == 2 and (node.estimator.in_stance > 0).all()
         node._on_contact(Float64MultiArray(data=[1.0, 0.0, 0.0, 1.0]))
         node.joint_state = (node._wall(), *node.joint_state[1:])
         node.imu = (node._wall(), *node.imu[1:])
-        node.command_for(0.004).torque
+        node.command_for(0.004)
         assert node.estimator.stance_from_schedule == 2
         np.testing.assert_array_equal(node.estimator.in_stance > 0, [True, False, False, True])
     finally:

@@ -350,7 +350,8 @@ def _node_class():
                 v = 1e3 * np.asarray(values)
                 return {f"p{q}_ms": float(np.percentile(v, q)) if len(v) else None for q in (50, 90, 99)}
 
-            stats = {"trigger": self.trigger, "interface": self.interface, "controller": self.get_parameter("controller").value,
+            stats = {"trigger": self.trigger, "interface": self.interface,
+                     "controller": self.get_parameter("controller").value,
                      "motors": "joint_targets" if self.joint_targets else "effort", "ticks": self.ticks,
                      "solves": self.solves,
                      "period": percentiles(self.periods), "state_age": percentiles(self.state_ages),
