@@ -121,9 +121,31 @@ def main() -> None:
                 write_json(args.out, {"machine": machine(), "duration_s": args.duration, "rows": rows})
                 print(_line(r), flush=True)
     rclpy.shutdown()
-    for controller in args.controllers:
+    print(summary(rows, args.duration))
+
+
+def summary(rows: list[dict], duration: float) -> str:
+    """Per controller: runs walked, and the median over runs (min-max) of each loop's figures."""
+    import numpy as np
+
+    def spread(values: list) -> str:
+        values = [v for v in values if v is not None]
+        return f"{np.median(values):.2f} ({min(values):.2f}-{max(values):.2f})" if values else "-"
+
+    lines = ["| controller | walked | period p50 / p99 ms | state age p50 / p99 ms | CPU ms: controller per tick "
+             "| simulator per step | helper per solve |", "|---|---|---|---|---|---|---|"]
+    for controller in dict.fromkeys(r["controller"] for r in rows):
         mine = [r for r in rows if r["controller"] == controller]
-        print(f"{controller}: walked {args.duration:g} s in {sum(not r['sim']['fell'] for r in mine)} of {len(mine)}")
+        walked = sum(not r["sim"]["fell"] for r in mine)
+        lines.append(f"| {controller} | {walked} of {len(mine)} ({duration:g} s) "
+                     f"| {spread([r['period']['p50_ms'] for r in mine])} / "
+                     f"{spread([r['period']['p99_ms'] for r in mine])} "
+                     f"| {spread([r['state_age']['p50_ms'] for r in mine])} / "
+                     f"{spread([r['state_age']['p99_ms'] for r in mine])} "
+                     f"| {spread([r['cpu']['per_tick_ms'] for r in mine])} "
+                     f"| {spread([r['sim']['cpu_per_step_ms'] for r in mine])} "
+                     f"| {spread([r['cpu']['helper_per_solve_ms'] for r in mine])} |")
+    return "\n".join(lines)
 
 
 def _line(r: dict) -> str:

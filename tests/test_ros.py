@@ -23,15 +23,23 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
+from quadsbs.motors import JointCommand  # noqa: E402
 from quadsbs.ros.common import localhost_discovery  # noqa: E402
 from quadsbs.ros.messages import (  # noqa: E402
+    LOW_STATE,
     JointMap,
     RejectedMessage,
+    joint_command_message,
+    low_state_message,
+    pack_low_state,
     read_contact,
     read_imu,
+    read_joint_command,
+    read_low_state,
     read_odometry,
     seconds,
 )
+from quadsbs.state import SensorReadings  # noqa: E402
 
 BIN = Path(sys.executable).parent
 JOINTS = [f"{leg}_{part}_joint" for leg in ("FL", "FR", "RL", "RR") for part in ("hip", "thigh", "calf")]
@@ -89,6 +97,34 @@ def ros_context():
     rclpy.init()
     yield
     rclpy.shutdown()
+
+
+def test_low_state_and_joint_command_travel_in_one_message_each_and_bad_ones_are_refused():
+    readings = SensorReadings(1.25, np.array([0.9, 0.1, 0.0, 0.0]) / np.hypot(0.9, 0.1), np.array([0.1, 0.2, 0.3]),
+                              np.array([0.0, 0.5, 9.8]), np.linspace(-1, 1, 12), np.linspace(2, 3, 12))
+    state = low_state_message(Float64MultiArray)
+    pack_low_state(readings, np.array([80.0, 0.0, 3.0, 120.0]), state.values)  # a driver's foot forces [N]
+    read = read_low_state(state.message, threshold=20.0)
+    assert read.time == 1.25
+    for name in ("orientation", "angular_velocity", "specific_force", "joint_positions", "joint_velocities"):
+        np.testing.assert_allclose(getattr(read, name), getattr(readings, name))
+    np.testing.assert_array_equal(read.foot_contact, [True, False, False, True])
+    for field, value, reason in (("joint_velocities", np.nan, "non-finite"), ("orientation", 0.0, "unit quaternion")):
+        bad = low_state_message(Float64MultiArray)
+        bad.values[:] = state.values
+        bad.values[LOW_STATE[field]] = value
+        with pytest.raises(RejectedMessage, match=reason):
+            read_low_state(bad.message, 20.0)
+    with pytest.raises(RejectedMessage, match="low_state needs 39 values"):
+        read_low_state(Float64MultiArray(data=[0.0] * 12), 20.0)
+    command = joint_command_message(Float64MultiArray)
+    sent = JointCommand(np.full(12, 0.1), np.full(12, 0.2), np.full(12, 30.0), np.full(12, 1.0), np.full(12, -2.0))
+    command.values[:] = sent.packed()
+    np.testing.assert_array_equal(read_joint_command(command.message).packed(), sent.packed())
+    assert [d.label for d in command.message.layout.dim] == ["position", "velocity", "kp", "kd", "torque"]
+    for bad in ([0.0] * 12, [float("nan")] * 60, [0.0] * 24 + [-1.0] * 12 + [0.0] * 24):
+        with pytest.raises(RejectedMessage):
+            read_joint_command(Float64MultiArray(data=bad))
 
 
 def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_messages(ros_context):
@@ -158,13 +194,18 @@ def _stop(*processes: subprocess.Popen) -> list[str]:
 
 def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(tmp_path, ros_context):
     """Lock-step, 5 s at 0.5 m/s: with ground-truth odometry, then with the controller's own estimator
-    on noisy sensors (no odometry), its stance from the gait schedule and from the simulator's foot_contact."""
+    on noisy sensors (no odometry), its stance from the gait schedule; then through the low-level
+    interface (one low_state message in, one joint_command out per tick), the stance from low_state's
+    foot contacts, the simulator's drivers closing the swing PD on joint targets."""
     noisy = ["-p", "odometry:=false", "-p", "overrides:=scenario.sensors.enabled=true"]
-    measured = ["-p", "overrides:=estimator.contact=measured", "-p", f"stats:={tmp_path / 'stats.json'}"]
-    for name, parameters, stance in (("odometry", [], []), ("estimator", noisy, []),
-                                     ("estimator, measured stance", noisy, measured)):
+    stats = tmp_path / "stats.json"
+    low_level = ["-p", "interface:=low_level", "-p", "trigger:=low_state", "-p", f"stats:={stats}",
+                 "-p", "overrides:=estimator.contact=measured motors.command=joint_targets"]
+    for name, sim_parameters, controller_parameters in (
+            ("odometry", [], []), ("estimator", noisy, []),
+            ("low level, joint targets", [*noisy, "-p", "interface:=low_level"], low_level)):
         summary = tmp_path / f"{name}.json"
-        controller = _start([*CONTROLLER, *LOCK_STEP, *stance])
+        controller = _start([*CONTROLLER, *LOCK_STEP, *controller_parameters])
         node = rclpy.create_node("quadsbs_test_command")
         publisher = node.create_publisher(Twist, "cmd_vel", 10)
         command = Twist()
@@ -175,7 +216,7 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
         while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
         sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=5.0", "-p", f"summary:={summary}",
-                      *parameters])
+                      *sim_parameters])
         try:
             deadline = time.monotonic() + 180
             while sim.poll() is None and time.monotonic() < deadline:
@@ -192,10 +233,10 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
         assert 2500 <= outcome["efforts_received"] <= 2500 + outcome["states_resent"], (outcome, logs)
         assert outcome["efforts_rejected"] == 0, (outcome, logs)
         assert outcome["end"][0] - outcome["start"][0] >= 2.0, (outcome, logs)  # 0.5 m/s for 5 s, from standing
-        if stance:  # foot_contact, published before each state, was fresh at every tick but the first few
-            # (a first state can come before the controller's foot_contact subscription is matched: 1 seen)
-            stats = json.loads((tmp_path / "stats.json").read_text())
-            assert stats["stance_from_schedule"] <= 5, (stats["stance_from_schedule"], logs)
+        if controller_parameters:  # joint targets through the low-level interface, the feet's contact in each
+            written = json.loads(stats.read_text())
+            assert written["interface"] == "low_level" and written["motors"] == "joint_targets", written
+            assert written["stance_from_schedule"] == 0 and not written["rejected"], (written, logs)
 
 
 def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the_stale_limit(ros_context):
