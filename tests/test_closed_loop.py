@@ -13,8 +13,12 @@ from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.sim.world import World
 
 
-def test_aliengo_trots_and_tracks_the_command(config, robot_named):
-    cfg = config("duration=3.0", "command.vx=0.5")
+# The host loop at every physics step, and at half the physics rate with joint targets (the plant's drivers
+# closing the swing PD between host ticks) or with efforts held.
+@pytest.mark.parametrize("motors", [[], ["motors.command=joint_targets", "motors.host_rate=250"],
+                                    ["motors.host_rate=250"]], ids=["500 Hz", "250 Hz joint targets", "250 Hz efforts"])
+def test_aliengo_trots_and_tracks_the_command(config, robot_named, motors):
+    cfg = config("duration=3.0", "command.vx=0.5", *motors)
     robot = robot_named("aliengo")
     result = run_episode(cfg, robot)
     assert result.fall_reason is None
@@ -47,9 +51,10 @@ def test_non_finite_values_never_reach_the_motors(config, robot_named):
     assert np.all(np.isfinite(torques)) and controller.counts.rejected_samples == 1
     # Leg control that still produces non-finite torques (a singular leg, say) shares the weight instead.
     legs, stance = controller.legs, np.ones(4, dtype=bool)
-    torques, fell_back, _ = legs.torques(legs.observe(state, stance), stance, np.full((4, 3), np.nan), np.zeros((4, 3)),
-                                      np.zeros(4), 1.0, state.joint_velocities)
-    assert fell_back and np.all(np.isfinite(torques)) and legs.fallbacks == 1
+    command = legs.torques(legs.observe(state, stance), stance, np.full((4, 3), np.nan), np.zeros((4, 3)),
+                           np.zeros(4), 1.0, state.joint_velocities)
+    assert command.fell_back and np.all(np.isfinite(command.torques)) and legs.fallbacks == 1
+    assert not command.swing.any()  # a fallback's joint command is its torques alone
 
 
 def test_run_app_writes_metrics_and_plots(tmp_path):

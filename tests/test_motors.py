@@ -1,5 +1,5 @@
-"""Joint-target commands: the driver's PD, the swing legs' targets from the leg controller, and a host loop
-below the physics rate in closed loop."""
+"""Joint-target commands: the driver's PD and the swing legs' targets from the leg controller (closed loop at
+a host rate below the physics rate: test_closed_loop.py)."""
 
 import dataclasses
 
@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from quadsbs.config import load_config
-from quadsbs.experiments.episode import run_episode
 from quadsbs.legs.controller import LegController
 from quadsbs.motors import JointCommand, MotorConfig
 from quadsbs.validation import ConfigError
@@ -76,16 +75,3 @@ def test_a_swing_legs_joint_targets_put_its_foot_on_the_swing_reference(robot_na
     wanted = np.linalg.solve(jt, cartesian[..., None])[..., 0]
     cosine = (pull * wanted).sum(axis=1) / np.linalg.norm(pull, axis=1) / np.linalg.norm(wanted, axis=1)
     assert (cosine > 0.5).all(), cosine
-
-
-@pytest.mark.parametrize("command", ["joint_targets", "effort"])
-def test_the_robot_trots_with_the_host_loop_at_half_the_physics_rate(config, robot_named, command):
-    cfg = config("duration=2.5", "command.vx=0.5", f"motors.command={command}", "motors.host_rate=250")
-    robot = robot_named("aliengo")
-    result = run_episode(cfg, robot)
-    assert result.fall_reason is None
-    a = result.log.arrays()
-    late = a["time"] > 1.0
-    assert abs(a["base_velocity_yaw"][late, 0].mean() - 0.5) < 0.06
-    assert abs(a["base_position"][:, 2].mean() - robot.nominal_height) < 0.03
-    assert result.counts.torque_fallbacks == 0
