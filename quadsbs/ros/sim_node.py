@@ -92,7 +92,7 @@ def _node_class():
             self.create_subscription(Float64MultiArray, "joint_command", self._on_joint_command, 10)
             self._types = Time, Clock, JointState, Imu, Odometry
             self.steps_behind = 0  # real time: steps run late, to catch up with wall time
-            self.cpu = CpuMeter()  # from the first step: this node's CPU time per physics step
+            self.cpu = CpuMeter()  # from the first command, before the clock starts: CPU time per physics step
             self.steps = 0
             self.get_logger().info(f"{robot.name} on {cfg.terrain.name}, scenario {cfg.scenario.name}, {self.mode}, "
                                    f"step {cfg.sim_dt * 1e3:g} ms")
@@ -102,15 +102,20 @@ def _node_class():
             if data.shape != (12,) or not np.isfinite(data).all():
                 self.rejected += 1
                 return
-            self.command = JointCommand.effort(data)
-            self.received += 1
+            self._take(JointCommand.effort(data))
 
         def _on_joint_command(self, msg) -> None:
             try:
-                self.command = read_joint_command(msg)
+                command = read_joint_command(msg)
             except RejectedMessage:
                 self.rejected += 1
                 return
+            self._take(command)
+
+        def _take(self, command: JointCommand) -> None:
+            if self.command is None:
+                self.cpu.start()  # here, not at the first step: reading /proc there would delay its state
+            self.command = command
             self.received += 1
 
         def _stamp(self):
@@ -161,7 +166,6 @@ def _node_class():
             self.joint_states.publish(joints)  # a lock-step controller answers it
 
         def step(self) -> None:
-            self.cpu.start()
             self.steps += 1
             world = self.world
             world.wrench = self.disturbance.wrench(world.time, world.state().base_quaternion)
