@@ -29,19 +29,8 @@ from pathlib import Path
 BIN = Path(sys.executable).parent
 
 
-def _pin(pid: int, cpu: int) -> None:
-    """Every thread of process ``pid`` on core ``cpu`` (taskset -a: the DDS threads too)."""
-    subprocess.run(["taskset", "-a", "-p", "-c", str(cpu), str(pid)], check=True, stdout=subprocess.DEVNULL)
-
-
-def _children(pid: int) -> list[int]:
-    with open(f"/proc/{pid}/task/{pid}/children") as f:
-        return [int(child) for child in f.read().split()]
-
-
 def run(controller: str, duration: float, folder: Path, solve: str, overrides: str = "",
-        real_time_factor: float = 1.0, executor: str = "events", interface: str = "low_level",
-        pin: bool = False) -> dict:
+        real_time_factor: float = 1.0, executor: str = "events", interface: str = "low_level") -> dict:
     import rclpy
     from geometry_msgs.msg import Twist
 
@@ -66,17 +55,11 @@ def run(controller: str, duration: float, folder: Path, solve: str, overrides: s
         if "publishing joint_" in log[-1]:
             break
     threading.Thread(target=lambda: log.extend(node_process.stdout), daemon=True).start()  # keep its pipe from filling
-    if pin:  # the torque loop alone on core 0; the simulator and the MPC's helper on core 1
-        _pin(node_process.pid, 0)
-        for helper in _children(node_process.pid):
-            _pin(helper, 1)
     sim = subprocess.Popen([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "mode:=realtime", "-p",
                             f"duration:={duration}", "-p", f"summary:={summary}",
                             "-p", f"real_time_factor:={real_time_factor}", "-p", f"executor:={executor}",
                             "-p", f"interface:={interface}"], env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    if pin:
-        _pin(sim.pid, 1)
     node = rclpy.create_node("quadsbs_bench_command")
     publisher = node.create_publisher(Twist, "cmd_vel", 10)
     command = Twist()
@@ -114,8 +97,6 @@ def main() -> None:
                         help="one low_state message each way per tick, or the sensor topics")
     parser.add_argument("--motors", choices=["effort", "joint_targets"], default="effort",
                         help="the controller's command: efforts, or joint targets the simulator's drivers track")
-    parser.add_argument("--pin", action="store_true",
-                        help="the controller's torque loop on core 0, the simulator and the MPC helper on core 1")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -133,9 +114,9 @@ def main() -> None:
         for controller in args.controllers:
             for _ in range(args.runs):
                 r = {**run(controller, args.duration, Path(folder), args.solve, overrides, args.real_time_factor,
-                           args.executor, args.interface, args.pin),
+                           args.executor, args.interface),
                      "solve_in": args.solve, "overrides": overrides, "real_time_factor": args.real_time_factor,
-                     "executor": args.executor, "interface": args.interface, "pinned": args.pin}
+                     "executor": args.executor, "interface": args.interface}
                 rows.append(r)
                 write_json(args.out, {"machine": machine(), "duration_s": args.duration, "rows": rows})
                 print(_line(r), flush=True)
