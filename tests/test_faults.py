@@ -87,3 +87,30 @@ def test_a_bad_first_sample_commands_no_torque_and_a_scaled_quaternion_is_normal
     controller.reset()
     assert np.allclose(controller.compute_torques(scaled, VelocityCommand(), 0.0), reference)
     assert controller.counts.rejected_samples == 0
+
+
+def test_a_refused_sample_leaves_the_run_as_if_the_call_had_not_happened(config, robot_named):
+    """The paper's naive sampler at 1,000 samples, one NaN field at t = 1 s: the held command is the last
+    good tick's, so the run is the one where that call never happened (the motors kept the last torques),
+    to the last bit, and stays up for the 4 s (seed 3 fell at 3.1 s when a refusal held the stance forces
+    alone and left the swing legs unpowered for a tick; docs/results.md, "faults")."""
+    cfg = config("controller=naive", "controller.num_samples=1000", "seed=3", "threads=1")
+    robot = robot_named("aliengo")
+    paths = {}
+    for fault in ("refused", "never made"):
+        world = World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction)
+        controller = LocomotionController.from_config(cfg, robot)
+        torques, path = np.zeros(12), []
+        for step in range(int(round(4.0 / cfg.sim_dt))):
+            state = world.state()
+            if step != 500:
+                torques = controller.compute_torques(state, VelocityCommand(0.5), step * cfg.sim_dt)
+            elif fault == "refused":
+                bad = _with(state, "base_linear_velocity", 0, np.nan)
+                torques = controller.compute_torques(bad, VelocityCommand(0.5), step * cfg.sim_dt)
+            world.step(torques)
+            path.append(world.state().base_position)
+            assert world.termination() is None, f"{fault}: fell at {world.time:.2f} s"
+        assert controller.counts.rejected_samples == (fault == "refused")
+        paths[fault] = np.array(path)
+    np.testing.assert_array_equal(paths["refused"], paths["never made"])

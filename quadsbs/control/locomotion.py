@@ -6,7 +6,8 @@ turn forces and swing references into joint torques (``quadsbs.legs.controller``
 about the simulator, so the same object drives MuJoCo here, another simulator or a robot.
 
 A bad sample (a non-finite value, a zero quaternion, a non-finite time or command) is not integrated
-into anything: the stance legs hold the last forces and the next good sample carries on. Time that
+into anything: the last good tick's command is held, as a motor holds a command that was not renewed, and
+the next good sample carries on as if the call had not happened. Time that
 goes back, or jumps ahead by more than ``RESYNC_GAP`` MPC periods, restarts the clock there.
 
 Example (the state contract: docs/integration.md)::
@@ -234,8 +235,10 @@ class LocomotionController:
             self.perception.reset()
         if self.touch_down is not None:
             self.touch_down.reset()
-        self._dynamics: LegDynamics | None = None  # the legs' at the last good sample
-        self._leg_command: LegCommand | None = None  # the last call's; None when that call refused its sample
+        # The last good sample's legs, command, and joint command (if asked for): what a refused sample holds.
+        self._dynamics: LegDynamics | None = None
+        self._leg_command: LegCommand | None = None
+        self._joint_command: JointCommand | None = None
         self.rejected_samples = self.time_resyncs = 0
         if self.observer is not None:
             self.observer.reset()
@@ -354,11 +357,13 @@ class LocomotionController:
         """The tick of :meth:`compute_torques` as a motor driver's joint command (``quadsbs.motors``): swing
         legs as joint targets with gains, the rest feed-forward; a refused sample's held torques as bare
         efforts. For a plant whose drivers close the PD at every physics step (``motors.command``)."""
+        refused = self.rejected_samples
         torques = self.compute_torques(state, command, time)
-        if self._leg_command is None:
-            return JointCommand.effort(torques)
-        return self.legs.joint_command(self._dynamics, self._leg_command, state.joint_positions,
-                                       state.joint_velocities)
+        if self.rejected_samples > refused or self._leg_command is None:  # the last joint command held
+            return self._joint_command or JointCommand.effort(torques)
+        self._joint_command = self.legs.joint_command(self._dynamics, self._leg_command, state.joint_positions,
+                                                      state.joint_velocities)
+        return self._joint_command
 
     def _perceive(self, nominal: np.ndarray, contact: np.ndarray, dynamics: LegDynamics, yaw: float,
                   velocity: np.ndarray, ground: GroundPlane | None, refresh: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -381,11 +386,9 @@ class LocomotionController:
                              late_touch_downs=0 if self.touch_down is None else self.touch_down.late)
 
     def _reject(self) -> np.ndarray:
-        """Answer a bad sample without using it: the last good tick's stance forces through its Jacobians
-        (before any good sample, no torque at all)."""
+        """Answer a bad sample without using it: the last good tick's torques, swing legs' included (before
+        any good sample, no torque at all). Holding only the stance forces left the swing legs unpowered for
+        a tick, and a marginal sampler then fell seconds later (docs/results.md, "faults")."""
         self.rejected_samples += 1
-        self._leg_command = None
         self.last = dataclasses.replace(self.last, mpc=None, torque_fallback=False)
-        if self._dynamics is None:
-            return np.zeros(12)
-        return self.legs.hold(self._dynamics, self.last.forces)
+        return np.zeros(12) if self._leg_command is None else self._leg_command.torques.copy()

@@ -138,11 +138,6 @@ class LegController:
         torque[swing] -= pd
         return JointCommand(position.ravel(), velocity.ravel(), kp.ravel(), kd.ravel(), torque.ravel())
 
-    def hold(self, legs: LegDynamics, forces: np.ndarray) -> np.ndarray:
-        """Joint torques (12,) that push ``forces`` (4, 3; zero on swing legs) through the Jacobians of ``legs``,
-        clipped to the limits: what a bad sample is answered with."""
-        return self._clip(stance_torques(legs.jacobians, forces).reshape(-1))
-
     def _clip(self, torques: np.ndarray) -> np.ndarray:
         return np.minimum(np.maximum(torques, -self.limits), self.limits)  # np.clip: slower at 500 Hz
 
