@@ -81,3 +81,17 @@ def test_the_warm_up_runs_one_tick_at_the_current_level():
     policy.warm_up(tick)
     assert len(seen) == 1 and seen[0][0] == seen[0][1] in policy.levels  # held, whatever update would say
     assert torch.get_num_threads() == policy.threads
+
+
+def test_after_a_wait_on_another_process_the_policy_decides_on_a_fresh_window():
+    """A compile in a helper process while this one waits (``wait_until_compiled``): the window over the
+    wait counts the helper as load; :meth:`restart` after the wait, as the warm-up and the benchmark do, gives
+    the ticks every core again (the benchmark's 100 ticks, 0.15 s, all ran in that first window on 1 thread)."""
+    policy = ThreadPolicy(0, interval=0.25)
+    if not policy.automatic or policy.most < 2:
+        pytest.skip("needs /proc/stat and two cores")
+    policy.warm_up(lambda: None)
+    busy = "import time\nend = time.time() + 0.8\nwhile time.time() < end: pass"
+    subprocess.run([sys.executable, "-c", busy], check=True)  # this process idle meanwhile, the helper busy
+    assert policy.update() < policy.most  # what the first ticks after the wait ran with
+    assert policy.restart() == policy.most and policy.update() == policy.most

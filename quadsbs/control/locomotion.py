@@ -268,6 +268,7 @@ class LocomotionController:
         self.threads.warm_up(tick)
         if wait:
             self.mpc.wait_until_compiled()
+            self.threads.restart()  # decide on a window after the compile: its helper is no load of the ticks'
         return perf_counter() - start
 
     def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:
