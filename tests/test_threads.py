@@ -87,6 +87,7 @@ def test_after_a_wait_on_another_process_the_policy_decides_on_a_fresh_window():
     """A compile in a helper process while this one waits (``wait_until_compiled``): the window over the
     wait counts the helper as load; :meth:`restart` after the wait, as the warm-up and the benchmark do, gives
     the ticks every core again (the benchmark's 100 ticks, 0.15 s, all ran in that first window on 1 thread)."""
+    torch.set_num_threads(len(allowed_cores()))  # an earlier test may have left torch at one thread
     policy = ThreadPolicy(0, interval=0.25)
     if not policy.automatic or policy.most < 2:
         pytest.skip("needs /proc/stat and two cores")
