@@ -75,6 +75,17 @@ def test_create_warms_up_and_forgets_the_tick():
     assert controller._last_time is None and controller.last.mpc is None
 
 
+def test_the_perception_snippet_of_the_docs_runs():
+    """docs/integration.md's height-map example, as written there: the warm-up tick reads the map."""
+    text = (Path(__file__).resolve().parent.parent / "docs" / "integration.md").read_text()
+    snippet = text.split("## A height map (perceptive footholds)")[1].split("```python\n")[1].split("```")[0]
+    scope = {"np": np, "LocomotionController": LocomotionController}
+    exec(snippet, scope)  # noqa: S102 - the documented code itself
+    controller = scope["controller"]
+    torques = controller.compute_torques(controller.robot.nominal_state(), VelocityCommand(0.3), 0.0)
+    assert np.isfinite(torques).all() and controller.counts.unsafe_footholds == 0
+
+
 def test_passive_joint_compensation_is_a_switch(robot_named):
     robot = robot_named("aliengo")
     on = LegController(robot)

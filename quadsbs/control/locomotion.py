@@ -179,7 +179,8 @@ class LocomotionController:
 
     @classmethod
     def create(cls, robot: str = "aliengo", controller: str = "convex_mpc", sim_dt: float = 0.002, gait: str = "trot",
-               overrides: Sequence[str] = (), warm_up: bool = True, **settings: Any) -> LocomotionController:
+               overrides: Sequence[str] = (), warm_up: bool = True, height_map: HeightMap | None = None,
+               **settings: Any) -> LocomotionController:
         """The controller for a simulator or a robot, in one call.
 
         ``robot``, ``controller`` and ``gait`` name configs (``conf/robot``, ``conf/controller``,
@@ -193,11 +194,13 @@ class LocomotionController:
         ``warm_up`` runs (and forgets) one tick at the nominal stance and, for a sampling controller with
         ``controller.solve.compile=true``, returns only once its compiled kernels serve (built by a helper
         process the first time, loaded from the disk cache in seconds after), so that the first
-        :meth:`compute_torques` of your loop is already fast.
+        :meth:`compute_torques` of your loop is already fast. ``height_map``: the ground's heights for
+        ``perception.enabled`` (:attr:`height_map`), which the warm-up tick reads already.
         """
         cfg = load_config([f"robot={robot}", f"controller={controller}", f"gait={gait}", *overrides],
                           {"sim_dt": sim_dt, **settings})
         built = cls.from_config(cfg, load_robot(cfg.robot))
+        built.height_map = height_map
         if warm_up:
             log.info("warm-up took %.1f s", built.warm_up())
         return built
