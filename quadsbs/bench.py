@@ -125,7 +125,6 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
     policy.warm_up(lambda: mpc.solve(problems[-1]))  # eager; a compiled controller starts its compile there
     first_tick = time.perf_counter() - start
     mpc.wait_until_compiled()
-    policy.restart()  # the window over the compile wait counted the compile's helper as another process's load
     times, thread_counts = [], {}
     for i in range(warmup + ticks):
         if cuda:

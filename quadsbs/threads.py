@@ -4,8 +4,9 @@ A robot's computer also runs estimation, drivers and logging. When one of those 
 split over every core waits at each of its parallel loops for the thread that lost its core, and the
 slowest ticks grow many times over; one thread fewer does not (docs/architecture.md). The automatic
 policy (``threads=0``) reads, every ``interval`` seconds, how much CPU time the cores this process may
-run on spent busy and subtracts this process's own; a core counts as taken once other processes used
-more than ``TAKEN`` of one. Linux only (``/proc/stat``); elsewhere torch keeps its own default.
+run on spent busy and subtracts this process's own and its descendants' (its kernel compile helper, the
+compiler that helper runs: they are not another program's load); a core counts as taken once other
+processes used more than ``TAKEN`` of one. Linux only (``/proc``); elsewhere torch keeps its own default.
 
 The automatic policy chooses among a few ``levels`` (every core, one fewer, one). The sampler's
 compiled kernels read OpenMP's thread count when they run (inductor's dynamic threads), so every level
@@ -48,6 +49,51 @@ def busy_seconds(cores: list[int], stat: Path = _PROC_STAT) -> float | None:
     ticks = sum(sum(int(fields[1 + i]) for i in _BUSY_FIELDS)
                 for fields in (line.split() for line in lines) if fields and fields[0] in wanted)
     return ticks / os.sysconf("SC_CLK_TCK")
+
+
+def _stat_seconds(pid: int | str) -> tuple[float, float]:
+    """(own, reaped children's) CPU seconds of a process, all its threads, from ``/proc/<pid>/stat``; zeros
+    when it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()  # after the command name, which may hold spaces
+    except OSError:
+        return 0.0, 0.0
+    ticks = os.sysconf("SC_CLK_TCK")  # utime, stime, cutime, cstime: fields 14-17 of stat
+    return (int(fields[11]) + int(fields[12])) / ticks, (int(fields[13]) + int(fields[14])) / ticks
+
+
+def _children(pid: int | str) -> list[str]:
+    """A process's living child processes, from ``/proc/<pid>/task/*/children``."""
+    pids = []
+    try:
+        tasks = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return pids
+    for task in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{task}/children") as f:
+                pids += f.read().split()
+        except OSError:
+            continue
+    return pids
+
+
+def process_seconds(pid: int | str = "self") -> float:
+    """CPU seconds a process has spent, all its threads, not its children (0 where there is no ``/proc``)."""
+    return _stat_seconds(pid)[0]
+
+
+def tree_seconds(pid: int | str = "self") -> float:
+    """CPU seconds a process and all its descendants have spent, living and reaped: continuous while a child
+    exits (its time moves into its parent's reaped children's)."""
+    total, pending = 0.0, [pid]
+    while pending:
+        current = pending.pop()
+        own, reaped = _stat_seconds(current)
+        total += own + reaped
+        pending += _children(current)
+    return total
 
 
 def free_cores(cores: int, other: float) -> int:
@@ -99,7 +145,7 @@ class ThreadPolicy:
 
     def _measure(self, now: float) -> None:
         """Close the window that began at the last measurement: other processes' load, and the count."""
-        sample = (now, busy_seconds(self.cores, self.stat), time.process_time())
+        sample = (now, busy_seconds(self.cores, self.stat), tree_seconds())
         if self._last is not None and sample[1] is not None and self._last[1] is not None:
             wall, busy, own = (new - old for new, old in zip(sample, self._last, strict=True))
             self.other_cores = max(0.0, busy - own) / wall

@@ -1,6 +1,8 @@
 """The thread policy: fixed counts, the arithmetic of free cores, and the automatic policy under a real
 competing process."""
 
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -9,6 +11,16 @@ import pytest
 import torch
 
 from quadsbs.threads import ThreadPolicy, allowed_cores, busy_seconds, free_cores
+
+SPIN = "while True: pass"
+
+
+def _another_programs_spinner() -> int:
+    """The pid of a busy process that is not this one's descendant (started through a shell that exits): the
+    policy counts this process's children as its own."""
+    shell = subprocess.run(["sh", "-c", f"{sys.executable} -c '{SPIN}' >/dev/null 2>&1 & echo $!"],
+                           capture_output=True, text=True, check=True)
+    return int(shell.stdout)
 
 
 @pytest.fixture(autouse=True)
@@ -56,7 +68,7 @@ def test_automatic_policy_gives_a_core_to_a_busy_process_and_takes_it_back():
             torch.ones(64).sum()  # a light tick
             time.sleep(0.01)
 
-    spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    spinner = _another_programs_spinner()
     try:
         run(1.3)
         expected = min(policy.most, len(allowed_cores()) - 1)
@@ -64,8 +76,7 @@ def test_automatic_policy_gives_a_core_to_a_busy_process_and_takes_it_back():
         loaded = policy.other_cores
         assert loaded > 0.7  # the spinning process, about one core
     finally:
-        spinner.kill()
-        spinner.wait()
+        os.kill(spinner, signal.SIGKILL)
     run(1.3)
     assert policy.other_cores < loaded - 0.5
 
@@ -83,16 +94,16 @@ def test_the_warm_up_runs_one_tick_at_the_current_level():
     assert torch.get_num_threads() == policy.threads
 
 
-def test_after_a_wait_on_another_process_the_policy_decides_on_a_fresh_window():
-    """A compile in a helper process while this one waits (``wait_until_compiled``): the window over the
-    wait counts the helper as load; :meth:`restart` after the wait, as the warm-up and the benchmark do, gives
-    the ticks every core again (the benchmark's 100 ticks, 0.15 s, all ran in that first window on 1 thread)."""
+def test_this_processs_own_children_are_not_another_programs_load():
+    """A compile helper (a child process) busy while this process waits for it (``wait_until_compiled``):
+    its CPU time is this process's own, so the first ticks after the wait get every core (the benchmark's
+    100 ticks, 0.15 s, all ran in that first window and, when the child counted as load, on 1 thread)."""
     torch.set_num_threads(len(allowed_cores()))  # an earlier test may have left torch at one thread
     policy = ThreadPolicy(0, interval=0.25)
     if not policy.automatic or policy.most < 2:
-        pytest.skip("needs /proc/stat and two cores")
-    policy.warm_up(lambda: None)
+        pytest.skip("needs /proc and two cores")
+    policy.update()
     busy = "import time\nend = time.time() + 0.8\nwhile time.time() < end: pass"
-    subprocess.run([sys.executable, "-c", busy], check=True)  # this process idle meanwhile, the helper busy
-    assert policy.update() < policy.most  # what the first ticks after the wait ran with
-    assert policy.restart() == policy.most and policy.update() == policy.most
+    subprocess.run([sys.executable, "-c", busy], check=True)  # this process idle meanwhile, its child busy
+    assert policy.update() == policy.most, policy.other_cores
+    assert policy.other_cores < 0.2

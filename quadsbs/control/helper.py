@@ -88,11 +88,7 @@ def _serve(connection: Connection, recipe: MPCRecipe) -> None:
         threads.update()
         return mpc.solve(problem)
 
-    def wait_until_compiled() -> None:
-        mpc.wait_until_compiled()
-        threads.restart()  # its window over the wait counted the compile as another process's load
-
-    handlers = {"solve": solve, "start_episode": mpc.start_episode, "wait_until_compiled": wait_until_compiled}
+    handlers = {"solve": solve, "start_episode": mpc.start_episode, "wait_until_compiled": mpc.wait_until_compiled}
     while True:
         try:
             message = connection.recv()

@@ -270,10 +270,7 @@ class LocomotionController:
 
         self.threads.warm_up(tick)
         if wait:
-            waited = perf_counter()
             self.mpc.wait_until_compiled()
-            if perf_counter() - waited > self.threads.interval:  # a window over the compile counts its helper
-                self.threads.restart()
         return perf_counter() - start
 
     def compute_torques(self, state: RobotState, command: VelocityCommand, time: float) -> np.ndarray:

@@ -10,10 +10,10 @@ import shlex
 from collections.abc import Callable, MutableMapping
 
 from quadsbs.config import Config, load_config
+from quadsbs.threads import process_seconds, tree_seconds
 from quadsbs.validation import ConfigError, finite, require
 
 log = logging.getLogger("quadsbs")
-_CLOCK_TICKS = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
 DISCOVERY_VARIABLES = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")
 EXECUTORS = ("events", "single_threaded")
@@ -113,28 +113,6 @@ def run_node(make: Callable[[], object]) -> None:
             rclpy.shutdown()
 
 
-def _cpu_seconds(pid: int | str) -> float:
-    """User plus system CPU time [s] of a process, all its threads, from ``/proc/<pid>/stat`` (0 if gone)."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()  # after the command name, which may hold spaces
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / _CLOCK_TICKS  # utime, stime: fields 14 and 15 of stat
-
-
-def _children() -> list[str]:
-    """This process's child processes (a solve helper), from ``/proc/self/task/*/children``."""
-    pids = []
-    for task in os.listdir("/proc/self/task"):
-        try:
-            with open(f"/proc/self/task/{task}/children") as f:
-                pids += f.read().split()
-        except OSError:
-            continue
-    return pids
-
-
 class CpuMeter:
     """CPU time spent by this process (its loop, its DDS threads) and by its child processes (the MPC's helper
     process) since :meth:`start`, from ``/proc``: what each loop costs a tick, whatever the wall clock did."""
@@ -144,7 +122,8 @@ class CpuMeter:
 
     @staticmethod
     def _now() -> tuple[float, float]:
-        return _cpu_seconds("self"), sum(_cpu_seconds(pid) for pid in _children())
+        own = process_seconds()
+        return own, tree_seconds() - own
 
     def start(self) -> None:
         if self._start is None and os.path.exists("/proc/self/stat"):
