@@ -59,8 +59,8 @@ def test_a_swing_legs_joint_targets_put_its_foot_on_the_swing_reference(robot_na
     moved = state.joint_positions.copy()
     moved.reshape(4, 3)[swing] = motor.position.reshape(4, 3)[swing]
     reached = legs.observe(dataclasses.replace(state, joint_positions=moved), contact).foot_positions
-    before = np.linalg.norm(command.position_error[swing], axis=1)
-    after = np.linalg.norm(dynamics.foot_positions[swing] + command.position_error[swing] - reached[swing], axis=1)
+    before = np.linalg.norm(command.position_error, axis=1)
+    after = np.linalg.norm(dynamics.foot_positions[swing] + command.position_error - reached[swing], axis=1)
     assert (before > 0.01).all() and (after < 0.1 * before).all(), (before, after)  # 4.7 cm -> 3 mm here
     driver = motor.torques(state.joint_positions, state.joint_velocities)
     np.testing.assert_allclose(driver.reshape(4, 3)[contact], command.torques.reshape(4, 3)[contact])

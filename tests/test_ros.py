@@ -101,9 +101,10 @@ def ros_context():
 
 def test_low_state_and_joint_command_travel_in_one_message_each_and_bad_ones_are_refused():
     readings = SensorReadings(1.25, np.array([0.9, 0.1, 0.0, 0.0]) / np.hypot(0.9, 0.1), np.array([0.1, 0.2, 0.3]),
-                              np.array([0.0, 0.5, 9.8]), np.linspace(-1, 1, 12), np.linspace(2, 3, 12))
+                              np.array([0.0, 0.5, 9.8]), np.linspace(-1, 1, 12), np.linspace(2, 3, 12),
+                              np.array([80.0, 0.0, 3.0, 120.0]))  # a driver's foot forces [N]
     state = low_state_message(Float64MultiArray)
-    pack_low_state(readings, np.array([80.0, 0.0, 3.0, 120.0]), state.values)  # a driver's foot forces [N]
+    pack_low_state(readings, state.values)
     read = read_low_state(state.message, threshold=20.0)
     assert read.time == 1.25
     for name in ("orientation", "angular_velocity", "specific_force", "joint_positions", "joint_velocities"):

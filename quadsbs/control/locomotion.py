@@ -358,8 +358,8 @@ class LocomotionController:
 
     def compute_joint_command(self, state: RobotState, command: VelocityCommand, time: float) -> JointCommand:
         """The tick of :meth:`compute_torques` as a motor driver's joint command (``quadsbs.motors``): swing
-        legs as joint targets with gains, the rest feed-forward; a refused sample's held torques as bare
-        efforts. For a plant whose drivers close the PD at every physics step (``motors.command``)."""
+        legs as joint targets with gains, the rest feed-forward; a refused sample holds the last one. For a
+        plant whose drivers close the PD at every physics step (``motors.command``)."""
         refused = self.rejected_samples
         torques = self.compute_torques(state, command, time)
         if self.rejected_samples > refused or self._leg_command is None:  # the last joint command held

@@ -23,6 +23,8 @@ from quadsbs.robots.description import RobotModel
 from quadsbs.robots.kinematics import LegDynamics, LegKinematics
 from quadsbs.state import RobotState
 
+_NO_SWING = np.zeros((0, 3))  # the swing errors of a tick without a swing leg
+
 
 class LegCommand(NamedTuple):
     """One tick's joint torques and how they were made."""
@@ -31,7 +33,7 @@ class LegCommand(NamedTuple):
     fell_back: bool  # whether non-finite torques were replaced by stance torques of the safe force
     compensation: np.ndarray  # (12,) the passive damping and friction compensation inside ``torques``
     swing: np.ndarray  # (4,) bool: the legs tracking a swing reference (none after a fallback)
-    # (4, 3) each swing foot's reference less its measured position and velocity (world; zero on stance legs)
+    # (n, 3) the swing legs' (in leg order) reference less the measured foot position and velocity (world)
     position_error: np.ndarray
     velocity_error: np.ndarray
 
@@ -85,16 +87,16 @@ class LegController:
         robot = self.robot
         torques = stance_torques(legs.jacobians, forces)  # (4, 3); swing legs replaced below
         swing = ~contact
-        position_error, velocity_error = np.zeros((4, 3)), np.zeros((4, 3))
+        position_error = velocity_error = _NO_SWING
         if swing.any():
             position, velocity, acceleration = swing_reference(
                 self.lift_off[swing], targets[swing], robot.step_height, swing_progress[swing], swing_duration,
                 None if apex is None else apex[swing])
-            position_error[swing] = position - legs.foot_positions[swing]
-            velocity_error[swing] = velocity - legs.foot_velocities[swing]
+            position_error = position - legs.foot_positions[swing]
+            velocity_error = velocity - legs.foot_velocities[swing]
             torques[swing] = swing_torques(
                 legs.jacobians[swing], legs.mass_matrices[swing], legs.nonlinear_torques[swing],
-                position_error[swing], velocity_error[swing], legs.foot_bias_accelerations[swing], acceleration,
+                position_error, velocity_error, legs.foot_bias_accelerations[swing], acceleration,
                 robot.swing_kp, robot.swing_kd)
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity), unless
         # robot.passive_joint_compensation is off.
@@ -107,7 +109,7 @@ class LegController:
             torques = stance_torques(legs.jacobians, safe_forces(contact, robot.weight)).reshape(-1)
             torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
             compensation = np.zeros(12)
-            swing = np.zeros(4, dtype=bool)
+            swing, position_error, velocity_error = np.zeros(4, dtype=bool), _NO_SWING, _NO_SWING
         return LegCommand(self._clip(torques), fell_back, compensation, swing, position_error, velocity_error)
 
     def joint_command(self, legs: LegDynamics, command: LegCommand, joint_positions: np.ndarray,
@@ -122,7 +124,7 @@ class LegController:
             return JointCommand.effort(command.torques)
         robot = self.robot
         jacobians = legs.jacobians[swing]
-        e_p, e_v = command.position_error[swing], command.velocity_error[swing]
+        e_p, e_v = command.position_error, command.velocity_error
         pd = np.einsum("...ji,...j->...i", jacobians, robot.swing_kp * e_p + robot.swing_kd * e_v)
         try:
             step = np.linalg.solve(jacobians, np.stack([e_p, e_v], axis=-1))  # (n, 3, 2): dq, dqd

@@ -129,7 +129,6 @@ def _node_class():
             self.state_ages: list[float] = []  # wall time from a joint state's arrival to its efforts [s]
             self._last_tick: float | None = None
             self.cpu = CpuMeter()  # from the first controlled tick: the torque path's and the helper's CPU time
-            self._metered = (0, 0)  # (ticks, solves) when it started
             self._published = -np.inf  # wall time of the last efforts
 
             qos = sensor_qos()
@@ -261,11 +260,11 @@ def _node_class():
                     self.stand_downs += 1
                     self.get_logger().error("joint states or IMU stale or missing: damped stand-down")
                 self.standing_down = True
-                velocities = np.zeros(12) if self.joint_state is None else self.joint_state[2]
                 if self.joint_targets:  # the drivers' damping mode: they damp on their own fresh velocities
                     zeros = np.zeros(12)
                     return JointCommand(zeros, zeros, zeros, np.full(12, self.damping), zeros)
-                return JointCommand.effort(-self.damping * velocities)
+                return JointCommand.effort(-self.damping * (np.zeros(12) if self.joint_state is None
+                                                            else self.joint_state[2]))
             if self.standing_down:
                 self.get_logger().info("sensors fresh: controlling")
                 self.standing_down = False
@@ -284,6 +283,7 @@ def _node_class():
                 state = RobotState(odometry[1], orientation, odometry[2], angular_velocity, q, qd, touching)
                 self.source = "odometry"
             command = self.command if wall - self.command_time <= self.command_timeout else VelocityCommand()
+            self.cpu.start()  # at the first controlled tick (then a no-op)
             if self.joint_targets:
                 motors = self.controller.compute_joint_command(state, command, now)
             else:
@@ -291,9 +291,6 @@ def _node_class():
             if self.controller.last.mpc is not None:
                 self.solve_times.append(self.controller.last.mpc.solve_time)
                 self.solves += 1
-            if self.ticks == 0:
-                self.cpu.start()
-                self._metered = (self.ticks, self.solves)
             self.ticks += 1
             done = self._wall()
             if self._last_tick is not None:
@@ -341,7 +338,7 @@ def _node_class():
 
         def finish(self) -> None:
             """Stop the background solver; write ``stats``, if asked for."""
-            cpu = self.cpu.per(self.ticks - self._metered[0], self.solves - self._metered[1])  # before the helper ends
+            cpu = self.cpu.per(self.ticks, self.solves)  # before the helper ends
             self.controller.close()
             if not self.stats_path:
                 return

@@ -150,12 +150,11 @@ def joint_command_message(message_type) -> PackedMessage:
     return PackedMessage(message_type, COMMAND_SIZE, [(row, 12) for row in COMMAND_ROWS])
 
 
-def pack_low_state(readings: SensorReadings, foot_values: np.ndarray, out: np.ndarray) -> None:
-    """Write ``readings`` (``foot_values``: the four feet's flags or forces) into ``out`` (LOW_STATE_SIZE,)."""
-    out[LOW_STATE["time"]] = readings.time
-    for name in ("joint_positions", "joint_velocities", "orientation", "angular_velocity", "specific_force"):
-        out[LOW_STATE[name]] = getattr(readings, name)
-    out[LOW_STATE["foot_contact"]] = foot_values
+def pack_low_state(readings: SensorReadings, out: np.ndarray) -> None:
+    """Write ``readings`` into ``out`` (LOW_STATE_SIZE,); their ``foot_contact``: flags, or a driver's foot
+    forces."""
+    for name, field in LOW_STATE.items():
+        out[field] = getattr(readings, name)
 
 
 def read_low_state(msg, threshold: float) -> SensorReadings:

@@ -93,7 +93,6 @@ def _node_class():
             self._types = Time, Clock, JointState, Imu, Odometry
             self.steps_behind = 0  # real time: steps run late, to catch up with wall time
             self.cpu = CpuMeter()  # from the first command, before the clock starts: CPU time per physics step
-            self.steps = 0
             self.get_logger().info(f"{robot.name} on {cfg.terrain.name}, scenario {cfg.scenario.name}, {self.mode}, "
                                    f"step {cfg.sim_dt * 1e3:g} ms")
 
@@ -131,7 +130,7 @@ def _node_class():
                                         world.base_acceleration(), state.joint_positions, state.joint_velocities,
                                         state.foot_contact)
             if self.interface == "low_level":
-                pack_low_state(reading, reading.foot_contact, self._low_state_msg.values)
+                pack_low_state(reading, self._low_state_msg.values)
                 self.low_state.publish(self._low_state_msg.message)  # a lock-step controller answers it
             else:
                 self._publish_standard(stamp, state, reading)
@@ -166,7 +165,6 @@ def _node_class():
             self.joint_states.publish(joints)  # a lock-step controller answers it
 
         def step(self) -> None:
-            self.steps += 1
             world = self.world
             world.wrench = self.disturbance.wrench(world.time, world.state().base_quaternion)
             world.drive(self.command)
@@ -226,12 +224,13 @@ def _node_class():
             if not self.summary_path:
                 return
             end = self.world.state().base_position
+            steps = int(round(self.world.time / self.cfg.sim_dt))
             outcome = {"sim_time": self.world.time, "fell": self.fall_reason is not None,
                        "fall_reason": self.fall_reason, "start": self.start.tolist(), "end": end.tolist(),
                        "efforts_received": self.received, "efforts_rejected": self.rejected,
                        "states_resent": self.resends, "steps_behind": self.steps_behind,
-                       "real_time_factor": self.real_time_factor, "steps": self.steps,
-                       "cpu_per_step_ms": self.cpu.per(self.steps)[0]}
+                       "real_time_factor": self.real_time_factor, "steps": steps,
+                       "cpu_per_step_ms": self.cpu.per(steps)[0]}
             with open(self.summary_path, "w") as f:
                 json.dump(outcome, f, indent=2)
             self.get_logger().info(f"summary: {outcome}")

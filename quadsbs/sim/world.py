@@ -75,7 +75,7 @@ class World:
         self._foot_of_geom = np.full(m.ngeom, 4)  # each geom's foot (leg order), 4 for none: a lookup per step
         for leg, body in enumerate(self.foot_bodies):
             self._foot_of_geom[m.geom_bodyid == body] = leg
-        self._is_foot_geom = np.isin(m.geom_bodyid, self.foot_bodies)  # (ngeom,) mask
+        self._is_foot_geom = self._foot_of_geom < 4  # (ngeom,) mask
         self._foot_radius = float(m.geom_rbound[self._is_foot_geom].max())
         self._min_height = 0.4 * robot.nominal_height  # lower ends an episode
         self._ray_geom = np.zeros(1, dtype=np.int32)
