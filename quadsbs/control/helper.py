@@ -37,18 +37,18 @@ class Reply:
     """The answer to one request, read from the pipe once it has come (``done`` does not block)."""
 
     def __init__(self, connection: Connection):
-        self._connection, self._answered, self._value = connection, False, None
+        self._connection, self._answer = connection, None  # (ok, value) once read
 
     def done(self) -> bool:
-        return self._answered or self._connection.poll()
+        return self._answer is not None or self._connection.poll()
 
     def result(self):
-        if not self._answered:
-            ok, self._value = self._connection.recv()
-            self._answered = True
-            if not ok:
-                raise RuntimeError(f"the MPC helper process failed: {self._value}")
-        return self._value
+        if self._answer is None:
+            self._answer = self._connection.recv()
+        ok, value = self._answer
+        if not ok:  # every time it is asked, not only the first
+            raise RuntimeError(f"the MPC helper process failed: {value}")
+        return value
 
 
 class HelperProcess:
