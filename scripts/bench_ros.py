@@ -11,7 +11,9 @@ inside it; ``--motors joint_targets`` sends joint targets, which the simulator's
 Prints, per run, the torque loop's period (p50 / p99; 2 ms is on time), the age of the state each command
 was computed from (its arrival to the command, wall clock), the solve time, the CPU time per tick of each
 loop (controller process, simulator per step, MPC helper per solve; from /proc), overruns and whether the
-robot stayed up; writes JSON. Run it on a quiet machine: the nodes share its cores.
+robot stayed up; writes JSON. ``--floor``: before each run, the same two messages a tick exchanged by two
+processes that do nothing else (``messaging_floor``): what rclpy and DDS alone cost each node per tick here.
+Run it on a quiet machine: the nodes share its cores.
 """
 
 from __future__ import annotations
@@ -81,6 +83,70 @@ def run(controller: str, duration: float, folder: Path, solve: str, overrides: s
     return {**json.loads(stats.read_text()), "controller": controller, "wall_s": wall, "sim": outcome}
 
 
+def messaging_floor(duration: float, folder: Path, interface: str, executor: str) -> dict:
+    """The messaging alone, as the pair exchanges it: a source publishing a ``low_state`` message every
+    2 ms of wall time and an echo answering each with a joint command, both doing nothing else; the CPU
+    time per message of each (from /proc), the least either node can cost per tick with rclpy and DDS on
+    this machine. Only for the low-level interface (one message each way)."""
+    if interface != "low_level":
+        return {}
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    out = {role: folder / f"floor_{role}.json" for role in ("echo", "source")}
+    echo = subprocess.Popen([sys.executable, __file__, "--role", "echo", "--duration", str(duration + 30),
+                             "--executor", executor, "--out", str(out["echo"])], env=env)
+    time.sleep(3)  # discovery
+    subprocess.run([sys.executable, __file__, "--role", "source", "--duration", str(duration), "--executor",
+                    executor, "--out", str(out["source"])], env=env, check=True)
+    echo.wait(timeout=60)  # it ends a second after the source's last message
+    return {role: json.loads(path.read_text()) for role, path in out.items() if path.exists()}
+
+
+def _floor_role(role: str, duration: float, executor_kind: str, out: Path) -> None:
+    """One side of :func:`messaging_floor`: CPU per message over ``duration`` seconds, written to ``out``."""
+    import rclpy
+    from std_msgs.msg import Float64MultiArray
+
+    from quadsbs.ros.common import CpuMeter, make_executor, sensor_qos
+    from quadsbs.ros.messages import joint_command_message, low_state_message
+
+    rclpy.init()
+    node = rclpy.create_node(f"quadsbs_floor_{role}")
+    mine, theirs = ("low_state", "joint_command") if role == "source" else ("joint_command", "low_state")
+    message = (low_state_message if role == "source" else joint_command_message)(Float64MultiArray)
+    publisher = node.create_publisher(Float64MultiArray, mine, 10)
+    counts = {"received": 0, "last": 0.0}
+    cpu = CpuMeter()
+
+    def on_message(_msg) -> None:
+        cpu.start()
+        counts["received"] += 1
+        counts["last"] = time.monotonic()
+        if role == "echo":
+            publisher.publish(message.message)
+
+    node.create_subscription(Float64MultiArray, theirs, on_message, sensor_qos())
+    executor = make_executor(node, executor_kind)
+    start = time.monotonic()
+    sent, period = 0, 0.002
+    while time.monotonic() < start + duration and rclpy.ok():
+        if role == "source":
+            if sent == 0:
+                cpu.start()
+            publisher.publish(message.message)
+            sent += 1
+            while time.monotonic() < start + sent * period:
+                executor.spin_once(timeout_sec=max(start + sent * period - time.monotonic(), 0.0))
+        else:
+            executor.spin_once(timeout_sec=0.1)
+        if role == "echo" and counts["received"] and time.monotonic() > counts["last"] + 1.0:
+            break  # the source has stopped
+    events = sent if role == "source" else counts["received"]
+    out.write_text(json.dumps({"role": role, "messages_sent": sent, "messages_received": counts["received"],
+                               "cpu_per_message_ms": cpu.per(events)[0]}))
+    node.destroy_node()
+    rclpy.shutdown()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--controllers", nargs="+", default=["convex_mpc", "naive"])
@@ -97,9 +163,15 @@ def main() -> None:
                         help="one low_state message each way per tick, or the sensor topics")
     parser.add_argument("--motors", choices=["effort", "joint_targets"], default="effort",
                         help="the controller's command: efforts, or joint targets the simulator's drivers track")
+    parser.add_argument("--floor", action="store_true",
+                        help="before each run, the messaging floor: the same messages with nothing else done")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
+    parser.add_argument("--role", choices=["echo", "source"], help=argparse.SUPPRESS)  # a floor's side
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.role:
+        _floor_role(args.role, args.duration, args.executor, args.out)
+        return
     import rclpy
 
     from quadsbs.bench import machine
@@ -113,8 +185,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers:
             for _ in range(args.runs):
+                floor = (messaging_floor(args.duration, Path(folder), args.interface, args.executor)
+                         if args.floor else {})
                 r = {**run(controller, args.duration, Path(folder), args.solve, overrides, args.real_time_factor,
                            args.executor, args.interface),
+                     "messaging_floor": floor,
                      "solve_in": args.solve, "overrides": overrides, "real_time_factor": args.real_time_factor,
                      "executor": args.executor, "interface": args.interface}
                 rows.append(r)
@@ -133,7 +208,8 @@ def summary(rows: list[dict], duration: float) -> str:
         return f"{np.median(values):.2f} ({min(values):.2f}-{max(values):.2f})" if values else "-"
 
     lines = ["| controller | walked | period p50 / p99 ms | state age p50 / p99 ms | CPU ms: controller per tick "
-             "| simulator per step | helper per solve |", "|---|---|---|---|---|---|---|"]
+             "| simulator per step | helper per solve | messaging floor: echo / source |",
+             "|---|---|---|---|---|---|---|---|"]
     for controller in dict.fromkeys(r["controller"] for r in rows):
         mine = [r for r in rows if r["controller"] == controller]
         walked = sum(not r["sim"]["fell"] for r in mine)
@@ -144,8 +220,14 @@ def summary(rows: list[dict], duration: float) -> str:
                      f"{spread([r['state_age']['p99_ms'] for r in mine])} "
                      f"| {spread([r['cpu']['per_tick_ms'] for r in mine])} "
                      f"| {spread([r['sim']['cpu_per_step_ms'] for r in mine])} "
-                     f"| {spread([r['cpu']['helper_per_solve_ms'] for r in mine])} |")
+                     f"| {spread([r['cpu']['helper_per_solve_ms'] for r in mine])} "
+                     f"| {spread([_floor(r, 'echo') for r in mine])} / {spread([_floor(r, 'source') for r in mine])} |")
     return "\n".join(lines)
+
+
+def _floor(r: dict, role: str) -> float | None:
+    """CPU ms per message of one side of the run's messaging floor (None without ``--floor``)."""
+    return r.get("messaging_floor", {}).get(role, {}).get("cpu_per_message_ms")
 
 
 def _line(r: dict) -> str:

@@ -265,9 +265,12 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
     after = [t - killed for t in efforts if t > killed + 0.01]  # past what was in flight
     # When the controller stood down, by its own log's stamp (system time): the arrivals at this third process
     # add delivery and this process's scheduling (once, in a full suite, all came in a burst 1.0 s late).
-    said = [line for line in controller_log.splitlines() if "damped stand-down" in line]
+    # The first after the kill: on a loaded machine a lock-step pause before it can trip the stale limit too.
+    said = [float(line.split("] [")[1].split("]")[0]) - killed_epoch for line in controller_log.splitlines()
+            if "damped stand-down" in line]
+    said = [t for t in said if t > 0]
     assert said, controller_log[-3000:]
-    stood_down = float(said[0].split("] [")[1].split("]")[0]) - killed_epoch
+    stood_down = said[0]
     report = (f"stand-down logged {stood_down:.3f} s after the kill, efforts heard at {after[:5]}\n"
               f"{controller_log[-3000:]}")
     assert 0 < stood_down < 0.05 + 0.025 + 0.2, report  # the stale limit, a watchdog period, scheduling

@@ -9,6 +9,7 @@ solve and took the loop's CPU and its interpreter lock: docs/results.md, "ROS 2 
 from __future__ import annotations
 
 import multiprocessing
+import select
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 
@@ -36,11 +37,12 @@ class MPCRecipe:
 class Reply:
     """The answer to one request, read from the pipe once it has come (``done`` does not block)."""
 
-    def __init__(self, connection: Connection):
-        self._connection, self._answer = connection, None  # (ok, value) once read
+    def __init__(self, connection: Connection, ready: select.poll):
+        self._connection, self._ready, self._answer = connection, ready, None  # (ok, value) once read
 
     def done(self) -> bool:
-        return self._answer is not None or self._connection.poll()
+        # A poll object registered once: Connection.poll builds a selector at each call, 7x the CPU time.
+        return self._answer is not None or bool(self._ready.poll(0))
 
     def result(self):
         if self._answer is None:
@@ -62,10 +64,12 @@ class HelperProcess:
         self._process = context.Process(target=_serve, args=(theirs, recipe), name="quadsbs-mpc", daemon=True)
         self._process.start()
         theirs.close()
+        self._ready = select.poll()
+        self._ready.register(self._connection.fileno(), select.POLLIN)
 
     def submit(self, request: str, *args) -> Reply:
         self._connection.send((request, args))
-        return Reply(self._connection)
+        return Reply(self._connection, self._ready)
 
     def shutdown(self) -> None:
         try:

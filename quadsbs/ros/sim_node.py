@@ -166,7 +166,7 @@ def _node_class():
 
         def step(self) -> None:
             world = self.world
-            world.wrench = self.disturbance.wrench(world.time, world.state().base_quaternion)
+            world.wrench = self.disturbance.wrench(world.time, world.base_quaternion())
             world.drive(self.command)
             self.fall_reason = world.termination()
 

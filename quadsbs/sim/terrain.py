@@ -107,6 +107,11 @@ class Terrain:
         self._low, self._high = centers[:, :2] - halves[:, :2], centers[:, :2] + halves[:, :2]
         self._tops = centers[:, 2] + halves[:, 2]
 
+    @property
+    def level(self) -> bool:
+        """Whether the ground is the plane z = ``floor`` everywhere (no boxes, no heightfield)."""
+        return not self.boxes and self._heights is None
+
     # The builders fill ``boxes`` (or the heightfield) and set ``floor``.
     def _build_flat(self) -> None:
         pass

@@ -105,16 +105,23 @@ class World:
     def state(self) -> RobotState:
         d, b, bv = self.data, self._base_qpos, self._base_qvel
         qpos, qvel = d.qpos, d.qvel  # each attribute read builds a new view: read once
-        quat = qpos[b + 3:b + 7].copy()
         return RobotState(
             base_position=qpos[b:b + 3].copy(),
-            base_quaternion=quat / math.sqrt(quat.dot(quat)),  # what np.linalg.norm computes, without its checks
+            base_quaternion=self._unit_quaternion(qpos),
             base_linear_velocity=qvel[bv:bv + 3].copy(),
             base_angular_velocity=qvel[bv + 3:bv + 6].copy(),
             joint_positions=qpos[self._qpos_index],
             joint_velocities=qvel[self._qvel_index],
             foot_contact=self.foot_contacts(),
         )
+
+    def _unit_quaternion(self, qpos: np.ndarray) -> np.ndarray:
+        quat = qpos[self._base_qpos + 3:self._base_qpos + 7].copy()
+        return quat / math.sqrt(quat.dot(quat))  # what np.linalg.norm computes, without its checks
+
+    def base_quaternion(self) -> np.ndarray:
+        """(4,) the base's unit orientation (w, x, y, z), world: the state's, without reading the rest."""
+        return self._unit_quaternion(self.data.qpos)
 
     def base_acceleration(self) -> np.ndarray:
         """(3,) world linear acceleration of the base frame's origin over the last step [m/s^2] (what an
@@ -214,6 +221,8 @@ class World:
         """The ground under the trunk at ``pose`` (x, y, z, quaternion w, x, y, z): the height [m] of the plane
         through the ground under the four hips (``Terrain.support``: not a stepping stone's pit) at the base,
         and that plane's roll and pitch [rad] in the trunk's heading frame."""
+        if self.terrain.level:  # the 500 Hz termination check's common case, without the plane fit
+            return self.terrain.floor, 0.0, 0.0
         yaw = euler_zyx(pose[3:7])[2]
         c, s = math.cos(yaw), math.sin(yaw)
         hips = self.robot.hip_positions[:, :2]

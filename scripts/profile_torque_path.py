@@ -1,0 +1,107 @@
+"""Where the 500 Hz path's CPU time goes, without ROS: ``python scripts/profile_torque_path.py [--controller
+convex_mpc] [--ticks 2000]``.
+
+Runs the simulator node's per-step work (state, sensors, wrench, the low_state message packed, the joint
+command read back and driven, termination) and the controller node's per-tick work (the message read,
+the estimator, the controller's joint command, the command packed) in one loop on the same plant, the MPC
+in its helper process as the real-time pair runs it; times each stage with ``time.process_time`` (this
+process's CPU, all threads) per tick. Prints a table of the median and mean microseconds per stage and
+writes JSON. What the nodes measure beyond these sums is their messaging: rclpy, DDS and the wake-ups.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from quadsbs.bench import machine
+from quadsbs.config import load_config
+from quadsbs.control.locomotion import LocomotionController
+from quadsbs.control.reference import VelocityCommand
+from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
+from quadsbs.experiments.episode import make_world
+from quadsbs.files import write_json
+from quadsbs.motors import JointCommand
+from quadsbs.robots.description import load_robot
+from quadsbs.ros.messages import LOW_STATE_SIZE, pack_low_state, read_low_state
+from quadsbs.sim.disturbances import Disturbance
+from quadsbs.sim.sensors import Sensors
+
+
+class _Message:
+    """What rclpy hands a callback: an object with ``data``, here a NumPy array written in place."""
+
+    def __init__(self, size: int):
+        self.data = self.values = np.zeros(size)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--controller", default="convex_mpc")
+    parser.add_argument("--ticks", type=int, default=2000)
+    parser.add_argument("--out", type=Path, default=Path("torque_path.json"))
+    args, _ = parser.parse_known_args()
+    cfg = load_config([f"controller={args.controller}", "motors.command=joint_targets"])
+    robot = load_robot(cfg.robot)
+    world = make_world(cfg, robot)
+    disturbance = Disturbance(cfg.scenario, cfg.seed, 3600.0, robot.similarity)
+    sensors = Sensors(cfg.scenario.sensors, cfg.seed)
+    controller = LocomotionController.from_config(cfg, robot)
+    estimator = KinematicInertialEstimator(robot, cfg.estimator)
+    command = VelocityCommand(vx=0.5)
+    controller.warm_up(world.state(), command)
+    controller.solve_in_background(process=True)
+    state_msg, command_msg = _Message(LOW_STATE_SIZE), _Message(60)
+    stages = ("sim: state + sensors", "sim: wrench", "sim: pack low_state", "sim: read command + drive",
+              "sim: termination", "ctrl: read low_state", "ctrl: estimator", "ctrl: joint command",
+              "ctrl: pack command")
+    spent = np.zeros((args.ticks, len(stages)))
+    clock = time.perf_counter if "--wall" in __import__("sys").argv else time.process_time
+    motors: JointCommand | None = None
+    for tick in range(args.ticks):
+        t = world.time
+        marks = [clock()]
+        state = world.state()
+        reading = sensors.read(t, state.base_quaternion, state.base_angular_velocity, world.base_acceleration(),
+                               state.joint_positions, state.joint_velocities, state.foot_contact)
+        marks.append(clock())
+        world.wrench = disturbance.wrench(t, state.base_quaternion)
+        marks.append(clock())
+        pack_low_state(reading, state_msg.values)
+        marks.append(clock())
+        if motors is not None:
+            world.drive(JointCommand.unpacked(command_msg.values))
+        marks.append(clock())
+        fell = world.termination()
+        marks.append(clock())
+        readings = read_low_state(state_msg, 0.5)
+        marks.append(clock())
+        if estimator.time is None:
+            estimator.reset(state.base_position, readings)
+        seen = estimator.update(readings, controller.last.contact)
+        marks.append(clock())
+        motors = controller.compute_joint_command(seen, command, t)
+        marks.append(clock())
+        command_msg.values[:] = motors.packed()
+        marks.append(clock())
+        spent[tick] = np.diff(marks)
+        if fell is not None:
+            raise SystemExit(f"the robot fell at {t:.2f} s: {fell}")
+    controller.close()
+    spent = spent[args.ticks // 10:] * 1e6  # the first tenth warms caches
+    rows = [{"stage": s, "median_us": float(np.median(spent[:, i])), "mean_us": float(spent[:, i].mean())}
+            for i, s in enumerate(stages)]
+    print(f"{'stage':<28}{'median us':>10}{'mean us':>9}")
+    for row in rows:
+        print(f"{row['stage']:<28}{row['median_us']:>10.1f}{row['mean_us']:>9.1f}")
+    for side in ("sim", "ctrl"):
+        total = sum(r["mean_us"] for r in rows if r["stage"].startswith(side))
+        print(f"{side + ' total (mean)':<28}{'':>10}{total:>9.1f}")
+    write_json(args.out, {"machine": machine(), "controller": args.controller, "ticks": args.ticks, "rows": rows})
+
+
+if __name__ == "__main__":
+    main()
