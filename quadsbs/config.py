@@ -64,9 +64,10 @@ class Config:
     plots: bool = True
     render: bool = False  # quadsbs.run: an MP4 of the episode (MuJoCo offscreen renderer, EGL when headless)
     viewer: bool = False  # quadsbs.run: MuJoCo's interactive viewer, real time, command from the keyboard
-    # quadsbs.run: start the episode only once the sampler's compiled kernels serve (false: eager ticks
-    # until they are ready, then the switch; evaluations always wait, so that seeds reproduce)
-    wait_for_compile: bool = False
+    # quadsbs.run: start the episode only once the sampler's compiled kernels serve, so that a seed gives
+    # one trajectory whether the cache was cold or warm (false: eager ticks until they are ready, then
+    # the switch, at a moment machine load decides; evaluations always wait)
+    wait_for_compile: bool = True
 
     def __post_init__(self) -> None:
         self._check_run()

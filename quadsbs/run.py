@@ -24,6 +24,7 @@ from quadsbs.experiments.metrics import episode_metrics
 from quadsbs.experiments.plots import plot_episode
 from quadsbs.experiments.progress import process_age
 from quadsbs.files import write_json, write_npz
+from quadsbs.mpc.sampling.compiled import helpers
 from quadsbs.robots.description import load_robot
 from quadsbs.sim.disturbances import push_interval
 from quadsbs.validation import ConfigError
@@ -96,6 +97,9 @@ def hydra_main(dict_cfg: DictConfig) -> None:
         plot_episode(result.log, out_dir, title, robot.nominal_height, push, nominal_frequency)
     log.info(summary(metrics))
     log.info("outputs in %s", out_dir)
+    if running := helpers():  # a helper outlives its run: say so, since it loads the machine meanwhile
+        log.info("%d kernel compile(s) go on in the background: python -m quadsbs.kernels status (or cancel)",
+                 len(running))
 
 
 def main() -> None:

@@ -19,7 +19,7 @@ LAYERS = {
     "quadsbs.config": 3,
     "quadsbs.control": 4,
     "quadsbs.experiments": 5, "quadsbs.ros": 5, "quadsbs.run": 5, "quadsbs.evaluate": 5, "quadsbs.bench": 5,
-    "quadsbs.tune": 5,
+    "quadsbs.tune": 5, "quadsbs.kernels": 5,
     "quadsbs": 6,
 }
 

@@ -3,6 +3,9 @@ built them (one by one: the rollout as a loop over the horizon first, unrolled l
 solutions by float rounding only, one package serves every sample count, and the compiled strata cost what
 the eager ones do. The sampler adapts its gait (three strata of step frequencies): the most of the kernel."""
 
+import json
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -25,6 +28,23 @@ def kernel_cache(tmp_path_factory):
         yield folder
 
 
+def _run(folder, *overrides: str) -> subprocess.Popen:
+    """``python -m quadsbs.run`` of the small configuration, 1 s, seed 3, into ``folder`` (it waits for the
+    kernels: the default)."""
+    return subprocess.Popen([sys.executable, "-m", "quadsbs.run", *_SMALL, "controller.num_samples=200",
+                             "controller.solve.compile=true", "duration=1", "seed=3", "plots=false",
+                             f"hydra.run.dir={folder}", *overrides],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+@pytest.fixture(scope="module")
+def cold_run(kernel_cache, tmp_path_factory):
+    """A seeded run started on this module's empty cache, before its first test compiles: it waits for the
+    same helper's packages."""
+    folder = tmp_path_factory.mktemp("cold")
+    return folder, _run(folder)
+
+
 def _pair(config, robot, count: int, seed: int):
     """A compiling controller and its eager twin, of ``count`` samples."""
     overrides = (*_SMALL, f"controller.num_samples={count}")
@@ -33,7 +53,7 @@ def _pair(config, robot, count: int, seed: int):
 
 
 def test_ticks_run_eager_until_the_helper_is_done_then_compiled_with_the_same_solutions(config, robot_named,
-                                                                                      kernel_cache):
+                                                                                      kernel_cache, cold_run):
     robot = robot_named("aliengo")
     fast, reference = _pair(config, robot, 200, seed=2)
     p = problem(robot, config(*_SMALL))
@@ -93,3 +113,60 @@ def test_the_compiled_strata_cost_what_per_sample_contact_sequences_cost(config,
     mpc = make(config(*_SMALL, "controller.num_samples=300", "controller.solve.compile=true"), robot, seed=3)
     check_strata_scores(mpc, robot, config(*_SMALL))  # loads the package the first test compiled
     assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1
+
+
+def test_helpers_compile_one_at_a_time_at_low_priority_and_the_kernels_command_lists_and_cancels_them(
+        config, robot_named, tmp_path, monkeypatch, capsys):
+    import fcntl
+    import os
+
+    from quadsbs.kernels import main as kernels
+    from quadsbs.mpc.sampling.compiled import QUEUE, BackgroundCompile, helpers
+
+    monkeypatch.setenv("QUADSBS_KERNEL_CACHE", str(tmp_path))
+    robot = robot_named("aliengo")
+    specs = []
+    for horizon in (3, 4, 5):  # three configurations: three keys
+        cfg = config(*_SMALL, f"controller.horizon={horizon}", "controller.solve.compile=true")
+        mpc = make(cfg, robot, seed=1)
+        specs.append(mpc.kernel_spec(mpc.batch(problem(robot, cfg))))
+    with open(tmp_path / QUEUE, "w") as queue:
+        fcntl.flock(queue, fcntl.LOCK_EX)  # another compile holds the queue
+        compiles = [BackgroundCompile(spec) for spec in specs]
+        deadline = time.monotonic() + 120
+        while len(helpers()) < 3 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert [h["state"] for h in helpers()] == ["queued"] * 3
+        kernels(["status"])
+        assert capsys.readouterr().out.count("queued") == 3
+    # The queue is free: one helper takes it, the others wait their turn.
+    while not any(h["state"] == "compiling" for h in helpers()) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    for _ in range(10):
+        states = [h["state"] for h in helpers()]
+        assert sorted(states) == ["compiling", "queued", "queued"], states
+        time.sleep(0.3)
+    compiling = next(h for h in helpers() if h["state"] == "compiling")
+    assert os.getpriority(os.PRIO_PROCESS, compiling["pid"]) >= 10
+    kernels(["cancel"])
+    assert "stopped 3 helper(s)" in capsys.readouterr().out
+    for compile_ in compiles:
+        assert compile_.helper.wait(timeout=30) != 0
+    assert helpers() == []
+
+
+def test_a_seeded_run_ends_the_same_on_a_cold_and_on_a_warm_kernel_cache(kernel_cache, cold_run, tmp_path):
+    cold_folder, cold = cold_run
+    output = cold.communicate(timeout=600)[0]
+    assert cold.returncode == 0, output[-3000:]
+    warm = _run(tmp_path)
+    output = warm.communicate(timeout=300)[0]
+    assert warm.returncode == 0, output[-3000:]
+    assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1  # the run's kernels are the tests' ones
+    runs = [(json.loads((folder / "metrics.json").read_text()), np.load(folder / "timeseries.npz"))
+            for folder in (cold_folder, tmp_path)]
+    for metrics, _ in runs:
+        assert metrics["eager_ticks"] == 0  # every tick compiled, cold or warm
+    for name in runs[0][1].files:
+        if name != "mpc_time":  # wall time
+            np.testing.assert_array_equal(runs[0][1][name], runs[1][1][name], err_msg=name)

@@ -160,6 +160,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     motor: JointCommand | None = None
     torques = np.zeros(12)
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
+    eager_before = controller.mpc.eager_ticks  # the warm-up's tick, forgotten, is not the episode's
     with ExitStack() as outputs:  # closed (a video discarded) however the loop ends
         recorder = live = None
         if video is not None:
@@ -207,7 +208,8 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
         wall_time = wall.perf_counter() - start
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, wall_time=wall_time,
                          counts=controller.counts, warm_up_time=warm_up_time,
-                         compiled_after=controller.mpc.compiled_after, eager_ticks=controller.mpc.eager_ticks,
+                         compiled_after=controller.mpc.compiled_after,
+                         eager_ticks=controller.mpc.eager_ticks - eager_before,
                          viewer_frames=0 if live is None else live.frames,
                          nominal_step_frequency=controller.nominal_step_frequency)
 

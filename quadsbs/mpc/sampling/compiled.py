@@ -13,7 +13,10 @@ graph, the eager tick's largest part), then the draw and the solution's forces, 
 horizon unrolled (minutes, and the fastest tick), which replaces the loop when it is there.
 
 A helper process, not a thread, compiles: tracing and code generation are Python that would hold the
-interpreter lock and stall every eager tick meanwhile (docs/architecture.md).
+interpreter lock and stall every eager tick meanwhile (docs/architecture.md). Helpers compile one at a
+time per kernel cache (a queue: the cache's ``compile.lock``), at low priority (``nice`` 10), each
+saying what it does in a state file beside its packages; ``python -m quadsbs.kernels`` lists, cancels
+and prefills them.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import logging
 import os
 import pickle
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -45,6 +49,8 @@ _LOOP_SETTINGS = ("num_samples", "solve")  # not in the graphs
 _SOURCES = ("mpc/sampling", "dynamics", "geometry.py", "constants.py")  # the code the graphs are traced from
 _HELPER = "from quadsbs.mpc.sampling.compiled import main; main()"  # the helper process's program
 DONE = "done.json"  # written last: the folder holds every package
+QUEUE = "compile.lock"  # held by the one helper of a cache that compiles; the others wait for it
+_NICENESS = 10  # a helper's: the ticks and benchmarks that run beside it come first
 
 
 def compile_options() -> dict[str, object]:
@@ -155,16 +161,44 @@ def _paths(key: str) -> tuple[Path, Path, Path]:
     return root / key, root / f"{key}.partial", root / f"{key}.lock"
 
 
-def ensure_packages(spec: KernelSpec) -> Path:
+def describe(spec: KernelSpec) -> str:
+    """What a spec's kernels are for, in a line: controller, sample count of its examples, horizon, device."""
+    cfg = spec.cfg
+    return (f"{getattr(cfg, 'name', type(cfg).__name__)}, K={spec.count}, horizon {getattr(cfg, 'horizon', '?')}, "
+            f"{spec.device} {spec.dtype}")
+
+
+class _HelperState:
+    """The state file of the helper that compiles one key (``<key>.helper.json``): its pid, what it is for,
+    and whether it waits in the queue or compiles (which package, since when); removed when it ends."""
+
+    def __init__(self, key: str, spec: KernelSpec):
+        self.path = cache_root() / f"{key}.helper.json"
+        self.fields = {"pid": os.getpid(), "key": key, "kernels": describe(spec), "started": time.time()}
+
+    def write(self, state: str, package: str | None = None) -> None:
+        partial = self.path.with_suffix(".partial")
+        partial.write_text(json.dumps({**self.fields, "state": state, "package": package, "since": time.time()}))
+        partial.replace(self.path)
+
+    def remove(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+def ensure_packages(spec: KernelSpec, state: _HelperState | None = None) -> Path:
     """The cached package folder of ``spec``, each missing package compiled here first, in order (waiting
-    for another process that is compiling the same key); each appears in the folder by one rename."""
+    for another process that is compiling the same key, then for the cache's queue: one compile at a time);
+    each appears in the folder by one rename. ``state``: where a helper says what it does."""
     from quadsbs.mpc.sampling.planner import SamplingMPC
 
     final, partial, lock_path = _paths(spec.key())
-    with open(lock_path, "w") as lock:
+    with open(lock_path, "w") as lock, open(cache_root() / QUEUE, "w") as queue:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if (final / DONE).is_file():
             return final
+        if state is not None:
+            state.write("queued")
+        fcntl.flock(queue, fcntl.LOCK_EX)  # released with the file, however this ends
         final.mkdir(exist_ok=True)
         partial.mkdir(exist_ok=True)
         cfg = dataclasses.replace(spec.cfg, solve=dataclasses.replace(spec.cfg.solve, compile=False))
@@ -174,6 +208,8 @@ def ensure_packages(spec: KernelSpec) -> Path:
         for name, examples in spec.examples.items():
             if (final / f"{name}.pt2").is_file():
                 continue
+            if state is not None:
+                state.write("compiling", name)
             start = time.perf_counter()
             args = tuple(v.to(device) if isinstance(v, torch.Tensor) else v for v in examples)
             program = torch.export.export(_Exported(functions[name]), args,
@@ -259,8 +295,10 @@ class BackgroundCompile:
         with open(self.log_path, "a") as output:
             self.helper = subprocess.Popen([sys.executable, "-c", _HELPER, str(request)],
                                            stdout=output, stderr=subprocess.STDOUT, env=environment)
-        log.info("compiling the sampling kernels ahead of time in a helper process (pid %d, log %s); "
-                 "eager ticks meanwhile", self.helper.pid, self.log_path)
+        others = [fields for fields in helpers() if fields["key"] != self.key]
+        log.info("compiling the sampling kernels ahead of time in a helper process (pid %d, log %s)%s",
+                 self.helper.pid, self.log_path,
+                 f", queued behind {len(others)} other compile(s) (python -m quadsbs.kernels status)" if others else "")
 
     def _load(self, names: list[str]) -> None:
         try:
@@ -292,7 +330,12 @@ class BackgroundCompile:
             self._start_helper()  # whoever compiled stopped short of every package: compile the rest here
         return None
 
-    def wait(self, serve: Callable[[dict[str, Callable]], object], report_every: float = 15.0) -> None:
+    @property
+    def running(self) -> bool:
+        """Whether this process's helper is still compiling (or queued)."""
+        return self.helper is not None and self.helper.poll() is None
+
+    def wait(self, serve: Callable[[dict[str, Callable]], object], report_every: float = 10.0) -> None:
         """Block until every package is loaded (or a failure), handing what :meth:`poll` returns to
         ``serve`` as it comes and saying how far the helper is."""
         last = time.perf_counter()
@@ -302,16 +345,65 @@ class BackgroundCompile:
             time.sleep(0.1)
             if time.perf_counter() - last >= report_every:
                 last = time.perf_counter()
-                log.info("  compiling the sampling kernels: %.0f s, done: %s", last - self.started,
+                mine = [fields for fields in helpers() if fields["key"] == self.key]
+                doing = (f"compiling {mine[0]['package']}" if mine and mine[0]["state"] == "compiling"
+                         else "queued behind another compile" if mine else "waiting")
+                log.info("  sampling kernels: %.0f s, %s, done: %s", last - self.started, doing,
                          ", ".join(sorted(path.stem for path in self.folder.glob("*.pt2"))) or "none yet")
+
+
+def helpers() -> list[dict]:
+    """The helpers of this kernel cache that are alive, oldest first: each state file's fields (pid, key,
+    kernels, state ``queued`` or ``compiling``, package, since); a dead helper's file is removed."""
+    found = []
+    for path in sorted(cache_root().glob("*.helper.json")):
+        try:
+            fields = json.loads(path.read_text())
+            os.kill(fields["pid"], 0)
+        except ProcessLookupError:
+            path.unlink(missing_ok=True)
+            continue
+        except (OSError, ValueError, KeyError):
+            continue  # being replaced, or not ours to signal
+        found.append(fields)
+    return sorted(found, key=lambda fields: fields["started"])
+
+
+def cancel_helpers() -> list[int]:
+    """Stop every helper of this cache (SIGTERM); the pids stopped. What they finished stays cached."""
+    stopped = []
+    for fields in helpers():
+        try:
+            os.kill(fields["pid"], signal.SIGTERM)
+            stopped.append(fields["pid"])
+        except ProcessLookupError:
+            pass
+    return stopped
+
+
+def cached() -> list[dict]:
+    """The cache's entries: key, packages there, complete or not, bytes, and the compile timings."""
+    entries = []
+    for folder in sorted(path for path in cache_root().glob("*") if path.is_dir() and "." not in path.name):
+        done = folder / DONE
+        entries.append({"key": folder.name, "packages": sorted(path.stem for path in folder.glob("*.pt2")),
+                        "complete": done.is_file(), "bytes": sum(f.stat().st_size for f in folder.rglob("*")),
+                        "timings": json.loads(done.read_text())["timings"] if done.is_file() else {}})
+    return entries
 
 
 def main() -> None:
     """The helper process: ``python -c "$_HELPER" REQUEST.pkl``."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    os.nice(_NICENESS)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # cancelled: the state file goes, the lock frees
     with open(sys.argv[1], "rb") as file:
         spec = pickle.load(file)
+    state = _HelperState(spec.key(), spec)
     start = time.perf_counter()
-    folder = ensure_packages(spec)
+    try:
+        folder = ensure_packages(spec, state)
+    finally:
+        state.remove()
     log.info("packages ready in %s after %.1f s", folder, time.perf_counter() - start)
 
