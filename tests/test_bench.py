@@ -1,6 +1,7 @@
 import contextlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -99,3 +100,11 @@ def _cmdline(pid: int) -> bytes:
         return Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return b""
+
+
+@pytest.mark.skipif(shutil.which("nvidia-smi") is not None, reason="a GPU machine runs the whole check")
+def test_the_gpu_check_says_there_is_no_gpu_and_exits_0(tmp_path):
+    script = Path(__file__).resolve().parents[1] / "scripts" / "gpu_check.sh"
+    run = subprocess.run(["bash", str(script), str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and "no NVIDIA GPU" in run.stdout
+    assert not (tmp_path / "summary.txt").exists()

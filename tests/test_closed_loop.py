@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 
 from quadsbs import LocomotionController, VelocityCommand
 from quadsbs.experiments.episode import run_episode
@@ -206,3 +207,16 @@ def test_the_recommended_presets_force_cost_takes_the_push_of_its_feet_against_e
         loaded = late[:, None] & (f[..., 2] > 20.0)
         ratios[force] = float(np.median(np.hypot(f[..., 0], f[..., 1])[loaded] / f[..., 2][loaded]))
     assert ratios["[0.01,0.01,0.0]"] < 0.1 < ratios["[0.0,0.0,0.0]"]
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+@pytest.mark.parametrize("compiled", [False, True])
+def test_on_cuda_the_sampler_trots_eager_and_compiled(config, robot_named, compiled, tmp_path, monkeypatch):
+    monkeypatch.setenv("QUADSBS_KERNEL_CACHE", str(tmp_path))  # a CUDA compile of its own, waited for
+    cfg = config("controller=naive", "controller.num_samples=10000", "device=cuda", "duration=2.5",
+                 f"controller.solve.compile={str(compiled).lower()}")
+    result = run_episode(cfg, robot_named("aliengo"))
+    assert result.fall_reason is None and result.counts.mpc_fallbacks == 0
+    assert result.eager_ticks == 0
+    a = result.log.arrays()
+    assert abs(a["base_velocity_yaw"][a["time"] > 1.5, 0].mean() - 0.5) < 0.1

@@ -170,3 +170,17 @@ def test_a_seeded_run_ends_the_same_on_a_cold_and_on_a_warm_kernel_cache(kernel_
     for name in runs[0][1].files:
         if name != "mpc_time":  # wall time
             np.testing.assert_array_equal(runs[0][1][name], runs[1][1][name], err_msg=name)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_the_cuda_packages_give_the_eager_cuda_solutions(config, robot_named, tmp_path, monkeypatch):
+    monkeypatch.setenv("QUADSBS_KERNEL_CACHE", str(tmp_path))
+    robot = robot_named("aliengo")
+    overrides = (*_SMALL, "controller.num_samples=4000")
+    compiled = make(config(*overrides, "controller.solve.compile=true"), robot, device="cuda", seed=4)
+    eager = make(config(*overrides), robot, device="cuda", seed=4)
+    p = problem(robot, config(*_SMALL))
+    compiled.compile_now(p)
+    assert compiled.functions is not compiled.eager and not compiled._background.failed
+    for _ in range(3):
+        np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)
