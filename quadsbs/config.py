@@ -33,12 +33,15 @@ from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.registry import CONTROLLERS, controller_entry
 from quadsbs.robots.config import RobotConfig
 from quadsbs.sim.disturbances import ScenarioConfig
-from quadsbs.sim.terrain import TerrainConfig
+from quadsbs.sim.terrain import TerrainConfig, TerrainKind
 from quadsbs.state import VelocityCommand
 from quadsbs.validation import ConfigError, finite, require
 
 # conf/ of the checkout, installed as this package (pyproject.toml), so a wheel has it too.
 CONF_MODULE = "quadsbs.conf"
+
+
+STAIR_CLEARANCE = 0.04  # [m] a blind swing's apex above a stair's rise (the 8 cm stairs: 0.12 m)
 
 
 @dataclass
@@ -72,6 +75,16 @@ class Config:
     def __post_init__(self) -> None:
         self._check_run()
         self._check_controller()
+        self._fit_swing_to_terrain()
+
+    def _fit_swing_to_terrain(self) -> None:
+        """Blind on stairs up, a swing lifts the foot over the rise and a margin unless ``robot.step_height``
+        is set: the model's default (0.2 x hip height, 7 cm on aliengo) trips on the 8 cm steps, so the
+        terrain brings what walking it needs (a perceptive controller takes each apex from its map)."""
+        t = self.terrain
+        if (t.kind == TerrainKind.stairs and t.rise > 0 and not self.perception.enabled
+                and self.robot.step_height is None):
+            self.robot.step_height = t.rise + STAIR_CLEARANCE
 
     def _check_run(self) -> None:
         require(finite(self.sim_dt) and self.sim_dt > 0, "sim_dt", "must be positive and finite", self.sim_dt)

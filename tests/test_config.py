@@ -130,3 +130,14 @@ def test_controller_settings_nest_by_component(config):
     """Each component's settings are a group of their own, so that no controller's top level grows long."""
     for name in ("naive", "naive_adaptive_gn_observer", "mppi", "cem", "convex_mpc"):
         assert len(dataclasses.fields(config(f"controller={name}").controller)) <= 12, name
+
+
+@pytest.mark.parametrize("overrides, step_height", [
+    (["terrain=stairs"], 0.12),  # blind up 8 cm: over the rise and a margin
+    (["terrain=stairs", "terrain.rise=0.06"], 0.10),
+    (["terrain=stairs", "terrain.rise=-0.08"], None),  # down: the model's default
+    (["terrain=stairs", "perception.enabled=true"], None),  # each apex from the map
+    (["terrain=stairs", "robot.step_height=0.09"], 0.09),  # a setting wins
+])
+def test_blind_stairs_up_bring_the_swing_height_walking_them_needs(config, overrides, step_height):
+    assert config(*overrides).robot.step_height == pytest.approx(step_height)
