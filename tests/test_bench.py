@@ -12,6 +12,7 @@ import pytest
 from quadsbs.bench import competing_load, main
 
 
+@pytest.mark.slow
 def test_bench_writes_a_row_per_case(tmp_path, capsys):
     out = tmp_path / "bench.json"
     main(["--samples", "64", "128", "--controllers", "naive", "--ticks", "3", "--warmup", "1", "--devices", "cpu",

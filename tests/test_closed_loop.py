@@ -58,6 +58,7 @@ def test_non_finite_values_never_reach_the_motors(config, robot_named):
     assert not command.swing.any()  # a fallback's joint command is its torques alone
 
 
+@pytest.mark.slow
 def test_run_app_writes_metrics_and_plots(tmp_path):
     run = subprocess.run([sys.executable, "-m", "quadsbs.run", "duration=0.5", f"hydra.run.dir={tmp_path}"],
                          capture_output=True, text=True, timeout=300)
@@ -74,6 +75,7 @@ def test_run_app_writes_metrics_and_plots(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_invalid_config_writes_no_results(tmp_path):
     run = subprocess.run([sys.executable, "-m", "quadsbs.run", "controller.horizon=0", f"hydra.run.dir={tmp_path}"],
                          capture_output=True, text=True, timeout=120)
@@ -82,6 +84,7 @@ def test_invalid_config_writes_no_results(tmp_path):
     assert not (tmp_path / "metrics.json").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["naive", "mppi", "cem", "naive_gn"])
 def test_sampling_controllers_trot(config, robot_named, controller):
     cfg = config(f"controller={controller}", "controller.num_samples=1000", "duration=2.5", "command.vx=0.5")
@@ -93,6 +96,7 @@ def test_sampling_controllers_trot(config, robot_named, controller):
     assert result.counts.mpc_fallbacks == 0
 
 
+@pytest.mark.slow
 def test_gauss_newton_candidates_carry_naive_sampling_through_a_lateral_push(config, robot_named):
     """40 N sideways from t = 0.5 s: naive sampling alone tips over, with the Gauss-Newton candidates it
     stays up and keeps its lateral drift bounded (1,000 samples, eager)."""
@@ -151,6 +155,7 @@ def test_latency_setting_is_checked(config):
         config("controller.solve.latency=soon")
 
 
+@pytest.mark.slow
 def test_render_writes_an_mp4_of_the_episode(tmp_path):
     """``render=true`` through the command line (EGL when headless); skipped where no EGL is installed."""
 
@@ -168,6 +173,7 @@ def test_render_writes_an_mp4_of_the_episode(tmp_path):
     assert 20 < frames[-1].mean() < 235 and frames[-1].std() > 10  # a lit scene, not a blank image
 
 
+@pytest.mark.slow
 def test_an_episode_that_fails_leaves_no_video_and_no_temporary_file(tmp_path):
     """The MP4 appears only when complete: an error mid-episode removes the partial one. In a fresh process,
     since MuJoCo picks its OpenGL backend on import."""
@@ -192,6 +198,7 @@ except KeyboardInterrupt:
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_the_recommended_presets_force_cost_takes_the_push_of_its_feet_against_each_other(config, robot_named):
     """Forces that cancel between the feet move no rollout's trunk, so the sampler's best sample carries them
     unless a force cost says otherwise; the recommended preset's cost keeps its stance forces near the

@@ -39,6 +39,7 @@ def _rows(folder: Path) -> list[dict]:
         return [{k: v for k, v in row.items() if k not in TIMING} for row in csv.DictReader(f)]
 
 
+@pytest.mark.slow
 def test_ray_runs_the_episodes_that_local_workers_run(tmp_path, config, local_ray):
     run_evaluation(_evaluation(config, 0.6, workers=2), [], tmp_path / "local")
     run_evaluation(_evaluation(config, 0.6, executor="ray"), [], tmp_path / "ray")
@@ -60,6 +61,7 @@ def _episode_workers() -> list[int]:
     return found
 
 
+@pytest.mark.slow
 def test_an_episode_whose_worker_dies_runs_again_and_counts_once(tmp_path, config, local_ray):
     evaluation = _evaluation(config, 1.5, executor="ray", ray=RayConfig(max_retries=2))
     failure = []

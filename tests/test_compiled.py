@@ -15,6 +15,8 @@ import torch
 from quadsbs.mpc.sampling.compiled import DONE
 from tests.test_sampling import make, problem
 
+pytestmark = pytest.mark.slow  # each test loads or compiles the packages the module's first one builds
+
 # A short horizon and two knots: small graphs, so that the helper's compile takes about two minutes.
 _SMALL = ("controller=naive_adaptive", "controller.horizon=3", "controller.spline.num_knots=2")
 

@@ -102,6 +102,7 @@ def test_typos_and_wrong_types_fail_loudly(config):
     assert "abc" in str(wrong_type.value.__cause__)
 
 
+@pytest.mark.slow
 def test_unknown_robot_lists_the_robots(tmp_path):
     run = subprocess.run([sys.executable, "-m", "quadsbs.run", "robot=nosuchrobot", f"hydra.run.dir={tmp_path}"],
                          capture_output=True, text=True, timeout=120)

@@ -188,6 +188,7 @@ def test_an_evaluation_folder_refuses_another_configuration(tmp_path, config):
         run_evaluation(changed, [], tmp_path)
 
 
+@pytest.mark.slow
 def test_a_refused_evaluation_leaves_the_folders_hydra_record_as_it_was(tmp_path):
     def evaluate(*overrides: str) -> subprocess.CompletedProcess:
         return subprocess.run([sys.executable, "-m", "quadsbs.evaluate", "controllers=[convex_mpc]", "episodes=1",
@@ -202,6 +203,7 @@ def test_a_refused_evaluation_leaves_the_folders_hydra_record_as_it_was(tmp_path
     assert (tmp_path / ".hydra" / "config.yaml").read_text() == record
 
 
+@pytest.mark.slow
 def test_the_command_line_takes_a_setting_only_some_listed_controllers_have(tmp_path):
     """The evaluation's stand-in controller holds every controller's keys, so Hydra composes them; each
     listed controller then takes the ones it has."""
@@ -309,6 +311,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
     assert list(tmp_path.iterdir()) == [path]
 
 
+@pytest.mark.slow
 def test_a_multirun_sweep_runs_through_the_submitit_launcher(tmp_path):
     """What runs on SLURM with hydra/launcher=submitit_slurm, here with submitit's local executor."""
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")

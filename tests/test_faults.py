@@ -89,6 +89,7 @@ def test_a_bad_first_sample_commands_no_torque_and_a_scaled_quaternion_is_normal
     assert controller.counts.rejected_samples == 0
 
 
+@pytest.mark.slow
 def test_a_refused_sample_leaves_the_run_as_if_the_call_had_not_happened(config, robot_named):
     """The paper's naive sampler at 1,000 samples, one NaN field at t = 1 s: the held command is the last
     good tick's, so the run is the one where that call never happened (the motors kept the last torques),

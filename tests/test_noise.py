@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 import torch
 
 from quadsbs.mpc.sampling.noise import NoiseSource, NoiseStream
@@ -34,6 +35,7 @@ def test_draws_are_reproducible_and_distinct():
     torch.testing.assert_close(NoiseStream(a.next_key()).normal((1000,), torch.float64), first[0], rtol=0, atol=0)
 
 
+@pytest.mark.slow
 def test_int32_bits_are_the_32_bit_hash_eager_and_compiled():
     """The per-sample int32 hash gives the bits of the reference hash, for patterns above 2^31 too."""
     from quadsbs.mpc.sampling.noise import as_int32, mix, mix32

@@ -23,6 +23,7 @@ def test_the_package_list_names_every_package():
     assert listed == found | {"quadsbs.conf"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["quadsbs-run", "quadsbs-evaluate", "quadsbs-tune"])
 def test_the_console_commands_find_the_configs_outside_the_checkout(tmp_path, command):
     run = subprocess.run([str(BIN / command), "robot=go2", "--cfg", "job"], cwd=tmp_path, capture_output=True,

@@ -228,6 +228,7 @@ def test_the_measured_contact_flags_follow_the_simulation_step_by_step(config):
     assert len(seen) >= 3  # four down, and diagonal pairs in the air
 
 
+@pytest.mark.slow
 def test_the_perceptive_controller_walks_down_12_cm_stairs_with_its_trunk_raised():
     """12 cm stairs down: with the trunk raised on the descent the convex MPC walks six steps down; level
     with the nominal height a shank meets the edge its foot has left (docs/results.md)."""
@@ -243,6 +244,7 @@ def test_the_perceptive_controller_walks_down_12_cm_stairs_with_its_trunk_raised
     assert level.fall_reason is not None and "calf" in level.fall_reason
 
 
+@pytest.mark.slow
 def test_diagonal_footholds_chosen_as_pairs_keep_the_convex_mpc_up_on_stepping_stones():
     """Stones beside the feet's lanes (seed 5): leg by leg a diagonal's feet both move the same way and the trunk
     tips over them (a rear calf into a gap at 2.9 s); chosen as pairs it walks on (docs/results.md)."""

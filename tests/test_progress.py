@@ -8,10 +8,13 @@ import subprocess
 import sys
 import termios
 
+import pytest
+
 EVALUATE = [sys.executable, "-m", "quadsbs.evaluate", "controllers=[convex_mpc]", "episodes=2", "duration=0.3",
             "scenario=flat", "plots=false"]
 
 
+@pytest.mark.slow
 def test_without_a_terminal_the_log_lines_stay_and_no_bar_is_drawn(tmp_path):
     run = subprocess.run([*EVALUATE, f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-3000:]
@@ -20,6 +23,7 @@ def test_without_a_terminal_the_log_lines_stay_and_no_bar_is_drawn(tmp_path):
     assert "episodes:" not in out and "%|" not in out
 
 
+@pytest.mark.slow
 def test_on_a_terminal_a_bar_counts_episodes_and_successes(tmp_path):
     main, secondary = pty.openpty()
     fcntl.ioctl(secondary, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 160, 0, 0))  # a new pty has no size

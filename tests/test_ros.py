@@ -129,10 +129,10 @@ def test_low_state_and_joint_command_travel_in_one_message_each_and_bad_ones_are
 
 
 def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_messages(ros_context):
-    from quadsbs.ros.controller_node import make_node
+    from quadsbs.ros.controller_node import ControllerNode
 
-    node = make_node(parameter_overrides=[Parameter("trigger", value="joint_states"),
-                                          Parameter("background_solve", value=False)])
+    node = ControllerNode(parameter_overrides=[Parameter("trigger", value="joint_states"),
+                                               Parameter("background_solve", value=False)])
     try:
         np.testing.assert_array_equal(node.command_for(0.0).torque, np.zeros(12))  # nothing heard yet
         assert node.standing_down
@@ -153,11 +153,11 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
 
 
 def test_with_measured_stance_the_filter_takes_fresh_foot_contact_and_else_the_schedule(ros_context):
-    from quadsbs.ros.controller_node import make_node
+    from quadsbs.ros.controller_node import ControllerNode
 
-    node = make_node(parameter_overrides=[Parameter("trigger", value="joint_states"),
-                                          Parameter("background_solve", value=False),
-                                          Parameter("overrides", value="estimator.contact=measured")])
+    node = ControllerNode(parameter_overrides=[Parameter("trigger", value="joint_states"),
+                                               Parameter("background_solve", value=False),
+                                               Parameter("overrides", value="estimator.contact=measured")])
     try:
         assert "/foot_contact" in [s.topic_name for s in node.subscriptions]
         node.joint_state = (node._wall(), node.robot.stance_joint_positions.copy(), np.zeros(12))
@@ -193,6 +193,7 @@ def _stop(*processes: subprocess.Popen) -> list[str]:
     return [process.communicate(timeout=30)[0] for process in processes]
 
 
+@pytest.mark.slow
 def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(tmp_path, ros_context):
     """Lock-step, 5 s at 0.5 m/s: with ground-truth odometry, then with the controller's own estimator
     on noisy sensors (no odometry), its stance from the gait schedule; then through the low-level
@@ -240,6 +241,7 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
             assert written["stance_from_schedule"] == 0 and not written["rejected"], (written, logs)
 
 
+@pytest.mark.slow
 def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the_stale_limit(ros_context):
     controller = _start([*CONTROLLER, "-p", "stale_after:=0.05"])
     sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=0.0"])
@@ -286,15 +288,15 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from quadsbs.ros.sim_node import make_node
+    from quadsbs.ros.sim_node import SimNode
     from quadsbs.validation import ConfigError
 
     for bad in ("fast", 0.0, float("inf")):
         with pytest.raises(ConfigError, match="real_time_factor must be"):
-            make_node(parameter_overrides=[Parameter("real_time_factor", value=bad)])
-    sim = make_node(parameter_overrides=[Parameter("mode", value="realtime"), Parameter("duration", value=0.2),
-                                         Parameter("real_time_factor", value=0.5),
-                                         Parameter("effort_timeout", value=1)])  # an integer is taken as well
+            SimNode(parameter_overrides=[Parameter("real_time_factor", value=bad)])
+    sim = SimNode(parameter_overrides=[Parameter("mode", value="realtime"), Parameter("duration", value=0.2),
+                                       Parameter("real_time_factor", value=0.5),
+                                       Parameter("effort_timeout", value=1)])  # an integer is taken as well
     stamps: list[float] = []  # of the states heard
     heard: list[float] = []  # wall time of each
     driver = rclpy.create_node("quadsbs_test_driver")
@@ -359,6 +361,7 @@ def test_the_executor_parameter_is_checked_and_either_executor_runs_the_nodes_ca
         assert len(ticks) >= 3, kind
 
 
+@pytest.mark.slow
 def test_the_controller_node_on_the_events_executor_answers_and_ends_on_sigterm(ros_context):
     """With ``executor.spin()`` the EventsExecutor ran none of the node's callbacks (no efforts in a
     lock-step pair, rclpy 9.1.2); the node's own loop must answer a joint state, and end on SIGTERM."""

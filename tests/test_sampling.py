@@ -346,6 +346,7 @@ def test_the_kernel_cost_and_its_residuals_are_the_cost_written_out_from_stored_
     torch.testing.assert_close(kernel.costs(samples, batch, batch.contact), expected, rtol=1e-10, atol=1e-8)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["naive", "naive_adaptive", "naive_adaptive_gn_observer"])
 def test_the_rollout_as_a_loop_over_the_horizon_gives_the_unrolled_and_the_eager_costs(config, robot_named, name):
     """The kernel's three arrangements (the compiled first set's loop, the unrolled, the eager whole tensors)

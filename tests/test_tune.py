@@ -34,6 +34,7 @@ def _tuning(config, name: str, **fields) -> TuneConfig:
     return TuneConfig(**shared, tune=tuning)
 
 
+@pytest.mark.slow
 def test_a_study_tunes_writes_a_preset_that_loads_and_validates_it_on_other_seeds(tmp_path, config, preset_name):
     record = run_study(_tuning(config, preset_name), [], tmp_path)
     trials = record["trials"]

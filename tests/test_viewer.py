@@ -37,6 +37,7 @@ def _env(display: str) -> dict[str, str]:
     return {**os.environ, "DISPLAY": display}
 
 
+@pytest.mark.slow
 @needs_xvfb
 def test_the_run_app_shows_the_episode_live(tmp_path, display):
     run = subprocess.run([sys.executable, "-m", "quadsbs.run", "viewer=true", "duration=2", "plots=false",
@@ -48,6 +49,7 @@ def test_the_run_app_shows_the_episode_live(tmp_path, display):
     assert metrics["fell"] is False and metrics["sim_time"] > 1.99
 
 
+@pytest.mark.slow
 @needs_xvfb
 @pytest.mark.skipif(shutil.which("xwd") is None, reason="xwd is not installed (Debian: apt-get install x11-apps)")
 def test_the_keyboard_steers_and_the_screen_shows_the_markers(display):
