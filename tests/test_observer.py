@@ -10,6 +10,8 @@ from quadsbs.experiments.episode import run_episode
 from quadsbs.mpc.config import ObserverConfig
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import RigidBodyState
+from quadsbs.robots.description import load_robot
+from quadsbs.state import VelocityCommand
 from quadsbs.validation import ConfigError
 from tests.test_convex_mpc import mpc_and_robot, standing_problem  # noqa: F401 - the fixture
 
@@ -91,3 +93,19 @@ def test_the_sampling_mpc_rolls_out_under_the_estimated_wrench(config, robot_nam
 def test_bad_observer_settings_are_refused(config, override, field):
     with pytest.raises(ConfigError, match=f"controller.observer.{field}"):
         config("controller.observer.enabled=true", override)
+
+
+def test_the_oracle_hands_the_mpc_the_simulators_true_wrench_and_is_refused_elsewhere(config):
+    """controller.observer.source=oracle, an upper bound for studies: the plan sees the disturbance itself."""
+    cfg = config("controller=convex_mpc", "controller.observer.enabled=true", "controller.observer.source=oracle",
+                 "scenario=lateral_push", "scenario.wrench_start=0.2", "scenario.wrench_duration=0.5", "duration=1.0")
+    a = run_episode(cfg).log.arrays()
+    np.testing.assert_array_equal(a["wrench_estimate"], a["disturbance"])  # the plan's wrench is the true one
+    assert np.abs(a["disturbance"][:, 1]).max() == 40.0
+    with pytest.raises(ConfigError, match="controller.observer.source"):
+        config("controller.observer.source=truth")
+    from quadsbs.control.locomotion import LocomotionController
+
+    controller = LocomotionController.from_config(cfg, load_robot(cfg.robot))
+    with pytest.raises(RuntimeError, match="oracle needs the simulator's wrench"):
+        controller.compute_torques(controller.robot.nominal_state(), VelocityCommand(), 0.0)

@@ -118,6 +118,10 @@ class LocomotionController:
                            if perception.enabled and perception.late_touch_down else None)
         self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
                          if mpc.cfg.observer.enabled else None)
+        # controller.observer.source=oracle: the simulator's true disturbance, (6,) world force and torque at
+        # the trunk's centre of mass, set before each tick in place of the observer's estimate
+        self.oracle = mpc.cfg.observer.enabled and mpc.cfg.observer.source == "oracle"
+        self.true_wrench: np.ndarray | None = None
         adaptation = mpc.cfg.step_frequency_adaptation
         # When a chosen step frequency may re-time the swings in progress (else it waits for full stance).
         self._switch = None if adaptation is None else adaptation.switch
@@ -305,6 +309,11 @@ class LocomotionController:
             ground = self.terrain.update(feet, contact | (perceived is not None), state.base_position[:2], elapsed)
         reference = self.reference.update(command, body, state.base_linear_velocity, elapsed, ground or FLAT)
         wrench = None if self.observer is None else self.observer.update(body, elapsed).copy()
+        if self.oracle:
+            if self.true_wrench is None:
+                raise RuntimeError("controller.observer.source=oracle needs the simulator's wrench in "
+                                   "LocomotionController.true_wrench before each tick (simulation only)")
+            wrench = np.array(self.true_wrench, dtype=float)
         targets = self.legs.footholds(state.base_position, euler[2], gait.stance_duration, reference.velocity,
                                       self.reference.average_velocity, ground)
         due = self.scheduler.due(time)

@@ -159,6 +159,8 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     joint_targets = cfg.motors.command == "joint_targets"
     motor: JointCommand | None = None
     torques = np.zeros(12)
+    if controller.oracle:
+        controller.true_wrench = np.zeros(6)  # the warm-up tick's, at rest
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
     eager_before = controller.mpc.eager_ticks  # the warm-up's tick, forgotten, is not the episode's
     with ExitStack() as outputs:  # closed (a video discarded) however the loop ends
@@ -185,6 +187,8 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             info = controller.last
             if step % steps_per_tick == 0:
                 seen = state if measured is None else measured(world, state, controller.last.contact)
+                if controller.oracle:
+                    controller.true_wrench = world.wrench
                 if joint_targets:
                     motor = controller.compute_joint_command(seen, command, t)
                 else:

@@ -78,6 +78,9 @@ class SolveConfig:
         return 0.0 if self.latency == "none" else float(self.latency) / 1000.0
 
 
+OBSERVER_SOURCES = ("estimate", "oracle")
+
+
 @dataclass
 class ObserverConfig:
     """The momentum-based wrench observer (``controller.observer``, beyond the paper; ``mpc/observer.py``)."""
@@ -86,8 +89,13 @@ class ObserverConfig:
     time_constant: float = 0.1  # [s]
     max_force: float = 150.0  # [N] per component: a bad estimate cannot throw the plan
     max_torque: float = 50.0  # [N m] per component
+    # "estimate": the observer's; "oracle": the simulator's true disturbance, handed in each tick
+    # (LocomotionController.true_wrench): an upper bound for studies, never a robot's setting
+    source: str = "estimate"
 
     def __post_init__(self) -> None:
+        require(self.source in OBSERVER_SOURCES, "controller.observer.source",
+                f"must be one of {list(OBSERVER_SOURCES)}", self.source)
         require(finite(self.time_constant) and self.time_constant > 0, "controller.observer.time_constant",
                 "must be positive and finite", self.time_constant)
         for key in ("max_force", "max_torque"):

@@ -105,6 +105,8 @@ class ControllerNode(Node):
         self.contact_threshold = number_parameter(self, "contact_threshold", 0.5, positive=False)
         background = bool(self.declare_parameter("background_solve", True).value)
         in_process = bool(self.declare_parameter("solve_in_process", False).value)
+        require(cfg.controller.observer.source != "oracle", "controller.observer.source",
+                "oracle is for simulated episodes only: a node has no true wrench", cfg.controller.observer.source)
         self.robot = load_robot(cfg.robot)
         self.controller = LocomotionController.from_config(cfg, self.robot)
         self.get_logger().info(f"{cfg.robot.name}, {cfg.controller.name}: warming up (a first compile of a "

@@ -162,9 +162,9 @@ def _paths(key: str) -> tuple[Path, Path, Path]:
 
 
 def describe(spec: KernelSpec) -> str:
-    """What a spec's kernels are for, in a line: controller, sample count of its examples, horizon, device."""
+    """What a spec's kernels are for, in a line: controller, horizon, device (one package: every sample count)."""
     cfg = spec.cfg
-    return (f"{getattr(cfg, 'name', type(cfg).__name__)}, K={spec.count}, horizon {getattr(cfg, 'horizon', '?')}, "
+    return (f"{getattr(cfg, 'name', type(cfg).__name__)}, horizon {getattr(cfg, 'horizon', '?')}, "
             f"{spec.device} {spec.dtype}")
 
 
