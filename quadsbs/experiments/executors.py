@@ -33,7 +33,8 @@ from quadsbs.robots.description import RobotModel, load_robot
 log = logging.getLogger("quadsbs")
 
 # The time series kept beside each episode's metrics (the figures read them).
-SERIES = ("time", "base_position", "base_velocity_yaw", "command", "mpc_time", "step_frequency", "disturbance")
+SERIES = ("time", "base_position", "base_velocity_yaw", "command", "mpc_time", "step_frequency", "disturbance",
+          "euler", "contact", "forces", "wrench_estimate")  # the last four: why an episode fell
 
 
 @dataclass
