@@ -77,7 +77,8 @@ def test_a_wheel_installs_into_a_fresh_venv_and_runs_an_episode_outside_the_chec
 
 
 def test_the_docs_stay_small_and_hold_no_time_series():
-    """docs/ in git under 8 MB, no per-episode .npz (evaluations write them beside their JSON, out of git)."""
+    """docs/ in git under 8 MB, no per-episode .npz (evaluations write them beside their JSON, out of git),
+    results.md a page one reads."""
     root = Path(__file__).resolve().parents[1]
     listed = subprocess.run(["git", "ls-files", "-z", "docs"], cwd=root, capture_output=True, text=True)
     if listed.returncode != 0:
@@ -85,3 +86,4 @@ def test_the_docs_stay_small_and_hold_no_time_series():
     files = [root / name for name in listed.stdout.split("\0") if name]
     assert not [f for f in files if f.suffix == ".npz"]
     assert sum(f.stat().st_size for f in files if f.exists()) <= 8e6
+    assert len((root / "docs" / "results.md").read_text().splitlines()) <= 600  # the topics have pages of their own

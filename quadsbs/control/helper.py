@@ -3,7 +3,7 @@ share Python's interpreter lock (``LocomotionController.solve_in_background(proc
 
 One pipe and one request at a time, answered in order; the caller polls the pipe, so no thread of ours runs
 in the torque loop's process (a ProcessPoolExecutor's feeder and manager threads woke there at every
-solve and took the loop's CPU and its interpreter lock: docs/results.md, "ROS 2 nodes").
+solve and took the loop's CPU and its interpreter lock: docs/results_ros.md, "ROS 2 nodes").
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ class TerrainEstimateConfig:
     pitch_ratio: float = 1.0
     # Stepping down, the trunk rises by this share of the nominal height per unit of the ground's downward
     # slope along the heading (up to a slope of 1/2): each shank then slopes down to its foot steeply enough
-    # to pass over the edge the foot has just stepped off (docs/results.md, stairs down).
+    # to pass over the edge the foot has just stepped off (docs/results_terrain.md, stairs down).
     descent_raise: float = 0.3
 
     def __post_init__(self) -> None:

@@ -60,7 +60,7 @@ def choice_parameter(node, name: str, default: str, choices: tuple[str, ...]) ->
 def make_executor(node, kind: str):
     """One executor for the node's whole run, of ``kind`` (the ``executor`` parameter, one of
     ``EXECUTORS``): ``single_threaded`` (rclpy's Python executor) or ``events`` (rclpy's experimental
-    EventsExecutor, which dispatches callbacks in C++: less CPU time per message; docs/results.md, "ROS 2
+    EventsExecutor, which dispatches callbacks in C++: less CPU time per message; docs/results_ros.md, "ROS 2
     nodes"). Spin it with ``spin_once`` in a loop: the EventsExecutor's ``spin()`` ran none of the
     controller node's callbacks here (rclpy 9.1.2; test_ros.py)."""
     if kind == "events":
