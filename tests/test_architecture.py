@@ -19,7 +19,7 @@ LAYERS = {
     "quadsbs.config": 3,
     "quadsbs.control": 4,
     "quadsbs.experiments": 5, "quadsbs.ros": 5, "quadsbs.run": 5, "quadsbs.evaluate": 5, "quadsbs.bench": 5,
-    "quadsbs.tune": 5, "quadsbs.kernels": 5,
+    "quadsbs.tune": 5, "quadsbs.kernels": 5, "quadsbs.unitree": 5,
     "quadsbs": 6,
 }
 
@@ -76,11 +76,14 @@ ROS_PACKAGES = {"rclpy", "std_msgs", "sensor_msgs", "geometry_msgs", "nav_msgs",
                 "builtin_interfaces"}
 
 
-def test_only_the_ros_nodes_import_ros():
-    """``quadsbs[ros]`` is optional: outside ``quadsbs.ros`` no module imports rclpy or a message package."""
+@pytest.mark.parametrize(("home", "packages"), [("quadsbs.ros", ROS_PACKAGES),
+                                                ("quadsbs.unitree", {"unitree_sdk2py", "cyclonedds"})])
+def test_only_the_ros_nodes_import_ros_and_only_the_unitree_bridge_its_sdk(home, packages):
+    """``quadsbs[ros]`` and ``quadsbs[unitree]`` are optional: outside ``quadsbs.ros`` no module imports rclpy
+    or a message package, outside ``quadsbs.unitree`` none Unitree's SDK or its DDS."""
     found = []
     for path in MODULES:
-        if module_name(path).startswith("quadsbs.ros"):
+        if module_name(path).startswith(home):
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module:
@@ -89,7 +92,7 @@ def test_only_the_ros_nodes_import_ros():
                 names = [a.name for a in node.names]
             else:
                 continue
-            found += [f"{module_name(path)} line {node.lineno}: {n}" for n in names if n.split(".")[0] in ROS_PACKAGES]
+            found += [f"{module_name(path)} line {node.lineno}: {n}" for n in names if n.split(".")[0] in packages]
     assert not found, found
 
 

@@ -1,0 +1,219 @@
+"""``quadsbs-unitree``: quadsbs's controller on a Unitree robot, through Unitree's SDK 2 (docs/unitree.md).
+
+``python -m quadsbs.unitree.bridge [--domain 0] [--interface eth0] [--duration S] [--stats FILE] [OVERRIDES]``
+(``robot=go2 controller=convex_mpc command.vx=0.3 ...``, Hydra overrides as ``quadsbs.run`` takes them):
+subscribes ``rt/lowstate``, maps Unitree's motor order to ours by name, estimates the base from the IMU,
+leg kinematics and the foot force sensors (``estimator.contact=measured``), and publishes ``rt/lowcmd`` at
+the torque rate with the SDK's CRC: stance legs feed-forward torque, swing legs position and velocity
+targets with gains (``LocomotionController.compute_joint_command``), the MPC in its helper process.
+
+Sequence: wait for the first state; stand up (``--stand-s``: the joints move from where they are to the
+nominal stance under a PD); walk; on Ctrl-C, SIGTERM or ``--duration``, lie down again (back to the pose the
+robot started in) and hold damping mode (zero stiffness, ``--damping``) for a second before exiting. Position
+targets are clipped to the model's joint limits and feed-forward torques to its motor limits. Watchdog:
+a state older than ``--stale-ms`` (or none yet) or one with a non-finite value -> damping mode at once,
+counted; once states are fresh again the robot stands up anew before it walks.
+
+On a Go2 the firmware's sport mode must be released first (Unitree's app, or the SDK's MotionSwitcherClient);
+test against ``quadsbs-unitree-sim`` (domain 1, loopback) before pointing it at the robot's interface.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import math
+import signal
+import threading
+import time
+
+import numpy as np
+from unitree_sdk2py.core.channel import ChannelFactoryInitialize, ChannelPublisher, ChannelSubscriber
+from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowCmd_
+from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
+from unitree_sdk2py.utils.crc import CRC
+
+from quadsbs.config import load_config
+from quadsbs.control.locomotion import LocomotionController
+from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
+from quadsbs.geometry import rotation_from_quaternion
+from quadsbs.motors import JointCommand
+from quadsbs.robots.description import RobotModel, load_robot
+from quadsbs.unitree.messages import MotorOrder, readings, write_command
+
+log = logging.getLogger("quadsbs")
+
+_STAND_KP, _STAND_KD = 60.0, 3.0  # [N m/rad], [N m s/rad]: the stand-up and lie-down PD
+
+
+class RobotClock:
+    """The robot's time [s] from LowState's ``tick`` (a millisecond counter, 32 bits), unwrapped."""
+
+    def __init__(self):
+        self._last, self._wraps = None, 0
+
+    def seconds(self, msg) -> float:
+        if msg is None:
+            return 0.0
+        if self._last is not None and msg.tick < self._last:
+            self._wraps += 1
+        self._last = msg.tick
+        return (msg.tick + self._wraps * 2**32) / 1000.0
+
+
+class Bridge:
+    """The controller between a Unitree robot's state and its command, one tick at a time (:meth:`tick`)."""
+
+    def __init__(self, robot: RobotModel, controller: LocomotionController, estimator: KinematicInertialEstimator,
+                 order: MotorOrder, stand_s: float, damping: float, contact_threshold: float):
+        self.robot, self.controller, self.estimator, self.order = robot, controller, estimator, order
+        self.stand_s, self.damping, self.contact_threshold = stand_s, damping, contact_threshold
+        model = robot.pin_model
+        joints = [model.joints[model.getJointId(n)] for n in robot.config.joints]
+        self.lower = np.array([model.lowerPositionLimit[j.idx_q] for j in joints])
+        self.upper = np.array([model.upperPositionLimit[j.idx_q] for j in joints])
+        self.phase, self.phase_start, self.from_pose = "waiting", 0.0, None
+        self.start_pose: np.ndarray | None = None
+        self.counts = {"ticks": 0, "stand_downs": 0, "controlled_ticks": 0}
+
+    def damped(self) -> JointCommand:
+        zeros = np.zeros(12)
+        return JointCommand(zeros, zeros, zeros, np.full(12, self.damping), zeros)
+
+    def _towards(self, target: np.ndarray, now: float) -> JointCommand:
+        """The stand-up or lie-down PD: from ``from_pose`` to ``target``, a smooth ramp over ``stand_s``."""
+        s = min((now - self.phase_start) / self.stand_s, 1.0)
+        blend = 0.5 - 0.5 * math.cos(math.pi * s)
+        q = self.from_pose + blend * (target - self.from_pose)
+        return JointCommand(q, np.zeros(12), np.full(12, _STAND_KP), np.full(12, _STAND_KD), np.zeros(12))
+
+    def _enter(self, phase: str, now: float, q: np.ndarray) -> None:
+        log.info("unitree bridge: %s -> %s at %.2f s", self.phase, phase, now)
+        self.phase, self.phase_start, self.from_pose = phase, now, q.copy()
+
+    def tick(self, msg, now: float, fresh: bool, command, stopping: bool) -> JointCommand | None:
+        """The command for the state ``msg`` (None before any), read at ``now`` [s]; ``fresh``: it came within
+        the watchdog's limit; ``stopping``: lie down. None once lying down is done (the bridge may exit)."""
+        self.counts["ticks"] += 1
+        if msg is None:
+            return None if stopping else self.damped()
+        sensed = readings(msg, self.order, now, self.contact_threshold)
+        values = np.concatenate([sensed.orientation, sensed.angular_velocity, sensed.specific_force,
+                                 sensed.joint_positions, sensed.joint_velocities])
+        if not fresh or not np.isfinite(values).all():
+            if stopping:
+                return None  # nothing to lie down with: damping mode, then exit
+            if self.phase not in ("waiting", "damped"):
+                self.counts["stand_downs"] += 1
+                log.error("unitree bridge: state stale or invalid: damping mode")
+                self._enter("damped", now, np.zeros(12))
+            return self.damped()
+        q = sensed.joint_positions
+        if self.start_pose is None:
+            self.start_pose = q.copy()
+        if stopping and self.phase != "lie_down":
+            self._enter("lie_down", now, q)
+        if self.phase in ("waiting", "damped"):
+            self._enter("stand_up", now, q)
+        if self.phase == "lie_down":
+            if now - self.phase_start >= self.stand_s:
+                return None
+            return self._towards(self.start_pose, now)
+        if self.phase == "stand_up":
+            if now - self.phase_start < self.stand_s:
+                return self._towards(self.robot.stance_joint_positions, now)
+            self._enter("walk", now, q)
+            self.estimator.reset(self._start_position(sensed), sensed)
+            self.controller.reset()
+        state = self.estimator.update(sensed, self.controller.last.contact)
+        joint = self.controller.compute_joint_command(state, command, now)
+        self.counts["controlled_ticks"] += 1
+        return JointCommand(np.clip(joint.position, self.lower, self.upper), joint.velocity, joint.kp, joint.kd,
+                            np.clip(joint.torque, -self.robot.torque_limits, self.robot.torque_limits))
+
+    def _start_position(self, sensed) -> np.ndarray:
+        """The estimate's origin: above the start, the lowest foot on z = 0."""
+        feet, _, _ = self.estimator.kinematics(sensed)
+        lowest = (feet @ rotation_from_quaternion(sensed.orientation).T)[:, 2].min()
+        return np.array([0.0, 0.0, self.robot.foot_radius - lowest])
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--domain", type=int, default=0, help="DDS domain (0: a robot; 1: the simulator)")
+    parser.add_argument("--interface", default="lo", help="the network interface wired to the robot (eth0, ...)")
+    parser.add_argument("--duration", type=float, default=0.0, help="seconds of walking, then lie down (0: until "
+                        "stopped)")
+    parser.add_argument("--stand-s", type=float, default=1.5, help="seconds to stand up and to lie down")
+    parser.add_argument("--stale-ms", type=float, default=50.0, help="a state older than this: damping mode")
+    parser.add_argument("--damping", type=float, default=2.0, help="damping mode's joint damping [N m s/rad]")
+    parser.add_argument("--contact-threshold", type=float, default=20.0, help="foot force above which a foot "
+                        "touches (the sensor's counts)")
+    parser.add_argument("--stats", default="", help="a JSON file written at exit")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides (robot=go2 controller=... command.vx=...)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    cfg = load_config(["robot=go2", "motors.command=joint_targets", "estimator.contact=measured", *args.overrides])
+    robot = load_robot(cfg.robot)
+    controller = LocomotionController.from_config(cfg, robot)
+    log.info("%s, %s: warming up (a first compile of a sampling controller takes minutes)", robot.name,
+             cfg.controller.name)
+    controller.warm_up()
+    controller.solve_in_background(process=True)
+    bridge = Bridge(robot, controller, KinematicInertialEstimator(robot, cfg.estimator), MotorOrder(
+        list(cfg.robot.joints)), args.stand_s, args.damping, args.contact_threshold)
+    ChannelFactoryInitialize(args.domain, args.interface)
+    latest: dict[str, object] = {}
+    lock = threading.Lock()
+
+    def on_state(msg) -> None:  # a DDS thread
+        with lock:
+            latest["state"], latest["at"] = msg, time.monotonic()
+
+    subscriber = ChannelSubscriber("rt/lowstate", LowState_)
+    subscriber.Init(on_state, 10)
+    publisher = ChannelPublisher("rt/lowcmd", LowCmd_)
+    publisher.Init()
+    message, crc = unitree_go_msg_dds__LowCmd_(), CRC()
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    period = cfg.sim_dt * cfg.motors.steps_per_tick(cfg.sim_dt)
+    log.info("unitree bridge: rt/lowstate in, rt/lowcmd out every %g ms (domain %d, %s)", period * 1e3,
+             args.domain, args.interface)
+    clock = time.monotonic()
+    robot_clock = RobotClock()
+    walking_since = None
+    try:
+        while True:
+            now = time.monotonic()
+            with lock:
+                msg, at = latest.get("state"), latest.get("at", -math.inf)
+            if bridge.phase == "walk" and walking_since is None:
+                walking_since = now
+            done = args.duration and walking_since is not None and now - walking_since >= args.duration
+            command = bridge.tick(msg, robot_clock.seconds(msg), now - at <= args.stale_ms / 1e3, cfg.command,
+                                  stop.is_set() or bool(done))
+            if command is None:
+                break
+            write_command(message, command, bridge.order, crc)
+            publisher.Write(message)
+            clock += period
+            time.sleep(max(clock - time.monotonic(), 0.0))
+        hold = time.monotonic() + 1.0
+        while time.monotonic() < hold:  # damping mode, then let the drivers be
+            write_command(message, bridge.damped(), bridge.order, crc)
+            publisher.Write(message)
+            time.sleep(period)
+    finally:
+        controller.close()
+        if args.stats:
+            with open(args.stats, "w") as f:
+                json.dump({**bridge.counts, "robot": robot.name, "controller": cfg.controller.name,
+                           "counts": dataclasses.asdict(controller.counts)}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,135 @@
+"""``quadsbs-unitree-sim``: a simulated Unitree robot that speaks the robot's own low-level messages, as
+Unitree's unitree_mujoco does, so that a controller is tested against it and then pointed at the robot.
+
+``python -m quadsbs.unitree.sim [--domain 1] [--interface lo] [--duration S] [--summary FILE] [OVERRIDES]``:
+our MuJoCo world (``robot=go2`` unless the overrides name another), in real time, publishes
+``rt/lowstate`` (unitree_go LowState_: motors in Unitree's order, IMU, foot forces) every physics step and
+closes the PD of the latest ``rt/lowcmd`` (its CRC checked) at every step, as the motor drivers do. Until
+the first command it holds the joints at its start pose (a robot on its own firmware's stand); the
+termination rules count from then. ``--summary`` writes a JSON of the run (fell, where, commands taken).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import threading
+import time
+
+import numpy as np
+from unitree_sdk2py.core.channel import ChannelFactoryInitialize, ChannelPublisher, ChannelSubscriber
+from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
+from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
+from unitree_sdk2py.utils.crc import CRC
+
+from quadsbs.config import load_config
+from quadsbs.experiments.episode import make_world
+from quadsbs.motors import JointCommand
+from quadsbs.robots.description import load_robot
+from quadsbs.sim.disturbances import Disturbance
+from quadsbs.sim.sensors import Sensors
+from quadsbs.unitree.messages import MotorOrder, joint_command
+
+log = logging.getLogger("quadsbs")
+
+FOOT_FORCE = 100.0  # what a touching foot's sensor reads here (Unitree's raw counts, not newtons)
+_HOLD_KP, _HOLD_KD = 80.0, 2.0  # the stand before the first command
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--domain", type=int, default=1, help="DDS domain (1: Unitree's for simulation)")
+    parser.add_argument("--interface", default="lo", help="network interface DDS uses")
+    parser.add_argument("--duration", type=float, default=0.0, help="simulated seconds after the first command "
+                        "(0: until stopped)")
+    parser.add_argument("--summary", default="", help="a JSON file written at the end")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides (robot=go2 terrain=... scenario=...)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    cfg = load_config(["robot=go2", *args.overrides])
+    robot = load_robot(cfg.robot)
+    world = make_world(cfg, robot)
+    disturbance = Disturbance(cfg.scenario, cfg.seed, args.duration or 3600.0, robot.similarity)
+    sensors = Sensors(cfg.scenario.sensors, cfg.seed)
+    order = MotorOrder(list(cfg.robot.joints))
+    crc = CRC()
+    ChannelFactoryInitialize(args.domain, args.interface)
+    latest: dict[str, object] = {}
+    lock = threading.Lock()
+    counts = {"commands": 0, "bad_crc": 0}
+
+    def on_command(msg) -> None:  # a DDS thread
+        if msg.crc != crc.Crc(msg):
+            counts["bad_crc"] += 1
+            return
+        with lock:
+            latest["command"] = msg
+            counts["commands"] += 1
+
+    subscriber = ChannelSubscriber("rt/lowcmd", LowCmd_)
+    subscriber.Init(on_command, 10)
+    publisher = ChannelPublisher("rt/lowstate", LowState_)
+    publisher.Init()
+    message = unitree_go_msg_dds__LowState_()
+    start_pose = world.state().joint_positions.copy()
+    hold = JointCommand(start_pose, np.zeros(12), np.full(12, _HOLD_KP), np.full(12, _HOLD_KD), np.zeros(12))
+    log.info("%s on %s: rt/lowstate out, rt/lowcmd in (domain %d, %s)", robot.name, cfg.terrain.name,
+             args.domain, args.interface)
+    start, began, fall_reason, steps = world.state().base_position.copy(), None, None, 0
+    behind, started = 0, time.monotonic()
+    try:
+        while fall_reason is None and (began is None or not args.duration
+                                       or world.time - began < args.duration - 1e-9):
+            _publish(message, publisher, world, sensors, order, crc)
+            with lock:
+                command = latest.get("command")
+            if command is not None and began is None:
+                began = world.time
+                log.info("first command at %.3f s: the drivers follow rt/lowcmd", world.time)
+            driven = hold if command is None else joint_command(command, order)
+            # Sim time follows wall time: steps that came due while this one ran are run at once.
+            due = max(int((time.monotonic() - started) / cfg.sim_dt), steps + 1)
+            behind += due - steps - 1
+            while steps < due and fall_reason is None:
+                world.wrench = disturbance.wrench(world.time, world.base_quaternion())
+                world.drive(driven)
+                steps += 1
+                if began is not None:
+                    fall_reason = world.termination()
+            time.sleep(max(started + steps * cfg.sim_dt - time.monotonic(), 0.0))
+    except KeyboardInterrupt:
+        pass
+    end = world.state().base_position
+    outcome = {"fell": fall_reason is not None, "fall_reason": fall_reason, "sim_time": world.time,
+               "controlled_s": None if began is None else world.time - began, "start": start.tolist(),
+               "end": end.tolist(), "commands": counts["commands"], "bad_crc": counts["bad_crc"], "steps": steps,
+               "steps_behind": behind}
+    log.info("summary: %s", outcome)
+    if args.summary:
+        with open(args.summary, "w") as f:
+            json.dump(outcome, f, indent=2)
+
+
+def _publish(message, publisher, world, sensors: Sensors, order: MotorOrder, crc) -> None:
+    state = world.state()
+    reading = sensors.read(world.time, state.base_quaternion, state.base_angular_velocity, world.base_acceleration(),
+                           state.joint_positions, state.joint_velocities, state.foot_contact)
+    for ours, slot in enumerate(order.motors):
+        motor = message.motor_state[slot]
+        motor.q, motor.dq = float(reading.joint_positions[ours]), float(reading.joint_velocities[ours])
+    imu = message.imu_state
+    imu.quaternion = [float(v) for v in reading.orientation]
+    imu.gyroscope = [float(v) for v in reading.angular_velocity]
+    imu.accelerometer = [float(v) for v in reading.specific_force]
+    force = [0] * 4
+    for ours, theirs in enumerate(order.feet):
+        force[theirs] = int(FOOT_FORCE * bool(reading.foot_contact[ours]))
+    message.foot_force = force
+    message.tick = int(round(world.time * 1000)) & 0xFFFFFFFF
+    message.crc = crc.Crc(message)
+    publisher.Write(message)
+
+
+if __name__ == "__main__":
+    main()
