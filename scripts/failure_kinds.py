@@ -9,7 +9,8 @@ them, the last 0.3 s of the plan before the fall:
   feet in the plan's stance over the last 0.3 s or not;
 - ``collapse``: the trunk under 40 % of its height; ``diverged``: the simulation did;
 - beside each: whether the plan's forces rode the friction cone (a stance force's tangential part at 95 %
-  or more of ``controller.model.friction_coefficient`` times its normal part) in that last 0.3 s.
+  or more of ``controller.model.friction_coefficient`` times its normal part) on most ticks of that last
+  0.3 s; and, for comparison, on what share of all ticks the surviving episodes' plans rode it.
 
 Prints a table per folder and writes JSON; ``--plot`` also draws, per folder, when the falls happened
 against the wrench's magnitude at that moment (``falls.png`` beside the JSON).
@@ -28,6 +29,7 @@ import yaml
 
 _WINDOW = 0.3  # [s] before the fall: the plan that led to it
 _RIDING = 0.95  # of the friction cone's bound
+_MOSTLY = 0.5  # of the window's ticks: a fall "on the cone" (survivors ride it on some ticks too: their share is given)
 
 
 def kind(reason: str) -> str:
@@ -53,9 +55,14 @@ def episode_kind(metrics: dict, series: dict | None, mu: float) -> tuple[str, bo
     contact, forces = series["contact"][last], series["forces"][last]
     if what == "tip-over":
         what += ", feet planted" if contact.all() else " in a swing"
+    return what, bool(cone_share(forces, contact, mu) >= _MOSTLY)
+
+
+def cone_share(forces: np.ndarray, contact: np.ndarray, mu: float) -> float:
+    """The share of ticks on which some stance force of the plan rides the friction cone."""
     tangential = np.linalg.norm(forces[..., :2], axis=-1)
-    riding = bool(((tangential >= _RIDING * mu * forces[..., 2]) & contact & (forces[..., 2] > 1.0)).any())
-    return what, riding
+    riding = (tangential >= _RIDING * mu * forces[..., 2]) & contact & (forces[..., 2] > 1.0)
+    return float(riding.any(axis=-1).mean()) if len(riding) else 0.0
 
 
 def folder_kinds(folder: Path) -> dict:
@@ -67,13 +74,16 @@ def folder_kinds(folder: Path) -> dict:
         mu = model.get("friction_coefficient", 0.5)
         counts, riding, logged = collections.Counter(), collections.Counter(), collections.Counter()
         falls, episodes = [], 0
+        survivors_on_cone = []
         for path in sorted(directory.glob("seed_*.json")):
             metrics = json.loads(path.read_text())
             episodes += 1
-            if not metrics.get("fell"):
-                continue
             npz = path.with_suffix(".npz")
             series = dict(np.load(npz)) if npz.exists() else None
+            if not metrics.get("fell"):
+                if series is not None and "forces" in series:
+                    survivors_on_cone.append(cone_share(series["forces"], series["contact"], mu))
+                continue
             what, rode = episode_kind(metrics, series, mu)
             counts[what] += 1
             riding[what] += bool(rode)
@@ -84,7 +94,9 @@ def folder_kinds(folder: Path) -> dict:
                           "force": None if wrench is None else float(np.linalg.norm(wrench[:3])),
                           "torque": None if wrench is None else float(np.linalg.norm(wrench[3:]))})
         result[controller] = {"episodes": episodes, "falls": len(falls), "kinds": dict(counts.most_common()),
-                              "rode_cone": dict(riding), "with_forces": dict(logged), "each": falls}
+                              "rode_cone": dict(riding), "with_forces": dict(logged),
+                              "survivors_on_cone": float(np.mean(survivors_on_cone)) if survivors_on_cone else None,
+                              "each": falls}
     return result
 
 
@@ -123,7 +135,9 @@ def main() -> None:
             parts = ", ".join(f"{k} {n}" + (f" ({found['rode_cone'][k]} of {found['with_forces'][k]} on the cone)"
                                                  if found["with_forces"][k] else "")
                               for k, n in found["kinds"].items())
-            print(f"  {controller}: {found['falls']} of {found['episodes']} fell: {parts or '-'}")
+            base = found["survivors_on_cone"]
+            print(f"  {controller}: {found['falls']} of {found['episodes']} fell: {parts or '-'}"
+                  + ("" if base is None else f"; survivors' plans on the cone {100 * base:.0f} % of ticks"))
         if args.plot:
             plot(folder, kinds, args.out.with_name(f"falls_{folder.name}.png"))
     args.out.write_text(json.dumps(everything, indent=1))
