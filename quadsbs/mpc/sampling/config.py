@@ -83,7 +83,7 @@ class FrequencySwitch(StrEnum):
     full_stance = "full_stance"  # the next time all four feet are down
     immediate = "immediate"  # at once, swings in progress re-timed: what the rollouts assumed
     # At once while every swing in progress lands within 3 cm of its lift-off height, else at full stance:
-    # a swing re-timed on its way down a stair cut short the path over the edge (docs/results.md).
+    # a swing re-timed on its way down a stair cut short the path over the edge (docs/results_terrain.md).
     immediate_on_level = "immediate_on_level"
 
 
