@@ -35,13 +35,18 @@ from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowCmd_
 from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
 from unitree_sdk2py.utils.crc import CRC
 
-from quadsbs.config import load_config
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.motors import JointCommand
-from quadsbs.robots.description import RobotModel, load_robot
-from quadsbs.unitree.messages import MotorOrder, readings, write_command
+from quadsbs.robots.description import RobotModel
+from quadsbs.unitree.messages import (
+    MotorOrder,
+    add_connection_arguments,
+    parse_command_line,
+    readings,
+    write_command,
+)
 
 log = logging.getLogger("quadsbs")
 
@@ -142,8 +147,7 @@ class Bridge:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--domain", type=int, default=0, help="DDS domain (0: a robot; 1: the simulator)")
-    parser.add_argument("--interface", default="lo", help="the network interface wired to the robot (eth0, ...)")
+    add_connection_arguments(parser, domain=0)
     parser.add_argument("--duration", type=float, default=0.0, help="seconds of walking, then lie down (0: until "
                         "stopped)")
     parser.add_argument("--stand-s", type=float, default=1.5, help="seconds to stand up and to lie down")
@@ -152,11 +156,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--contact-threshold", type=float, default=20.0, help="foot force above which a foot "
                         "touches (the sensor's counts)")
     parser.add_argument("--stats", default="", help="a JSON file written at exit")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides (robot=go2 controller=... command.vx=...)")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
-    cfg = load_config(["robot=go2", "motors.command=joint_targets", "estimator.contact=measured", *args.overrides])
-    robot = load_robot(cfg.robot)
+    args, cfg, robot = parse_command_line(parser, argv, ["robot=go2", "motors.command=joint_targets",
+                                                          "estimator.contact=measured"])
     controller = LocomotionController.from_config(cfg, robot)
     log.info("%s, %s: warming up (a first compile of a sampling controller takes minutes)", robot.name,
              cfg.controller.name)

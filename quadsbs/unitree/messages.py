@@ -1,5 +1,6 @@
 """Unitree's low-level messages (``unitree_go`` LowState_ / LowCmd_) in quadsbs's terms: the motor and foot
-order mapped by name, readings in, joint commands out with the SDK's CRC.
+order mapped by name, readings in, joint commands out with the SDK's CRC; and the command line the bridge
+and the simulated robot share.
 
 Unitree orders legs FR, FL, RR, RL (motors 0-11: each leg's hip, thigh, calf; 20 slots, the rest unused);
 quadsbs FL, FR, RL, RR. The IMU gives a w, x, y, z quaternion (body to world), the gyroscope (body) and the
@@ -7,6 +8,9 @@ accelerometer (body, specific force), as ``SensorReadings`` takes them.
 """
 
 from __future__ import annotations
+
+import argparse
+import logging
 
 import numpy as np
 
@@ -68,3 +72,23 @@ def joint_command(msg, order: MotorOrder) -> JointCommand:
     motors = [msg.motor_cmd[i] for i in order.motors]
     return JointCommand(*(np.array([getattr(m, key) for m in motors], dtype=float)
                           for key in ("q", "dq", "kp", "kd", "tau")))
+
+
+def add_connection_arguments(parser: argparse.ArgumentParser, domain: int) -> None:
+    """``--domain`` and ``--interface``: where the SDK's DDS meets the other side (a robot: domain 0 on the
+    interface wired to it; the simulated robot: domain 1 on loopback, nothing leaving the machine)."""
+    parser.add_argument("--domain", type=int, default=domain, help="DDS domain (0: a robot; 1: the simulated one)")
+    parser.add_argument("--interface", default="lo", help="the network interface (lo; eth0 or the like for a robot)")
+
+
+def parse_command_line(parser: argparse.ArgumentParser, argv: list[str] | None, defaults: list[str]):
+    """The arguments, the config (``defaults`` then the command line's Hydra overrides) and its robot, with
+    logging set up: what both sides start from."""
+    from quadsbs.config import load_config
+    from quadsbs.robots.description import load_robot
+
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides (robot=go2 controller=... command.vx=...)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    cfg = load_config([*defaults, *args.overrides])
+    return args, cfg, load_robot(cfg.robot)

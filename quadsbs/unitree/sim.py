@@ -23,13 +23,11 @@ from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
 from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
 from unitree_sdk2py.utils.crc import CRC
 
-from quadsbs.config import load_config
 from quadsbs.experiments.episode import make_world
 from quadsbs.motors import JointCommand
-from quadsbs.robots.description import load_robot
 from quadsbs.sim.disturbances import Disturbance
 from quadsbs.sim.sensors import Sensors
-from quadsbs.unitree.messages import MotorOrder, joint_command
+from quadsbs.unitree.messages import MotorOrder, add_connection_arguments, joint_command, parse_command_line
 
 log = logging.getLogger("quadsbs")
 
@@ -39,16 +37,11 @@ _HOLD_KP, _HOLD_KD = 80.0, 2.0  # the stand before the first command
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--domain", type=int, default=1, help="DDS domain (1: Unitree's for simulation)")
-    parser.add_argument("--interface", default="lo", help="network interface DDS uses")
+    add_connection_arguments(parser, domain=1)
     parser.add_argument("--duration", type=float, default=0.0, help="simulated seconds after the first command "
                         "(0: until stopped)")
     parser.add_argument("--summary", default="", help="a JSON file written at the end")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides (robot=go2 terrain=... scenario=...)")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
-    cfg = load_config(["robot=go2", *args.overrides])
-    robot = load_robot(cfg.robot)
+    args, cfg, robot = parse_command_line(parser, argv, ["robot=go2"])
     world = make_world(cfg, robot)
     disturbance = Disturbance(cfg.scenario, cfg.seed, args.duration or 3600.0, robot.similarity)
     sensors = Sensors(cfg.scenario.sensors, cfg.seed)
