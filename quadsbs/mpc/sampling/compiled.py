@@ -330,11 +330,6 @@ class BackgroundCompile:
             self._start_helper()  # whoever compiled stopped short of every package: compile the rest here
         return None
 
-    @property
-    def running(self) -> bool:
-        """Whether this process's helper is still compiling (or queued)."""
-        return self.helper is not None and self.helper.poll() is None
-
     def wait(self, serve: Callable[[dict[str, Callable]], object], report_every: float = 10.0) -> None:
         """Block until every package is loaded (or a failure), handing what :meth:`poll` returns to
         ``serve`` as it comes and saying how far the helper is."""
