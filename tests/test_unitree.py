@@ -39,19 +39,71 @@ def test_our_joints_and_feet_map_to_unitrees_slots_by_name_and_a_command_round_t
         MotorOrder(["front_left_hip", *["x"] * 11])
 
 
+def test_a_state_with_a_nan_a_bad_quaternion_or_a_wild_joint_speed_is_not_one_to_act_on():
+    from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
+
+    from quadsbs.unitree.messages import valid_state
+
+    order = MotorOrder(list(load_config(["robot=go2"]).robot.joints))
+    state = unitree_go_msg_dds__LowState_()
+    state.imu_state.quaternion = [1.0, 0.0, 0.0, 0.0]
+    assert valid_state(state, order)
+    for field, value in (("q", float("nan")), ("dq", 1e4)):
+        setattr(state.motor_state[2], field, value)
+        assert not valid_state(state, order)
+        setattr(state.motor_state[2], field, 0.0)
+    state.imu_state.quaternion = [0.0, 0.0, 0.0, 0.0]
+    assert not valid_state(state, order)
+
+
+def _sim(tmp_path, duration: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "quadsbs.unitree.sim", "--domain", "1", "--interface", "lo",
+                             "--duration", str(duration), "--summary", str(tmp_path / "sim.json")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _bridge(tmp_path, duration: float, *overrides: str) -> list[str]:
+    return [sys.executable, "-m", "quadsbs.unitree.bridge", "--domain", "1", "--interface", "lo", "--duration",
+            str(duration), "--stats", str(tmp_path / "bridge.json"), *overrides]
+
+
 @pytest.mark.slow
-def test_the_bridge_stands_the_simulated_robot_up_and_walks_it(tmp_path):
-    sim = subprocess.Popen([sys.executable, "-m", "quadsbs.unitree.sim", "--domain", "1", "--interface", "lo",
-                            "--duration", "4.5", "--summary", str(tmp_path / "sim.json")],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    bridge = subprocess.run([sys.executable, "-m", "quadsbs.unitree.bridge", "--domain", "1", "--interface", "lo",
-                             "--duration", "3", "--stats", str(tmp_path / "bridge.json"), "command.vx=0.3"],
-                            capture_output=True, text=True, timeout=180)
+def test_the_bridge_stands_the_simulated_robot_up_and_trots_it_5_s(tmp_path):
+    sim = _sim(tmp_path, 6.8)  # the bridge's 1.5 s stand-up and 5 s trot, ended before it lies down
+    bridge = subprocess.run(_bridge(tmp_path, 5, "command.vx=0.4"), capture_output=True, text=True, timeout=180)
     output = sim.communicate(timeout=60)[0]
     assert bridge.returncode == 0, bridge.stdout[-3000:] + bridge.stderr[-3000:]
     outcome, stats = (json.loads((tmp_path / name).read_text()) for name in ("sim.json", "bridge.json"))
-    assert not outcome["fell"], output[-3000:]  # up 1.5 s, then 3 s of walking
-    assert outcome["end"][0] - outcome["start"][0] > 0.6  # [m] at 0.3 m/s
-    assert outcome["bad_crc"] == 0 and outcome["commands"] > 1500
-    assert stats["controlled_ticks"] > 1000 and stats["stand_downs"] == 0
+    assert not outcome["fell"], output[-3000:]
+    assert outcome["end"][0] - outcome["start"][0] >= 1.5  # [m] in 5 s at 0.4 m/s, through the SDK's messages
+    assert outcome["bad_crc"] == 0 and outcome["commands"] > 2500
+    assert stats["controlled_ticks"] > 2000 and stats["stand_downs"] == 0 and stats["bad_crc"] == 0
     assert "stand_up -> walk" in bridge.stderr + bridge.stdout
+
+
+@pytest.mark.slow
+def test_killing_the_simulated_robot_sends_the_bridge_to_damping_mode_within_the_stale_limit(tmp_path):
+    import signal
+    import time
+
+    sim = _sim(tmp_path, 60)
+    bridge = subprocess.Popen(_bridge(tmp_path, 0, "--stale-ms", "50"), stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    lines = []
+    while bridge.poll() is None:
+        lines.append(bridge.stdout.readline())
+        if "stand_up -> walk" in lines[-1]:
+            break
+    time.sleep(1.0)
+    sim.kill()
+    killed = time.time()
+    sim.wait(timeout=10)
+    time.sleep(1.0)
+    bridge.send_signal(signal.SIGTERM)
+    lines += bridge.communicate(timeout=30)[0].splitlines()
+    assert bridge.returncode == 0, "".join(lines)[-3000:]
+    said = [line for line in lines if "damping mode" in line]
+    assert said, "".join(lines)[-3000:]
+    stamp = time.mktime(time.strptime(said[0][1:20], "%Y-%m-%d %H:%M:%S")) + float(said[0][21:24]) / 1e3
+    assert 0 < stamp - killed < 0.05 + 0.1, said[0]  # the stale limit and a tick's scheduling
+    assert json.loads((tmp_path / "bridge.json").read_text())["stand_downs"] == 1

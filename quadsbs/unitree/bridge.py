@@ -45,6 +45,7 @@ from quadsbs.unitree.messages import (
     add_connection_arguments,
     parse_command_line,
     readings,
+    valid_state,
     write_command,
 )
 
@@ -104,17 +105,15 @@ class Bridge:
         self.counts["ticks"] += 1
         if msg is None:
             return None if stopping else self.damped()
-        sensed = readings(msg, self.order, now, self.contact_threshold)
-        values = np.concatenate([sensed.orientation, sensed.angular_velocity, sensed.specific_force,
-                                 sensed.joint_positions, sensed.joint_velocities])
-        if not fresh or not np.isfinite(values).all():
+        if not fresh:
             if stopping:
                 return None  # nothing to lie down with: damping mode, then exit
             if self.phase not in ("waiting", "damped"):
                 self.counts["stand_downs"] += 1
-                log.error("unitree bridge: state stale or invalid: damping mode")
+                log.error("unitree bridge: no valid state for the stale limit: damping mode")
                 self._enter("damped", now, np.zeros(12))
             return self.damped()
+        sensed = readings(msg, self.order, now, self.contact_threshold)
         q = sensed.joint_positions
         if self.start_pose is None:
             self.start_pose = q.copy()
@@ -169,15 +168,22 @@ def main(argv: list[str] | None = None) -> None:
     latest: dict[str, object] = {}
     lock = threading.Lock()
 
-    def on_state(msg) -> None:  # a DDS thread
-        with lock:
-            latest["state"], latest["at"] = msg, time.monotonic()
+    refused = {"bad_crc": 0, "invalid_states": 0}
 
+    def on_state(msg) -> None:  # a DDS thread: a state with a bad CRC or bad values is refused and counted
+        if msg.crc != crc.Crc(msg):
+            refused["bad_crc"] += 1
+        elif not valid_state(msg, bridge.order):
+            refused["invalid_states"] += 1
+        else:
+            with lock:
+                latest["state"], latest["at"] = msg, time.monotonic()
+
+    message, crc = unitree_go_msg_dds__LowCmd_(), CRC()
     subscriber = ChannelSubscriber("rt/lowstate", LowState_)
     subscriber.Init(on_state, 10)
     publisher = ChannelPublisher("rt/lowcmd", LowCmd_)
     publisher.Init()
-    message, crc = unitree_go_msg_dds__LowCmd_(), CRC()
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
@@ -212,7 +218,7 @@ def main(argv: list[str] | None = None) -> None:
         controller.close()
         if args.stats:
             with open(args.stats, "w") as f:
-                json.dump({**bridge.counts, "robot": robot.name, "controller": cfg.controller.name,
+                json.dump({**bridge.counts, **refused, "robot": robot.name, "controller": cfg.controller.name,
                            "counts": dataclasses.asdict(controller.counts)}, f, indent=2)
 
 

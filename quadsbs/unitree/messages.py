@@ -23,6 +23,7 @@ PARTS = ("hip", "thigh", "calf")
 HEAD = (0xFE, 0xEF)  # a low-level command's header and level flag, as Unitree's examples set them
 LOW_LEVEL = 0xFF
 SERVO_MODE = 0x01  # a motor under the command's PD and torque
+_MAX_JOINT_SPEED = 100.0  # [rad/s]
 
 
 class MotorOrder:
@@ -53,6 +54,18 @@ def readings(msg, order: MotorOrder, time: float, contact_threshold: float) -> S
     return SensorReadings(time, np.array(imu.quaternion, dtype=float), np.array(imu.gyroscope, dtype=float),
                           np.array(imu.accelerometer, dtype=float), np.array([m.q for m in motors]),
                           np.array([m.dq for m in motors]), force > contact_threshold)
+
+
+def valid_state(msg, order: MotorOrder) -> bool:
+    """Whether a LowState_ is one to act on: finite IMU and joints, a unit quaternion (within 10 %), joint
+    speeds under 100 rad/s (no motor of a quadruped turns faster: a larger value is a bad reading)."""
+    imu = msg.imu_state
+    values = np.array([*imu.quaternion, *imu.gyroscope, *imu.accelerometer,
+                       *(msg.motor_state[i].q for i in order.motors), *(msg.motor_state[i].dq for i in order.motors)])
+    if not np.isfinite(values).all():
+        return False
+    norm = float(np.linalg.norm(values[:4]))
+    return 0.9 <= norm <= 1.1 and bool(np.abs(values[-12:]).max() < _MAX_JOINT_SPEED)
 
 
 def write_command(msg, command: JointCommand, order: MotorOrder, crc) -> None:
