@@ -42,8 +42,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--controller", default="convex_mpc")
     parser.add_argument("--ticks", type=int, default=2000)
+    parser.add_argument("--wall", action="store_true", help="wall time per stage instead of this process's CPU")
     parser.add_argument("--out", type=Path, default=Path("torque_path.json"))
-    args, _ = parser.parse_known_args()
+    args = parser.parse_args()
     cfg = load_config([f"controller={args.controller}", "motors.command=joint_targets"])
     robot = load_robot(cfg.robot)
     world = make_world(cfg, robot)
@@ -59,7 +60,7 @@ def main() -> None:
               "sim: termination", "ctrl: read low_state", "ctrl: estimator", "ctrl: joint command",
               "ctrl: pack command")
     spent = np.zeros((args.ticks, len(stages)))
-    clock = time.perf_counter if "--wall" in __import__("sys").argv else time.process_time
+    clock = time.perf_counter if args.wall else time.process_time
     motors: JointCommand | None = None
     for tick in range(args.ticks):
         t = world.time
@@ -100,7 +101,8 @@ def main() -> None:
     for side in ("sim", "ctrl"):
         total = sum(r["mean_us"] for r in rows if r["stage"].startswith(side))
         print(f"{side + ' total (mean)':<28}{'':>10}{total:>9.1f}")
-    write_json(args.out, {"machine": machine(), "controller": args.controller, "ticks": args.ticks, "rows": rows})
+    write_json(args.out, {"machine": machine(), "controller": args.controller, "ticks": args.ticks,
+                          "clock": "wall" if args.wall else "process CPU", "rows": rows})
 
 
 if __name__ == "__main__":
