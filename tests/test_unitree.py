@@ -42,18 +42,18 @@ def test_our_joints_and_feet_map_to_unitrees_slots_by_name_and_a_command_round_t
 def test_a_state_with_a_nan_a_bad_quaternion_or_a_wild_joint_speed_is_not_one_to_act_on():
     from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
 
-    from quadsbs.unitree.messages import valid_state
+    from quadsbs.unitree.messages import valid_readings
 
     order = MotorOrder(list(load_config(["robot=go2"]).robot.joints))
     state = unitree_go_msg_dds__LowState_()
     state.imu_state.quaternion = [1.0, 0.0, 0.0, 0.0]
-    assert valid_state(state, order)
+    assert valid_readings(readings(state, order, 0.0, 20.0))
     for field, value in (("q", float("nan")), ("dq", 1e4)):
         setattr(state.motor_state[2], field, value)
-        assert not valid_state(state, order)
+        assert not valid_readings(readings(state, order, 0.0, 20.0))
         setattr(state.motor_state[2], field, 0.0)
     state.imu_state.quaternion = [0.0, 0.0, 0.0, 0.0]
-    assert not valid_state(state, order)
+    assert not valid_readings(readings(state, order, 0.0, 20.0))
 
 
 def _sim(tmp_path, duration: float) -> subprocess.Popen:

@@ -116,12 +116,12 @@ class LocomotionController:
         self.touch_down = (TouchDown(perception.touch_down_tolerance, perception.touch_down_wait,
                                      perception.reach_speed)
                            if perception.enabled and perception.late_touch_down else None)
-        self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
-                         if mpc.cfg.observer.enabled else None)
         # controller.observer.source=oracle: the simulator's true disturbance, (6,) world force and torque at
-        # the trunk's centre of mass, set before each tick in place of the observer's estimate
+        # the trunk's centre of mass, set before each tick in place of an observer's estimate
         self.oracle = mpc.cfg.observer.enabled and mpc.cfg.observer.source == "oracle"
         self.true_wrench: np.ndarray | None = None
+        self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
+                         if mpc.cfg.observer.enabled and not self.oracle else None)
         adaptation = mpc.cfg.step_frequency_adaptation
         # When a chosen step frequency may re-time the swings in progress (else it waits for full stance).
         self._switch = None if adaptation is None else adaptation.switch

@@ -112,6 +112,13 @@ class KinematicInertialEstimator:
         self.time = readings.time
         self.in_stance = np.zeros(4)  # [s] since each leg's stance began
 
+    def start_position(self, readings: SensorReadings, foot_radius: float) -> np.ndarray:
+        """Where a robot's estimate starts when nothing says where it is: above the origin, its lowest foot
+        (a sphere of ``foot_radius``) on z = 0."""
+        feet, _, _ = self.kinematics(readings)
+        lowest = (feet @ rotation_from_quaternion(readings.orientation).T)[:, 2].min()
+        return np.array([0.0, 0.0, foot_radius - lowest])
+
     def kinematics(self, readings: SensorReadings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Feet relative to the base, their linear and angular velocities from the joints alone, body frame,
         (4, 3) each."""

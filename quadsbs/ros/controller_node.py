@@ -52,7 +52,6 @@ from std_msgs.msg import Float64MultiArray
 
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
-from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import load_robot
 from quadsbs.ros.common import (
@@ -275,7 +274,7 @@ class ControllerNode(Node):
         touching = None if contact is None else contact[1]
         readings = SensorReadings(now, orientation, angular_velocity, specific_force, q, qd, touching)
         if self.estimator.time is None:
-            self.estimator.reset(self._start_position(readings), readings)
+            self.estimator.reset(self.estimator.start_position(readings, self.robot.foot_radius), readings)
         # Run even while odometry is fresh: if it stops, the filter takes over with its velocity tracked,
         # not from rest.
         state = self.estimator.update(readings, self.controller.last.contact)
@@ -299,12 +298,6 @@ class ControllerNode(Node):
         self._last_tick = done
         self.state_ages.append(done - self.joint_state[0])
         return motors
-
-    def _start_position(self, readings: SensorReadings) -> np.ndarray:
-        """Where the estimate starts: above the odometry frame's origin, the lowest foot on z = 0."""
-        feet, _, _ = self.estimator.kinematics(readings)
-        lowest = (feet @ rotation_from_quaternion(readings.orientation).T)[:, 2].min()
-        return np.array([0.0, 0.0, self.robot.foot_radius - lowest])
 
     def _publish_diagnostics(self) -> None:
         counts = self.controller.counts

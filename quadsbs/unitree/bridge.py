@@ -10,9 +10,9 @@ targets with gains (``LocomotionController.compute_joint_command``), the MPC in 
 Sequence: wait for the first state; stand up (``--stand-s``: the joints move from where they are to the
 nominal stance under a PD); walk; on Ctrl-C, SIGTERM or ``--duration``, lie down again (back to the pose the
 robot started in) and hold damping mode (zero stiffness, ``--damping``) for a second before exiting. Position
-targets are clipped to the model's joint limits and feed-forward torques to its motor limits. Watchdog:
-a state older than ``--stale-ms`` (or none yet) or one with a non-finite value -> damping mode at once,
-counted; once states are fresh again the robot stands up anew before it walks.
+targets are clipped to the model's joint limits and feed-forward torques to its motor limits. A state with a
+bad CRC or bad values is refused and counted; watchdog: no valid state for ``--stale-ms`` -> damping mode at
+once, counted; once states come again the robot stands up anew before it walks.
 
 On a Go2 the firmware's sport mode must be released first (Unitree's app, or the SDK's MotionSwitcherClient);
 test against ``quadsbs-unitree-sim`` (domain 1, loopback) before pointing it at the robot's interface.
@@ -37,15 +37,15 @@ from unitree_sdk2py.utils.crc import CRC
 
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
-from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import RobotModel
+from quadsbs.state import SensorReadings
 from quadsbs.unitree.messages import (
     MotorOrder,
     add_connection_arguments,
     parse_command_line,
     readings,
-    valid_state,
+    valid_readings,
     write_command,
 )
 
@@ -61,8 +61,6 @@ class RobotClock:
         self._last, self._wraps = None, 0
 
     def seconds(self, msg) -> float:
-        if msg is None:
-            return 0.0
         if self._last is not None and msg.tick < self._last:
             self._wraps += 1
         self._last = msg.tick
@@ -73,9 +71,9 @@ class Bridge:
     """The controller between a Unitree robot's state and its command, one tick at a time (:meth:`tick`)."""
 
     def __init__(self, robot: RobotModel, controller: LocomotionController, estimator: KinematicInertialEstimator,
-                 order: MotorOrder, stand_s: float, damping: float, contact_threshold: float):
+                 order: MotorOrder, stand_s: float, damping: float):
         self.robot, self.controller, self.estimator, self.order = robot, controller, estimator, order
-        self.stand_s, self.damping, self.contact_threshold = stand_s, damping, contact_threshold
+        self.stand_s, self.damping = stand_s, damping
         model = robot.pin_model
         joints = [model.joints[model.getJointId(n)] for n in robot.config.joints]
         self.lower = np.array([model.lowerPositionLimit[j.idx_q] for j in joints])
@@ -99,12 +97,14 @@ class Bridge:
         log.info("unitree bridge: %s -> %s at %.2f s", self.phase, phase, now)
         self.phase, self.phase_start, self.from_pose = phase, now, q.copy()
 
-    def tick(self, msg, now: float, fresh: bool, command, stopping: bool) -> JointCommand | None:
-        """The command for the state ``msg`` (None before any), read at ``now`` [s]; ``fresh``: it came within
-        the watchdog's limit; ``stopping``: lie down. None once lying down is done (the bridge may exit)."""
+    def tick(self, sensed: SensorReadings | None, fresh: bool, command, stopping: bool) -> JointCommand | None:
+        """The command for the latest valid readings (None before any; their time the robot's); ``fresh``:
+        they came within the watchdog's limit; ``stopping``: lie down. None once lying down is done (or there
+        is nothing to lie down with): the bridge may exit."""
         self.counts["ticks"] += 1
-        if msg is None:
+        if sensed is None:
             return None if stopping else self.damped()
+        now = sensed.time
         if not fresh:
             if stopping:
                 return None  # nothing to lie down with: damping mode, then exit
@@ -113,7 +113,6 @@ class Bridge:
                 log.error("unitree bridge: no valid state for the stale limit: damping mode")
                 self._enter("damped", now, np.zeros(12))
             return self.damped()
-        sensed = readings(msg, self.order, now, self.contact_threshold)
         q = sensed.joint_positions
         if self.start_pose is None:
             self.start_pose = q.copy()
@@ -129,19 +128,13 @@ class Bridge:
             if now - self.phase_start < self.stand_s:
                 return self._towards(self.robot.stance_joint_positions, now)
             self._enter("walk", now, q)
-            self.estimator.reset(self._start_position(sensed), sensed)
+            self.estimator.reset(self.estimator.start_position(sensed, self.robot.foot_radius), sensed)
             self.controller.reset()
         state = self.estimator.update(sensed, self.controller.last.contact)
         joint = self.controller.compute_joint_command(state, command, now)
         self.counts["controlled_ticks"] += 1
         return JointCommand(np.clip(joint.position, self.lower, self.upper), joint.velocity, joint.kp, joint.kd,
                             np.clip(joint.torque, -self.robot.torque_limits, self.robot.torque_limits))
-
-    def _start_position(self, sensed) -> np.ndarray:
-        """The estimate's origin: above the start, the lowest foot on z = 0."""
-        feet, _, _ = self.estimator.kinematics(sensed)
-        lowest = (feet @ rotation_from_quaternion(sensed.orientation).T)[:, 2].min()
-        return np.array([0.0, 0.0, self.robot.foot_radius - lowest])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -162,22 +155,27 @@ def main(argv: list[str] | None = None) -> None:
              cfg.controller.name)
     controller.warm_up()
     controller.solve_in_background(process=True)
-    bridge = Bridge(robot, controller, KinematicInertialEstimator(robot, cfg.estimator), MotorOrder(
-        list(cfg.robot.joints)), args.stand_s, args.damping, args.contact_threshold)
+    order = MotorOrder(list(cfg.robot.joints))
+    bridge = Bridge(robot, controller, KinematicInertialEstimator(robot, cfg.estimator), order, args.stand_s,
+                    args.damping)
     ChannelFactoryInitialize(args.domain, args.interface)
     latest: dict[str, object] = {}
     lock = threading.Lock()
 
     refused = {"bad_crc": 0, "invalid_states": 0}
 
-    def on_state(msg) -> None:  # a DDS thread: a state with a bad CRC or bad values is refused and counted
+    robot_clock = RobotClock()
+
+    def on_state(msg) -> None:  # a DDS thread: each state read once; a bad CRC or bad values refused, counted
         if msg.crc != crc.Crc(msg):
             refused["bad_crc"] += 1
-        elif not valid_state(msg, bridge.order):
+            return
+        sensed = readings(msg, order, robot_clock.seconds(msg), args.contact_threshold)
+        if not valid_readings(sensed):
             refused["invalid_states"] += 1
-        else:
-            with lock:
-                latest["state"], latest["at"] = msg, time.monotonic()
+            return
+        with lock:
+            latest["state"], latest["at"] = sensed, time.monotonic()
 
     message, crc = unitree_go_msg_dds__LowCmd_(), CRC()
     subscriber = ChannelSubscriber("rt/lowstate", LowState_)
@@ -190,19 +188,14 @@ def main(argv: list[str] | None = None) -> None:
     period = cfg.sim_dt * cfg.motors.steps_per_tick(cfg.sim_dt)
     log.info("unitree bridge: rt/lowstate in, rt/lowcmd out every %g ms (domain %d, %s)", period * 1e3,
              args.domain, args.interface)
-    clock = time.monotonic()
-    robot_clock = RobotClock()
-    walking_since = None
+    clock, stopping = time.monotonic(), False
     try:
         while True:
-            now = time.monotonic()
             with lock:
-                msg, at = latest.get("state"), latest.get("at", -math.inf)
-            if bridge.phase == "walk" and walking_since is None:
-                walking_since = now
-            done = args.duration and walking_since is not None and now - walking_since >= args.duration
-            command = bridge.tick(msg, robot_clock.seconds(msg), now - at <= args.stale_ms / 1e3, cfg.command,
-                                  stop.is_set() or bool(done))
+                sensed, at = latest.get("state"), latest.get("at", -math.inf)
+            stopping = stopping or stop.is_set() or (args.duration > 0 and bridge.phase == "walk"
+                                                     and sensed.time - bridge.phase_start >= args.duration)
+            command = bridge.tick(sensed, time.monotonic() - at <= args.stale_ms / 1e3, cfg.command, stopping)
             if command is None:
                 break
             write_command(message, command, bridge.order, crc)

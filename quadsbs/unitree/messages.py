@@ -56,16 +56,15 @@ def readings(msg, order: MotorOrder, time: float, contact_threshold: float) -> S
                           np.array([m.dq for m in motors]), force > contact_threshold)
 
 
-def valid_state(msg, order: MotorOrder) -> bool:
-    """Whether a LowState_ is one to act on: finite IMU and joints, a unit quaternion (within 10 %), joint
-    speeds under 100 rad/s (no motor of a quadruped turns faster: a larger value is a bad reading)."""
-    imu = msg.imu_state
-    values = np.array([*imu.quaternion, *imu.gyroscope, *imu.accelerometer,
-                       *(msg.motor_state[i].q for i in order.motors), *(msg.motor_state[i].dq for i in order.motors)])
+def valid_readings(sensed: SensorReadings) -> bool:
+    """Whether readings are ones to act on: finite, a unit quaternion (within 10 %), joint speeds under
+    100 rad/s (no motor of a quadruped turns faster: a larger value is a bad reading)."""
+    values = np.concatenate([sensed.orientation, sensed.angular_velocity, sensed.specific_force,
+                             sensed.joint_positions, sensed.joint_velocities])
     if not np.isfinite(values).all():
         return False
-    norm = float(np.linalg.norm(values[:4]))
-    return 0.9 <= norm <= 1.1 and bool(np.abs(values[-12:]).max() < _MAX_JOINT_SPEED)
+    norm = float(np.linalg.norm(sensed.orientation))
+    return 0.9 <= norm <= 1.1 and bool(np.abs(sensed.joint_velocities).max() < _MAX_JOINT_SPEED)
 
 
 def write_command(msg, command: JointCommand, order: MotorOrder, crc) -> None:

@@ -52,12 +52,13 @@ def main(argv: list[str] | None = None) -> None:
     lock = threading.Lock()
     counts = {"commands": 0, "bad_crc": 0}
 
-    def on_command(msg) -> None:  # a DDS thread
+    def on_command(msg) -> None:  # a DDS thread: each command read once, as the drivers will track it
         if msg.crc != crc.Crc(msg):
             counts["bad_crc"] += 1
             return
+        command = joint_command(msg, order)
         with lock:
-            latest["command"] = msg
+            latest["command"] = command
             counts["commands"] += 1
 
     subscriber = ChannelSubscriber("rt/lowcmd", LowCmd_)
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
             if command is not None and began is None:
                 began = world.time
                 log.info("first command at %.3f s: the drivers follow rt/lowcmd", world.time)
-            driven = hold if command is None else joint_command(command, order)
+            driven = hold if command is None else command
             # Sim time follows wall time: steps that came due while this one ran are run at once.
             due = max(int((time.monotonic() - started) / cfg.sim_dt), steps + 1)
             behind += due - steps - 1

@@ -163,9 +163,7 @@ def _paths(key: str) -> tuple[Path, Path, Path]:
 
 def describe(spec: KernelSpec) -> str:
     """What a spec's kernels are for, in a line: controller, horizon, device (one package: every sample count)."""
-    cfg = spec.cfg
-    return (f"{getattr(cfg, 'name', type(cfg).__name__)}, horizon {getattr(cfg, 'horizon', '?')}, "
-            f"{spec.device} {spec.dtype}")
+    return f"{spec.cfg.name}, horizon {spec.cfg.horizon}, {spec.device} {spec.dtype}"
 
 
 class _HelperState:
@@ -351,7 +349,7 @@ def helpers() -> list[dict]:
     """The helpers of this kernel cache that are alive, oldest first: each state file's fields (pid, key,
     kernels, state ``queued`` or ``compiling``, package, since); a dead helper's file is removed."""
     found = []
-    for path in sorted(cache_root().glob("*.helper.json")):
+    for path in cache_root().glob("*.helper.json"):
         try:
             fields = json.loads(path.read_text())
             os.kill(fields["pid"], 0)
