@@ -105,3 +105,29 @@ class GaitSchedule:
         """(4,) share of the swing completed, in [0, 1); 0 for stance legs."""
         progress = (self.phases - self.duty_factor) / (1 - self.duty_factor)
         return np.where(self.contact(), 0.0, progress)
+
+
+class StepFrequencySwitch:
+    """When the gait takes a step frequency the MPC chose (``gait_adaptation.switch``): ``full_stance`` the
+    next time all four feet are down; ``immediate`` at once, the swings in progress re-timed (what the
+    rollouts assumed); ``immediate_on_level`` at once while every swing in progress lands within ``level``
+    [m] of its lift-off height, else at full stance (a swing re-timed on its way down a stair cut short its
+    path over the edge, docs/results_terrain.md)."""
+
+    def __init__(self, policy: str = "full_stance", level: float = 0.03):
+        self.policy, self.level = policy, level
+
+    def may_retime_swings(self, contact: np.ndarray, landing_height: np.ndarray, lift_off_height: np.ndarray) -> bool:
+        """Whether a switch may re-time the swings in progress now; heights (4,) of each foothold and lift-off."""
+        if self.policy == "immediate_on_level":
+            swing = ~contact
+            return bool(np.all(np.abs(landing_height[swing] - lift_off_height[swing]) <= self.level))
+        return self.policy == "immediate"
+
+    def take(self, gait: GaitSchedule, chosen: float | None, contact: np.ndarray, landing_height: np.ndarray,
+             lift_off_height: np.ndarray) -> None:
+        """Request the ``chosen`` rate (None: no new choice) and switch to a waiting one when the policy allows."""
+        if chosen is not None:
+            gait.request_step_frequency(chosen)
+        if gait.requested_step_frequency is not None:  # the swings' check only when there is a switch to make
+            gait.apply_requested_step_frequency(self.may_retime_swings(contact, landing_height, lift_off_height))

@@ -10,6 +10,7 @@ from profile_tick import median_ms  # scripts/ is on the path of a script
 
 from quadsbs.config import load_config
 from quadsbs.control.locomotion import LocomotionController
+from quadsbs.control.stages import GroundEstimate
 from quadsbs.robots.description import load_robot
 from quadsbs.sim.terrain import Terrain
 from quadsbs.sim.world import World
@@ -41,9 +42,9 @@ def main() -> None:
     def between_solves() -> None:  # the same time again: no solve is due, the 500 Hz work alone
         controller.compute_torques(state, cfg.command, 0.0)
 
-    estimator = controller.terrain
+    stages = controller.stages
     for on in (True, False, True, False):  # alternating: the machine's speed drifts
-        controller.terrain = estimator if on else None
+        controller.stages = [s for s in stages if on or not isinstance(s, GroundEstimate)]
         print(f"compute_torques between solves, ground estimate {'on' if on else 'off'}: "
               f"{median_us(between_solves):.1f} us")
 

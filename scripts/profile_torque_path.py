@@ -22,13 +22,12 @@ from quadsbs.config import load_config
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.control.reference import VelocityCommand
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
-from quadsbs.experiments.episode import make_world
+from quadsbs.estimation.source import StateSource
+from quadsbs.experiments.episode import make_plant
 from quadsbs.files import write_json
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import load_robot
 from quadsbs.ros.messages import LOW_STATE_SIZE, pack_low_state, read_low_state
-from quadsbs.sim.disturbances import Disturbance
-from quadsbs.sim.sensors import Sensors
 
 
 class _Message:
@@ -47,18 +46,16 @@ def main() -> None:
     args = parser.parse_args()
     cfg = load_config([f"controller={args.controller}", "motors.command=joint_targets"])
     robot = load_robot(cfg.robot)
-    world = make_world(cfg, robot)
-    disturbance = Disturbance(cfg.scenario, cfg.seed, 3600.0, robot.similarity)
-    sensors = Sensors(cfg.scenario.sensors, cfg.seed)
+    plant = make_plant(cfg, robot, 3600.0)
+    world = plant.world
     controller = LocomotionController.from_config(cfg, robot)
-    estimator = KinematicInertialEstimator(robot, cfg.estimator)
+    source = StateSource(KinematicInertialEstimator(robot, cfg.estimator), robot.foot_radius)
     command = VelocityCommand(vx=0.5)
     controller.warm_up(world.state(), command)
     controller.solve_in_background(process=True)
     state_msg, command_msg = _Message(LOW_STATE_SIZE), _Message(60)
-    stages = ("sim: state + sensors", "sim: wrench", "sim: pack low_state", "sim: read command + drive",
-              "sim: termination", "ctrl: read low_state", "ctrl: estimator", "ctrl: joint command",
-              "ctrl: pack command")
+    stages = ("sim: state + sensors", "sim: pack low_state", "sim: read command + step (wrench, drive, termination)",
+              "ctrl: read low_state", "ctrl: estimator", "ctrl: joint command", "ctrl: pack command")
     spent = np.zeros((args.ticks, len(stages)))
     clock = time.perf_counter if args.wall else time.process_time
     motors: JointCommand | None = None
@@ -66,23 +63,15 @@ def main() -> None:
         t = world.time
         marks = [clock()]
         state = world.state()
-        reading = sensors.read(t, state.base_quaternion, state.base_angular_velocity, world.base_acceleration(),
-                               state.joint_positions, state.joint_velocities, state.foot_contact)
-        marks.append(clock())
-        world.wrench = disturbance.wrench(t, state.base_quaternion)
+        reading = plant.read(state)
         marks.append(clock())
         pack_low_state(reading, state_msg.values)
         marks.append(clock())
-        if motors is not None:
-            world.drive(JointCommand.unpacked(command_msg.values))
-        marks.append(clock())
-        fell = world.termination()
+        fell = None if motors is None else plant.step(JointCommand.unpacked(command_msg.values))
         marks.append(clock())
         readings = read_low_state(state_msg, 0.5)
         marks.append(clock())
-        if estimator.time is None:
-            estimator.reset(state.base_position, readings)
-        seen = estimator.update(readings, controller.last.contact)
+        seen = source.state(readings, controller.last.contact, start=state.base_position)
         marks.append(clock())
         motors = controller.compute_joint_command(seen, command, t)
         marks.append(clock())

@@ -139,3 +139,37 @@ def test_no_import_circle():
     for name in sorted(graph):
         if name not in state:
             visit(name, [])
+
+
+def test_the_controllers_tick_asks_no_stage_whether_it_is_on():
+    """``compute_torques`` loops over the stages the config switched on (``control/stages.py``): at most 30
+    lines, and its branches are on this tick's values (a refused sample, a solve that finished), none on the
+    controller's parts."""
+    tree = ast.parse((PACKAGE / "control" / "locomotion.py").read_text())
+    tick = next(node for node in ast.walk(tree) if isinstance(node, ast.FunctionDef) and node.name == "compute_torques")
+    assert tick.end_lineno - tick.lineno + 1 <= 30
+    branches = [ast.unparse(node.test) for node in ast.walk(tick) if isinstance(node, ast.If | ast.IfExp)]
+    assert branches and not [test for test in branches if "self" in test], branches
+
+
+# What only the plant (``sim/plant.py``) and the state source (``estimation/source.py``) do: episodes, the ROS 2
+# nodes and the Unitree bridge and simulator go through them.
+_ONE_PLACE = {"sim/plant.py": r"\.termination\(\)|disturbance\.wrench\(|\.drive\(|sensors\.read\(",
+              "estimation/source.py": r"estimator\.(reset|update|start_position)\("}
+
+
+@pytest.mark.parametrize("home", list(_ONE_PLACE))
+def test_one_plant_loop_and_one_state_source(home):
+    import re
+
+    found = [f"{path.relative_to(PACKAGE)}:{number}: {line.strip()}" for path in MODULES
+             if path.relative_to(PACKAGE).as_posix() != home
+             for number, line in enumerate(path.read_text().splitlines(), 1) if re.search(_ONE_PLACE[home], line)]
+    assert not found, found
+
+
+def test_the_architecture_map_names_every_package_and_module():
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    names = {f"{p.name}/" for p in PACKAGE.iterdir() if (p / "__init__.py").exists()} | {
+        p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__"}
+    assert not [name for name in sorted(names) if f"`{name}" not in text]

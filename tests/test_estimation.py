@@ -7,7 +7,7 @@ import pytest
 
 from quadsbs.estimation.kinematic_inertial import EstimatorConfig, KinematicInertialEstimator
 from quadsbs.experiments.episode import run_episode
-from quadsbs.geometry import euler_zyx
+from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.sim.sensors import SensorConfig, Sensors
 from quadsbs.state import SensorReadings
 from quadsbs.validation import ConfigError
@@ -77,3 +77,35 @@ def test_trotting_on_the_estimate_tracks_and_the_estimate_follows_the_truth(conf
     assert np.abs(error[:, :3]).max() < 0.08  # m after 3 s
     walked = a["base_velocity_yaw"][len(a["time"]) // 2:, 0]
     assert abs(walked.mean() - 0.5) < 0.06  # the commanded 0.5 m/s, on the estimate
+
+
+def test_the_state_source_starts_the_estimate_takes_outside_motion_while_given_and_then_its_own(robot_named):
+    """One state source for every host loop: the estimate starts where it is told (else a foot on z = 0),
+    odometry or a simulator's truth is passed through while given with the readings' orientation and joints,
+    and the estimate, run all the while, takes over when it stops; without an estimator it needs the outside."""
+    from quadsbs.estimation.source import StateSource
+
+    robot = robot_named("aliengo")
+    start = robot.nominal_state()
+    at_rest = SensorReadings(0.0, start.base_quaternion, np.zeros(3), np.array([0.0, 0.0, 9.81]),
+                             start.joint_positions, np.zeros(12))
+    stance = np.ones(4, dtype=bool)
+    source = StateSource(KinematicInertialEstimator(robot, EstimatorConfig()), robot.foot_radius, "odometry")
+    assert source.state(at_rest, stance, start=start.base_position).base_position == pytest.approx(
+        start.base_position, abs=1e-9)
+    outside = (np.array([5.0, 6.0, 0.4]), np.array([0.3, 0.0, 0.0]))
+    given = source.state(dataclasses.replace(at_rest, time=0.002), stance, external=outside)
+    assert source.source == "odometry"
+    np.testing.assert_array_equal(given.base_position, outside[0])
+    np.testing.assert_array_equal(given.base_quaternion, at_rest.orientation)
+    own = source.state(dataclasses.replace(at_rest, time=0.004), stance)
+    assert source.source == "kinematic-inertial estimator"
+    np.testing.assert_allclose(own.base_position, start.base_position, atol=1e-6)  # not the odometry's
+    source.restart()
+    lowest = source.state(dataclasses.replace(at_rest, time=0.006), stance)  # told nothing: a foot on z = 0
+    feet = KinematicInertialEstimator(robot, EstimatorConfig()).kinematics(at_rest)[0]
+    assert lowest.base_position[:2] == pytest.approx([0.0, 0.0])
+    assert lowest.base_position[2] == pytest.approx(
+        robot.foot_radius - (feet @ rotation_from_quaternion(start.base_quaternion).T)[:, 2].min())
+    with pytest.raises(ValueError, match="external"):
+        StateSource(None, robot.foot_radius).state(at_rest, stance)

@@ -159,12 +159,17 @@ def test_a_switch_on_level_waits_for_full_stance_while_a_swing_steps_down(config
     controller.legs.lift_off[:] = robot.nominal_foot_positions
     contact = np.array([False, True, True, False])  # FL and RR swing
     targets = robot.nominal_foot_positions.copy()
-    assert controller._may_retime_swings(contact, targets)  # level: at once
+
+    def retime(contact, targets):
+        switch = controller.step_frequency_switch
+        return switch.may_retime_swings(contact, targets[:, 2], controller.legs.lift_off[:, 2])
+
+    assert retime(contact, targets)  # level: at once
     targets[0, 2] -= 0.12  # FL steps down a stair
-    assert not controller._may_retime_swings(contact, targets)
-    assert controller._may_retime_swings(~contact, targets)  # the leg stepping down is in stance: at once
+    assert not retime(contact, targets)
+    assert retime(~contact, targets)  # the leg stepping down is in stance: at once
     targets[0, 2] += 0.10  # 2 cm down: level
-    assert controller._may_retime_swings(contact, targets)
+    assert retime(contact, targets)
 
 
 def test_bad_switch_and_budget_settings_are_refused(config):

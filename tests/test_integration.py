@@ -42,14 +42,14 @@ def test_a_background_solve_gives_the_inline_solve_one_call_later(process):
             controller.reset(seed=7)
         inline.compute_torques(state, command, 0.0)
         background.compute_torques(state, command, 0.0)
-        if background._in_flight is not None:  # else it finished within the call
-            background._in_flight[1].result()
+        if background.solves.busy:  # else it finished within the call
+            background.solves.wait()
             background.compute_torques(state, command, 0.002)
         np.testing.assert_array_equal(background.last.mpc.forces, inline.last.mpc.forces)
         assert background.counts.mpc_fallbacks == 0
     finally:
         background.close()
-    assert background._solver is None
+    assert not background.solves.in_background
 
 
 @pytest.mark.parametrize(("settings", "field"), [

@@ -63,3 +63,29 @@ def test_an_unstable_simulation_ends_the_episode_as_a_failure(config, robot_name
     metrics = episode_metrics(result, cfg, robot.nominal_height)
     assert "unstable" in result.fall_reason and not metrics["success"]
     assert metrics["fall_time"] == pytest.approx(0.202)
+
+
+def test_the_plant_steps_under_the_scenarios_wrench_drawn_once_a_step_and_efforts_drive_as_an_effort_command(
+        config, robot_named):
+    """Episodes, the ROS 2 simulator and the Unitree simulator share one plant loop: the disturbance of
+    each step drawn once at the step count's time, applied with the command, termination checked after."""
+    from quadsbs.experiments.episode import make_plant
+    from quadsbs.motors import JointCommand
+    from quadsbs.sim.disturbances import Disturbance
+
+    cfg = config("scenario=random_wrench_20", "scenario.random_wrench_start=0.2", "duration=1")
+    robot = robot_named("aliengo")
+    efforts, commanded = make_plant(cfg, robot), make_plant(cfg, robot)
+    reference = Disturbance(cfg.scenario, cfg.seed, cfg.duration, robot.similarity)
+    torques = np.linspace(-5.0, 5.0, 12)  # no stance: the robot sinks to the ground
+    for step in range(200):
+        drawn = efforts.wrench().copy()
+        assert efforts.wrench() is efforts.world.wrench and np.array_equal(efforts.wrench(), drawn)  # once a step
+        np.testing.assert_array_equal(drawn, reference.wrench(step * cfg.sim_dt, efforts.world.base_quaternion()))
+        assert efforts.step(torques) == commanded.step(JointCommand.effort(torques))
+    assert efforts.fall_reason is not None and "ground" in efforts.fall_reason  # checked after each step
+    assert efforts.steps == 200 and efforts.time == pytest.approx(200 * cfg.sim_dt)
+    assert np.abs(drawn).max() > 0  # the scenario pushes
+    np.testing.assert_array_equal(efforts.world.data.qpos, commanded.world.data.qpos)
+    truth = efforts.world.state()
+    np.testing.assert_array_equal(efforts.read().joint_positions, truth.joint_positions)  # sensors off: the truth

@@ -24,7 +24,6 @@ import dataclasses
 import logging
 import math
 from collections.abc import Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from time import perf_counter
 from typing import Any
@@ -33,15 +32,27 @@ import numpy as np
 import torch
 
 from quadsbs.config import Config, load_config
-from quadsbs.control.helper import HelperProcess, MPCRecipe, Reply
+from quadsbs.control.helper import HelperProcess, MPCRecipe
 from quadsbs.control.reference import VelocityReference, rigid_body_state
 from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.control.scheduling import SolveScheduler
-from quadsbs.gait import GaitConfig, GaitSchedule, paired_legs
+from quadsbs.control.solves import InlineSolves, ProcessSolves, ThreadSolves
+from quadsbs.control.stages import (
+    GroundEstimate,
+    LateTouchDown,
+    NominalFootholds,
+    ObservedWrench,
+    PerceivedFootholds,
+    ReferenceStage,
+    Stage,
+    Tick,
+    TrueWrench,
+)
+from quadsbs.gait import GaitConfig, GaitSchedule, StepFrequencySwitch, paired_legs
 from quadsbs.geometry import euler_zyx
 from quadsbs.legs.controller import LegCommand, LegController
 from quadsbs.legs.perception import FootholdPerception, HeightMap, PerceptionConfig
-from quadsbs.legs.terrain import FLAT, GroundPlane, TerrainEstimateConfig, TerrainEstimator
+from quadsbs.legs.terrain import TerrainEstimateConfig, TerrainEstimator
 from quadsbs.legs.touch_down import TouchDown
 from quadsbs.motors import JointCommand
 from quadsbs.mpc.observer import WrenchObserver
@@ -97,49 +108,54 @@ class LocomotionController:
         threads before each solve (default: torch's count now, fixed); ``terrain`` the blind ground
         estimate (default: on); ``perception`` the footholds from a height map (default: off; when on, set
         :attr:`height_map` before the first tick)."""
-        terrain = terrain or TerrainEstimateConfig()
         self.robot, self.gait_config, self.mpc = robot, gait, mpc
         self.threads = threads or ThreadPolicy(torch.get_num_threads())
-        self.terrain = TerrainEstimator(terrain) if terrain.enabled else None
-        # The CoM's height above the ground estimate (the feet's centres, a foot radius up), or above z = 0.
-        height = robot.nominal_height + robot.com_offset[2] - (robot.foot_radius if terrain.enabled else 0.0)
-        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll, pitch_ratio=terrain.pitch_ratio,
-                                           descent_raise=terrain.descent_raise * robot.nominal_height)
         self.scheduler = SolveScheduler(1.0 / mpc.cfg.solve.frequency, mpc.cfg.solve.latency_seconds, torque_period)
         self.legs = LegController(robot)
-        perception = perception or PerceptionConfig()
-        self.perception = (FootholdPerception(perception, robot.foot_radius, robot.step_height,
-                                              paired_legs(gait.phase_offsets))
-                           if perception.enabled else None)
         # World x, y (n, 2) -> ground heights (n,), NaN unseen: the plant's height map, read at the MPC rate.
         self.height_map: HeightMap | None = None
-        self.touch_down = (TouchDown(perception.touch_down_tolerance, perception.touch_down_wait,
-                                     perception.reach_speed)
-                           if perception.enabled and perception.late_touch_down else None)
         # controller.observer.source=oracle: the simulator's true disturbance, (6,) world force and torque at
         # the trunk's centre of mass, set before each tick in place of an observer's estimate
         self.oracle = mpc.cfg.observer.enabled and mpc.cfg.observer.source == "oracle"
         self.true_wrench: np.ndarray | None = None
-        self.observer = (WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia))
-                         if mpc.cfg.observer.enabled and not self.oracle else None)
+        self.stages = self._stages(terrain or TerrainEstimateConfig(), perception or PerceptionConfig(),
+                                   paired_legs(gait.phase_offsets))
         adaptation = mpc.cfg.step_frequency_adaptation
         # When a chosen step frequency may re-time the swings in progress (else it waits for full stance).
-        self._switch = None if adaptation is None else adaptation.switch
+        self.step_frequency_switch = StepFrequencySwitch(FrequencySwitch.full_stance if adaptation is None
+                                                         else adaptation.switch, _LEVEL_SWING)
         # [Hz] the rate the sampler regularises towards (None: no gait adaptation)
         self.nominal_step_frequency = None if adaptation is None else adaptation.nominal
-        # Set by solve_in_background(): a thread beside the torque loop, or a helper process with its own MPC.
-        self._solver: ThreadPoolExecutor | None = None
-        self._helper: HelperProcess | None = None
-        self._in_flight: tuple[float, Future[MPCSolution] | Reply] | None = None  # (started, its answer)
+        # Inline; solve_in_background() puts them in a thread beside the torque loop or a helper process.
+        self.solves: InlineSolves = InlineSolves(self._solve)
         self._recipe: MPCRecipe | None = None  # how from_config built the MPC, for a helper process
         self.reset()
 
-    def _may_retime_swings(self, contact: np.ndarray, targets: np.ndarray) -> bool:
-        """Whether a step-frequency switch may re-time the swings in progress now (``gait_adaptation.switch``)."""
-        if self._switch == FrequencySwitch.immediate_on_level:
-            swing = ~contact
-            return bool(np.all(np.abs(targets[swing, 2] - self.legs.lift_off[swing, 2]) <= _LEVEL_SWING))
-        return self._switch == FrequencySwitch.immediate
+    def _stages(self, terrain: TerrainEstimateConfig, perception: PerceptionConfig,
+                pairs: tuple[tuple[int, int], ...]) -> list[Stage]:
+        """The per-tick stages the config switches on, in the order a tick fills them (``stages.py``)."""
+        robot, mpc = self.robot, self.mpc
+        # The CoM's height above the ground estimate (the feet's centres, a foot radius up), or above z = 0.
+        height = robot.nominal_height + robot.com_offset[2] - (robot.foot_radius if terrain.enabled else 0.0)
+        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll, pitch_ratio=terrain.pitch_ratio,
+                                           descent_raise=terrain.descent_raise * robot.nominal_height)
+        seen = (PerceivedFootholds(FootholdPerception(perception, robot.foot_radius, robot.step_height, pairs),
+                                   self.legs, lambda: self.height_map)
+                if perception.enabled else None)
+        stages: list[Stage | None] = [
+            GroundEstimate(TerrainEstimator(terrain), lambda: None if seen is None else seen.perception.footholds)
+            if terrain.enabled else None,
+            ReferenceStage(self.reference),
+            TrueWrench(lambda: self.true_wrench) if self.oracle
+            else ObservedWrench(WrenchObserver(mpc.cfg.observer, robot.mass, robot.inertia(mpc.cfg.model.inertia)),
+                                self.legs) if mpc.cfg.observer.enabled else None,
+            NominalFootholds(self.legs, self.reference),
+            seen,
+            LateTouchDown(TouchDown(perception.touch_down_tolerance, perception.touch_down_wait,
+                                    perception.reach_speed))
+            if perception.enabled and perception.late_touch_down else None,
+        ]
+        return [stage for stage in stages if stage is not None]
 
     def solve_in_background(self, process: bool = False) -> None:
         """From now on, run each MPC solve beside the torque loop, as on a robot: a call of
@@ -152,30 +168,23 @@ class LocomotionController:
         controller made by :meth:`create` or :meth:`from_config`) instead of a thread, so that the solve and
         the torque loop do not share Python's interpreter lock; returns once the helper's compiled kernels
         serve. Call :meth:`close` when done."""
-        if self._solver is not None or self._helper is not None:
+        if self.solves.in_background:
             return
-        if process:
-            if self._recipe is None:
-                raise ValueError("solve_in_background(process=True) needs a controller made by create() or "
-                                 "from_config(): the helper process builds its MPC from the config")
-            self._helper = HelperProcess(self._recipe)
-        else:
-            self._solver = ThreadPoolExecutor(1, thread_name_prefix="quadsbs-mpc")
+        if process and self._recipe is None:
+            raise ValueError("solve_in_background(process=True) needs a controller made by create() or "
+                             "from_config(): the helper process builds its MPC from the config")
+        self.solves.shutdown()
+        self.solves = ProcessSolves(HelperProcess(self._recipe), self.mpc) if process else ThreadSolves(self._solve)
         self.scheduler.latency = None  # a solve's forces land when it has finished
         if process:
             self.warm_up(wait=False)  # a first solve in the helper starts its kernels' load
-            self._helper.submit("wait_until_compiled").result()
+            self.solves.wait_until_compiled()
 
     def close(self) -> None:
         """Stop the background solver (thread or helper process), if any; later solves run inline."""
-        if self._in_flight is not None:
-            self._in_flight[1].result()
-            self._in_flight = None
-        for solver in (self._solver, self._helper):
-            if solver is not None:
-                solver.shutdown()
-                self.scheduler.latency = self.mpc.cfg.solve.latency_seconds
-        self._solver = self._helper = None
+        self.solves.shutdown()
+        self.solves = InlineSolves(self._solve)
+        self.scheduler.latency = self.mpc.cfg.solve.latency_seconds
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         self.threads.update()
@@ -234,27 +243,17 @@ class LocomotionController:
         self._last_time: float | None = None
         # Until the first solve lands (with a latency model), stand on the weight shared over four legs.
         self.scheduler.reset(safe_forces(np.ones(4, dtype=bool), self.robot.weight))
-        self.reference.reset()
-        if self.terrain is not None:
-            self.terrain.reset()
         self.legs.reset()
-        if self.perception is not None:
-            self.perception.reset()
-        if self.touch_down is not None:
-            self.touch_down.reset()
+        for stage in self.stages:
+            stage.reset()
         # The last good sample's legs, command, and joint command (if asked for): what a refused sample holds.
         self._dynamics: LegDynamics | None = None
         self._leg_command: LegCommand | None = None
         self._joint_command: JointCommand | None = None
         self.rejected_samples = self.time_resyncs = 0
-        if self.observer is not None:
-            self.observer.reset()
-        if self._in_flight is not None:
-            self._in_flight[1].result()  # a solve of the old episode finishes before the MPC restarts
-            self._in_flight = None
+        self.solves.drain()  # a solve of the old episode finishes before the MPC restarts
         self.mpc.start_episode(seed)
-        if self._helper is not None:
-            self._helper.submit("start_episode", seed).result()
+        self.solves.start_episode(seed)
         self.last = ControlTick(step_frequency=self.gait.step_frequency)
 
     def warm_up(self, state: RobotState | None = None, command: VelocityCommand | None = None,
@@ -282,11 +281,34 @@ class LocomotionController:
 
         A field of ``state`` with the wrong shape raises ValueError naming it.
         """
+        tick = self._begin(state, command, time)
+        if tick is None:
+            return self._reject()
+        for stage in self.stages:
+            stage.plan(tick)
+        solution = self._solve_when_due(tick)
+        self.step_frequency_switch.take(tick.gait, None if solution is None else solution.step_frequency,
+                                        tick.contact, tick.footholds[:, 2], self.legs.lift_off[:, 2])
+        forces = self.scheduler.forces
+        progress = np.where(tick.waiting, 1.0, tick.gait.swing_progress())  # after a switch re-timed the swings
+        leg_command = self.legs.torques(tick.dynamics, tick.contact, forces, tick.footholds, progress,
+                                        tick.gait.swing_duration, tick.state.joint_velocities, tick.apex)
+        for stage in self.stages:
+            stage.applied(tick, leg_command)
+        self._dynamics, self._leg_command = tick.dynamics, leg_command
+        self.last = ControlTick(contact=tick.contact, forces=np.where(tick.contact[:, None], forces, 0.0),
+                                foot_positions=tick.dynamics.foot_positions, footholds=tick.footholds, mpc=solution,
+                                torque_fallback=leg_command.fell_back, step_frequency=tick.gait.step_frequency,
+                                wrench_estimate=tick.wrench)
+        return leg_command.torques
+
+    def _begin(self, state: RobotState, command: VelocityCommand, time: float) -> Tick | None:
+        """The tick's start: the gait advanced to ``time``, the legs and the trunk of ``state``; None for a bad
+        sample, which is not integrated into anything."""
         checked = state.checked()
         if checked is None or not (math.isfinite(time) and math.isfinite(command.vx) and math.isfinite(command.vy)
                                    and math.isfinite(command.yaw_rate)):
-            return self._reject()
-        state = checked
+            return None
         if self._last_time is not None and not 0.0 <= time - self._last_time <= RESYNC_GAP * self.scheduler.period:
             self._last_time = None
             self.scheduler.restart()
@@ -296,74 +318,22 @@ class LocomotionController:
         gait = self.gait
         gait.advance(elapsed)
         contact = gait.contact()
-        dynamics = self.legs.observe(state, contact)
-        euler = euler_zyx(state.base_quaternion)
-        body = rigid_body_state(state, euler, self.robot.com_offset)
-        ground = None
-        if self.terrain is not None:
-            # With a height map the plane runs through where the swing feet will land, not where they were:
-            # on stairs the trunk then rises with the step ahead instead of a step late.
-            perceived = None if self.perception is None else self.perception.footholds
-            feet = dynamics.foot_positions if perceived is None else np.where(contact[:, None],
-                                                                               dynamics.foot_positions, perceived)
-            ground = self.terrain.update(feet, contact | (perceived is not None), state.base_position[:2], elapsed)
-        reference = self.reference.update(command, body, state.base_linear_velocity, elapsed, ground or FLAT)
-        wrench = None if self.observer is None else self.observer.update(body, elapsed).copy()
-        if self.oracle:
-            if self.true_wrench is None:
-                raise RuntimeError("controller.observer.source=oracle needs the simulator's wrench in "
-                                   "LocomotionController.true_wrench before each tick (simulation only)")
-            wrench = np.array(self.true_wrench, dtype=float)
-        targets = self.legs.footholds(state.base_position, euler[2], gait.stance_duration, reference.velocity,
-                                      self.reference.average_velocity, ground)
-        due = self.scheduler.due(time)
-        apex, waiting = None, None
-        if self.perception is not None:  # the map is read when the MPC is: its footholds are what it plans on
-            targets, apex = self._perceive(targets, contact, dynamics, euler[2], reference.velocity, ground, due)
-        if self.touch_down is not None:
-            landing = self.touch_down.update(contact, dynamics.foot_positions[:, 2], targets, state.foot_contact,
-                                             elapsed)
-            waiting = contact & ~landing.contact  # held at the end of its swing, reaching down
-            contact, targets = landing.contact, landing.targets
-        solution = None
-        if due and self._in_flight is None:
+        euler = euler_zyx(checked.base_quaternion)
+        return Tick(checked, command, time, elapsed, gait, contact, self.legs.observe(checked, contact), euler,
+                    rigid_body_state(checked, euler, self.robot.com_offset), self.scheduler.due(time))
+
+    def _solve_when_due(self, tick: Tick) -> MPCSolution | None:
+        """Start a solve when one is due and none runs; the solution of the one that finished, if any."""
+        if tick.due and not self.solves.busy:
             # A swing leg next pushes where it lands, so the MPC sees its foothold, not the foot in the air.
-            feet = np.where(contact[:, None], dynamics.foot_positions, targets)
-            problem = MPCProblem(body, feet, gait.schedule(), reference, wrench,
-                                 None if ground is None else ground.normal())
-            if self._helper is not None:
-                self._in_flight = (time, self._helper.submit("solve", problem))
-            elif self._solver is not None:
-                self._in_flight = (time, self._solver.submit(self._solve, problem))
-            else:
-                solution = self._solve(problem)
-                self.scheduler.submit(time, solution)
-        if self._in_flight is not None and self._in_flight[1].done():
-            started, future = self._in_flight
-            self._in_flight = None
-            solution = future.result()
-            self.scheduler.submit(started, solution)
-            if self._helper is not None:
-                self.mpc.fallbacks += solution.fallback  # the helper's MPC counted it; the counts read this one
-        if solution is not None and solution.step_frequency is not None:
-            gait.request_step_frequency(solution.step_frequency)
-        if gait.requested_step_frequency is not None:  # the swings' check only when there is a switch to make
-            gait.apply_requested_step_frequency(self._may_retime_swings(contact, targets))
-        forces = self.scheduler.forces
-        progress = gait.swing_progress()  # after a step-frequency switch has re-timed the swings
-        if waiting is not None:
-            progress = np.where(waiting, 1.0, progress)
-        command = self.legs.torques(dynamics, contact, forces, targets, progress, gait.swing_duration,
-                                    state.joint_velocities, apex)
-        if self.observer is not None:
-            self.observer.apply(self.legs.applied_forces(dynamics, contact, command), dynamics.foot_positions,
-                                body.position)
-        self._dynamics, self._leg_command = dynamics, command
-        self.last = ControlTick(contact=contact, forces=np.where(contact[:, None], forces, 0.0),
-                                foot_positions=dynamics.foot_positions, footholds=targets, mpc=solution,
-                                torque_fallback=command.fell_back, step_frequency=gait.step_frequency,
-                                wrench_estimate=wrench)
-        return command.torques
+            feet = np.where(tick.contact[:, None], tick.dynamics.foot_positions, tick.footholds)
+            self.solves.start(tick.time, MPCProblem(tick.body, feet, tick.gait.schedule(), tick.reference, tick.wrench,
+                                                    None if tick.ground is None else tick.ground.normal()))
+        finished = self.solves.finished()
+        if finished is None:
+            return None
+        self.scheduler.submit(*finished)
+        return finished[1]
 
     def compute_joint_command(self, state: RobotState, command: VelocityCommand, time: float) -> JointCommand:
         """The tick of :meth:`compute_torques` as a motor driver's joint command (``quadsbs.motors``): swing
@@ -377,25 +347,13 @@ class LocomotionController:
                                                       state.joint_velocities)
         return self._joint_command
 
-    def _perceive(self, nominal: np.ndarray, contact: np.ndarray, dynamics: LegDynamics, yaw: float,
-                  velocity: np.ndarray, ground: GroundPlane | None, refresh: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Footholds (4, 3) and swing apexes (4,) from the height map, around the ``nominal`` footholds."""
-        gait = self.gait
-        progress = gait.swing_progress()
-        start = np.where(contact[:, None], dynamics.foot_positions, self.legs.lift_off)
-        swing = gait.swing_duration if math.isfinite(gait.swing_duration) else 0.0  # a standing gait never swings
-        touch_down_in = np.where(contact, 1.0, 1.0 - progress) * swing  # a stance leg's: were it to lift now
-        return self.perception.update(nominal, yaw, velocity[:2], touch_down_in, ground or FLAT, start, progress,
-                                      contact, self.height_map, refresh)
-
     @property
     def counts(self) -> ControlCounts:
         """What went wrong since the episode began."""
         return ControlCounts(mpc_fallbacks=self.mpc.fallbacks, torque_fallbacks=self.legs.fallbacks,
                              overruns=self.scheduler.overruns, rejected_samples=self.rejected_samples,
                              time_resyncs=self.time_resyncs,
-                             unsafe_footholds=0 if self.perception is None else self.perception.unsafe,
-                             late_touch_downs=0 if self.touch_down is None else self.touch_down.late)
+                             **{k: v for stage in self.stages for k, v in stage.counts().items()})
 
     def _reject(self) -> np.ndarray:
         """Answer a bad sample without using it: the last good tick's torques, swing legs' included (before

@@ -12,10 +12,12 @@ import numpy as np
 from quadsbs.config import Config
 from quadsbs.control.locomotion import ControlCounts, LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
+from quadsbs.estimation.source import StateSource
 from quadsbs.geometry import euler_zyx, rotation_from_quaternion
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.sim.disturbances import Disturbance
+from quadsbs.sim.plant import Plant
 from quadsbs.sim.sensors import Sensors
 from quadsbs.sim.terrain import Terrain
 from quadsbs.sim.world import World
@@ -89,33 +91,23 @@ class EpisodeResult:
 _NO_ESTIMATE = np.full(6, np.nan)
 
 
-class MeasuredState:
-    """The state the controller gets when the robot's sensors (``scenario.sensors``) or the estimator
-    (``estimator``) are on: the IMU's orientation and angular velocity and the encoders' joints, and the
-    base position and velocity from the estimator (the plant's without it). Termination and the log's
-    base motion stay the plant's true state."""
-
-    def __init__(self, cfg: Config, robot: RobotModel, seed: int):
-        self.sensors = Sensors(cfg.scenario.sensors, seed)
-        self.estimator = KinematicInertialEstimator(robot, cfg.estimator) if cfg.estimator.enabled else None
-
-    def __call__(self, world: World, state: RobotState, planned_contact: np.ndarray) -> RobotState:
-        readings = self.sensors.read(world.time, state.base_quaternion, state.base_angular_velocity,
-                                     world.base_acceleration(), state.joint_positions, state.joint_velocities,
-                                     state.foot_contact)
-        if self.estimator is None:
-            return RobotState(state.base_position, readings.orientation, state.base_linear_velocity,
-                              readings.angular_velocity, readings.joint_positions, readings.joint_velocities,
-                              readings.foot_contact)
-        if self.estimator.time is None:
-            self.estimator.reset(state.base_position, readings)  # the robot knows where it starts
-        return self.estimator.update(readings, planned_contact)
-
-
 def make_world(cfg: Config, robot: RobotModel) -> World:
     """The simulated world of ``cfg``: its step, ground friction, termination rule and seeded terrain."""
     return World(robot, timestep=cfg.sim_dt, friction=cfg.scenario.friction, termination=cfg.scenario.termination,
                  terrain=Terrain(cfg.terrain, cfg.seed))
+
+
+def make_plant(cfg: Config, robot: RobotModel, duration: float | None = None) -> Plant:
+    """The simulated robot of ``cfg``: its world, the scenario's disturbance over ``duration`` seconds
+    (default ``cfg.duration``) and its sensors, seeded with ``cfg.seed``."""
+    return Plant(make_world(cfg, robot), Disturbance(cfg.scenario, cfg.seed, duration or cfg.duration,
+                                                     robot.similarity), Sensors(cfg.scenario.sensors, cfg.seed))
+
+
+def make_state_source(cfg: Config, robot: RobotModel) -> StateSource:
+    """The controller's state: the kinematic-inertial estimator's base motion with ``estimator.enabled``."""
+    return StateSource(KinematicInertialEstimator(robot, cfg.estimator) if cfg.estimator.enabled else None,
+                       robot.foot_radius)
 
 
 def episode_file(out_dir: Path, controller: str, seed: int, suffix: str = ".json") -> Path:
@@ -140,25 +132,24 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     import time as wall
 
     robot = robot or load_robot(cfg.robot)
-    world = make_world(cfg, robot)
+    plant = make_plant(cfg, robot)
+    world = plant.world
     if controller is None:
         controller = LocomotionController.from_config(cfg, robot)
     else:
         controller.reset(cfg.seed)
-    if controller.perception is not None:
-        controller.height_map = world.ground_heights
+    controller.height_map = world.ground_heights  # read by perception, when it is on
     command = cfg.command
     steps = int(round(cfg.duration / cfg.sim_dt))
     log = EpisodeLog(capacity=int(np.ceil(cfg.duration * cfg.controller.solve.frequency)) + 2)
-    disturbance = Disturbance(cfg.scenario, cfg.seed, cfg.duration, robot.similarity)
-    measured = MeasuredState(cfg, robot, cfg.seed) if cfg.estimator.enabled or cfg.scenario.sensors.enabled else None
+    # Without sensor models or an estimator the controller is given the true state; else what they make of it.
+    source = make_state_source(cfg, robot) if cfg.estimator.enabled or cfg.scenario.sensors.enabled else None
     fall_reason = None
     # The host loop every few physics steps (motors.host_rate); between its ticks the plant holds its
     # efforts, or its drivers track the joint targets (motors.command).
     steps_per_tick = cfg.motors.steps_per_tick(cfg.sim_dt)
     joint_targets = cfg.motors.command == "joint_targets"
-    motor: JointCommand | None = None
-    torques = np.zeros(12)
+    motors: JointCommand | np.ndarray = np.zeros(12)
     if controller.oracle:
         controller.true_wrench = np.zeros(6)  # the warm-up tick's, at rest
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
@@ -182,31 +173,26 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                 if not live.is_running():
                     break
                 command = live.command
-            state = world.state()
-            world.wrench = disturbance.wrench(t, state.base_quaternion)
             info = controller.last
             if step % steps_per_tick == 0:
-                seen = state if measured is None else measured(world, state, controller.last.contact)
+                state = world.state()
+                seen = state if source is None else source.state(
+                    plant.read(state), controller.last.contact, start=state.base_position,
+                    external=None if source.estimator else (state.base_position, state.base_linear_velocity))
                 if controller.oracle:
-                    controller.true_wrench = world.wrench
-                if joint_targets:
-                    motor = controller.compute_joint_command(seen, command, t)
-                else:
-                    torques = controller.compute_torques(seen, command, t)
+                    controller.true_wrench = plant.wrench()
+                motors = (controller.compute_joint_command(seen, command, t) if joint_targets
+                          else controller.compute_torques(seen, command, t))
                 info = controller.last
                 if info.mpc is not None:
-                    _record(log, t, state, command, info, world, None if measured is None else seen)
+                    _record(log, t, state, command, info, plant, None if source is None else seen)
                     if progress is not None and len(log) % 100 == 0:
                         progress(t)
-            if motor is None:
-                world.step(torques)
-            else:
-                world.drive(motor)
+            fall_reason = plant.step(motors)
             if recorder is not None:
                 recorder.capture(world.data)
             if live is not None:
                 live.frame(world.time, info.foot_positions, info.forces, info.contact, info.footholds)
-            fall_reason = world.termination()
             if fall_reason is not None:
                 break
         wall_time = wall.perf_counter() - start
@@ -218,7 +204,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                          nominal_step_frequency=controller.nominal_step_frequency)
 
 
-def _record(log: EpisodeLog, t: float, state, command, info, world: World, seen: RobotState | None) -> None:
+def _record(log: EpisodeLog, t: float, state, command, info, plant: Plant, seen: RobotState | None) -> None:
     """One row of the episode log at an MPC solve: base motion in the yaw-aligned frame, forces, timing."""
     yaw = euler_zyx(state.base_quaternion)
     c, s = np.cos(yaw[2]), np.sin(yaw[2])
@@ -229,8 +215,8 @@ def _record(log: EpisodeLog, t: float, state, command, info, world: World, seen:
                vertical_velocity=v[2], angular_velocity=state.base_angular_velocity, euler=yaw,
                command=(command.vx, command.vy, command.yaw_rate), contact=info.contact,
                forces=info.forces, mpc_time=info.mpc.solve_time, mpc_iterations=info.mpc.iterations,
-               step_frequency=info.step_frequency, disturbance=world.wrench,
+               step_frequency=info.step_frequency, disturbance=plant.wrench(),
                wrench_estimate=_NO_ESTIMATE if info.wrench_estimate is None else info.wrench_estimate,
-               ground=world.local_ground(np.concatenate([state.base_position, state.base_quaternion])),
+               ground=plant.world.local_ground(np.concatenate([state.base_position, state.base_quaternion])),
                estimate_error=_NO_ESTIMATE if seen is None else np.concatenate([
                    seen.base_position - state.base_position, seen.base_linear_velocity - v]))

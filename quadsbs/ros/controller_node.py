@@ -52,6 +52,7 @@ from std_msgs.msg import Float64MultiArray
 
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
+from quadsbs.estimation.source import StateSource
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import load_robot
 from quadsbs.ros.common import (
@@ -76,7 +77,7 @@ from quadsbs.ros.messages import (
     read_odometry,
     seconds,
 )
-from quadsbs.state import RobotState, SensorReadings, VelocityCommand
+from quadsbs.state import SensorReadings, VelocityCommand
 from quadsbs.validation import require
 
 TRIGGERS = ("timer", "joint_states", "low_state")
@@ -114,6 +115,8 @@ class ControllerNode(Node):
         if background:
             self.controller.solve_in_background(process=in_process)
         self.estimator = KinematicInertialEstimator(self.robot, cfg.estimator)
+        # Odometry while it is fresh, else the node's own estimate (which runs all the while, to take over).
+        self.state_source = StateSource(self.estimator, self.robot.foot_radius, external="odometry")
         self.joints = JointMap(cfg.robot.joints)
         self.joint_state: tuple[float, np.ndarray, np.ndarray] | None = None  # (received, q, qd)
         self.imu: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -124,7 +127,6 @@ class ControllerNode(Node):
         self.stand_downs = self.ticks = self.solves = 0
         self.standing_down = True
         self.solve_times: collections.deque[float] = collections.deque(maxlen=200)
-        self.source = "none yet"
         self.stats_path = self.declare_parameter("stats", "").value
         self.periods: list[float] = []  # wall time between controlled ticks [s]
         self.state_ages: list[float] = []  # wall time from a joint state's arrival to its efforts [s]
@@ -273,15 +275,8 @@ class ControllerNode(Node):
         contact, odometry = self._if_fresh(self.contact, wall), self._if_fresh(self.odometry, wall)
         touching = None if contact is None else contact[1]
         readings = SensorReadings(now, orientation, angular_velocity, specific_force, q, qd, touching)
-        if self.estimator.time is None:
-            self.estimator.reset(self.estimator.start_position(readings, self.robot.foot_radius), readings)
-        # Run even while odometry is fresh: if it stops, the filter takes over with its velocity tracked,
-        # not from rest.
-        state = self.estimator.update(readings, self.controller.last.contact)
-        self.source = "kinematic-inertial estimator"
-        if odometry is not None:
-            state = RobotState(odometry[1], orientation, odometry[2], angular_velocity, q, qd, touching)
-            self.source = "odometry"
+        state = self.state_source.state(readings, self.controller.last.contact,
+                                        external=None if odometry is None else odometry[1:])
         command = self.command if wall - self.command_time <= self.command_timeout else VelocityCommand()
         self.cpu.start()  # at the first controlled tick (then a no-op)
         if self.joint_targets:
@@ -303,7 +298,7 @@ class ControllerNode(Node):
         counts = self.controller.counts
         solves = np.array(self.solve_times) * 1e3
         values = {
-            "ticks": self.ticks, "state source": self.source,
+            "ticks": self.ticks, "state source": self.state_source.source,
             "solve median ms": f"{np.median(solves):.2f}" if len(solves) else "-",
             "solve p90 ms": f"{np.percentile(solves, 90):.2f}" if len(solves) else "-",
             "overruns": counts.overruns, "mpc fallbacks": counts.mpc_fallbacks,

@@ -34,7 +34,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from quadsbs.experiments.episode import make_world
+from quadsbs.experiments.episode import make_plant
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import load_robot
@@ -48,8 +48,6 @@ from quadsbs.ros.common import (
     run_node,
 )
 from quadsbs.ros.messages import RejectedMessage, low_state_message, pack_low_state, read_joint_command
-from quadsbs.sim.disturbances import Disturbance
-from quadsbs.sim.sensors import Sensors
 
 MODES = ("lockstep", "realtime")
 INTERFACES = ("standard", "low_level")
@@ -71,9 +69,8 @@ class SimNode(Node):
         self.executor_kind = choice_parameter(self, "executor", "single_threaded", EXECUTORS)
         self.cfg = cfg
         robot = load_robot(cfg.robot)
-        self.world = make_world(cfg, robot)
-        self.disturbance = Disturbance(cfg.scenario, cfg.seed, self.duration or 3600.0, robot.similarity)
-        self.sensors = Sensors(cfg.scenario.sensors, cfg.seed)
+        self.plant = make_plant(cfg, robot, self.duration or 3600.0)
+        self.world = self.plant.world
         self.joint_names = list(cfg.robot.joints)
         self.command: JointCommand | None = None  # the latest efforts or joint command
         self.received = self.rejected = self.resends = 0
@@ -124,9 +121,7 @@ class SimNode(Node):
     def publish_state(self) -> None:
         world, stamp = self.world, self._stamp()
         state = world.state()
-        reading = self.sensors.read(world.time, state.base_quaternion, state.base_angular_velocity,
-                                    world.base_acceleration(), state.joint_positions, state.joint_velocities,
-                                    state.foot_contact)
+        reading = self.plant.read(state)
         if self.interface == "low_level":
             pack_low_state(reading, self._low_state_msg.values)
             self.low_state.publish(self._low_state_msg.message)  # a lock-step controller answers it
@@ -162,10 +157,7 @@ class SimNode(Node):
         self.joint_states.publish(joints)  # a lock-step controller answers it
 
     def step(self) -> None:
-        world = self.world
-        world.wrench = self.disturbance.wrench(world.time, world.base_quaternion())
-        world.drive(self.command)
-        self.fall_reason = world.termination()
+        self.fall_reason = self.plant.step(self.command)
 
     def finished(self) -> bool:
         return self.fall_reason is not None or (self.duration > 0 and self.world.time >= self.duration - 1e-9)

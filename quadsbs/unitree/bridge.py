@@ -37,6 +37,7 @@ from unitree_sdk2py.utils.crc import CRC
 
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
+from quadsbs.estimation.source import StateSource
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import RobotModel
 from quadsbs.state import SensorReadings
@@ -70,9 +71,9 @@ class RobotClock:
 class Bridge:
     """The controller between a Unitree robot's state and its command, one tick at a time (:meth:`tick`)."""
 
-    def __init__(self, robot: RobotModel, controller: LocomotionController, estimator: KinematicInertialEstimator,
+    def __init__(self, robot: RobotModel, controller: LocomotionController, state_source: StateSource,
                  order: MotorOrder, stand_s: float, damping: float):
-        self.robot, self.controller, self.estimator, self.order = robot, controller, estimator, order
+        self.robot, self.controller, self.state_source, self.order = robot, controller, state_source, order
         self.stand_s, self.damping = stand_s, damping
         model = robot.pin_model
         joints = [model.joints[model.getJointId(n)] for n in robot.config.joints]
@@ -128,9 +129,9 @@ class Bridge:
             if now - self.phase_start < self.stand_s:
                 return self._towards(self.robot.stance_joint_positions, now)
             self._enter("walk", now, q)
-            self.estimator.reset(self.estimator.start_position(sensed, self.robot.foot_radius), sensed)
+            self.state_source.restart()
             self.controller.reset()
-        state = self.estimator.update(sensed, self.controller.last.contact)
+        state = self.state_source.state(sensed, self.controller.last.contact)
         joint = self.controller.compute_joint_command(state, command, now)
         self.counts["controlled_ticks"] += 1
         return JointCommand(np.clip(joint.position, self.lower, self.upper), joint.velocity, joint.kp, joint.kd,
@@ -156,8 +157,9 @@ def main(argv: list[str] | None = None) -> None:
     controller.warm_up()
     controller.solve_in_background(process=True)
     order = MotorOrder(list(cfg.robot.joints))
-    bridge = Bridge(robot, controller, KinematicInertialEstimator(robot, cfg.estimator), order, args.stand_s,
-                    args.damping)
+    # A robot knows no true state: its own estimate always (its start from the legs, a foot on z = 0).
+    source = StateSource(KinematicInertialEstimator(robot, cfg.estimator), robot.foot_radius)
+    bridge = Bridge(robot, controller, source, order, args.stand_s, args.damping)
     ChannelFactoryInitialize(args.domain, args.interface)
     latest: dict[str, object] = {}
     lock = threading.Lock()

@@ -23,10 +23,9 @@ from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
 from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
 from unitree_sdk2py.utils.crc import CRC
 
-from quadsbs.experiments.episode import make_world
+from quadsbs.experiments.episode import make_plant
 from quadsbs.motors import JointCommand
-from quadsbs.sim.disturbances import Disturbance
-from quadsbs.sim.sensors import Sensors
+from quadsbs.sim.plant import Plant
 from quadsbs.unitree.messages import MotorOrder, add_connection_arguments, joint_command, parse_command_line
 
 log = logging.getLogger("quadsbs")
@@ -42,9 +41,8 @@ def main(argv: list[str] | None = None) -> None:
                         "(0: until stopped)")
     parser.add_argument("--summary", default="", help="a JSON file written at the end")
     args, cfg, robot = parse_command_line(parser, argv, ["robot=go2"])
-    world = make_world(cfg, robot)
-    disturbance = Disturbance(cfg.scenario, cfg.seed, args.duration or 3600.0, robot.similarity)
-    sensors = Sensors(cfg.scenario.sensors, cfg.seed)
+    plant = make_plant(cfg, robot, args.duration or 3600.0)
+    world = plant.world
     order = MotorOrder(list(cfg.robot.joints))
     crc = CRC()
     ChannelFactoryInitialize(args.domain, args.interface)
@@ -70,12 +68,12 @@ def main(argv: list[str] | None = None) -> None:
     hold = JointCommand(start_pose, np.zeros(12), np.full(12, _HOLD_KP), np.full(12, _HOLD_KD), np.zeros(12))
     log.info("%s on %s: rt/lowstate out, rt/lowcmd in (domain %d, %s)", robot.name, cfg.terrain.name,
              args.domain, args.interface)
-    start, began, fall_reason, steps = world.state().base_position.copy(), None, None, 0
+    start, began, fall_reason = world.state().base_position.copy(), None, None
     behind, started = 0, time.monotonic()
     try:
         while fall_reason is None and (began is None or not args.duration
                                        or world.time - began < args.duration - 1e-9):
-            _publish(message, publisher, world, sensors, order, crc)
+            _publish(message, publisher, plant, order, crc)
             with lock:
                 command = latest.get("command")
             if command is not None and began is None:
@@ -83,21 +81,19 @@ def main(argv: list[str] | None = None) -> None:
                 log.info("first command at %.3f s: the drivers follow rt/lowcmd", world.time)
             driven = hold if command is None else command
             # Sim time follows wall time: steps that came due while this one ran are run at once.
-            due = max(int((time.monotonic() - started) / cfg.sim_dt), steps + 1)
-            behind += due - steps - 1
-            while steps < due and fall_reason is None:
-                world.wrench = disturbance.wrench(world.time, world.base_quaternion())
-                world.drive(driven)
-                steps += 1
+            due = max(int((time.monotonic() - started) / cfg.sim_dt), plant.steps + 1)
+            behind += due - plant.steps - 1
+            while plant.steps < due and fall_reason is None:
+                fell = plant.step(driven)
                 if began is not None:
-                    fall_reason = world.termination()
-            time.sleep(max(started + steps * cfg.sim_dt - time.monotonic(), 0.0))
+                    fall_reason = fell
+            time.sleep(max(started + plant.steps * cfg.sim_dt - time.monotonic(), 0.0))
     except KeyboardInterrupt:
         pass
     end = world.state().base_position
     outcome = {"fell": fall_reason is not None, "fall_reason": fall_reason, "sim_time": world.time,
                "controlled_s": None if began is None else world.time - began, "start": start.tolist(),
-               "end": end.tolist(), "commands": counts["commands"], "bad_crc": counts["bad_crc"], "steps": steps,
+               "end": end.tolist(), "commands": counts["commands"], "bad_crc": counts["bad_crc"], "steps": plant.steps,
                "steps_behind": behind}
     log.info("summary: %s", outcome)
     if args.summary:
@@ -105,10 +101,8 @@ def main(argv: list[str] | None = None) -> None:
             json.dump(outcome, f, indent=2)
 
 
-def _publish(message, publisher, world, sensors: Sensors, order: MotorOrder, crc) -> None:
-    state = world.state()
-    reading = sensors.read(world.time, state.base_quaternion, state.base_angular_velocity, world.base_acceleration(),
-                           state.joint_positions, state.joint_velocities, state.foot_contact)
+def _publish(message, publisher, plant: Plant, order: MotorOrder, crc) -> None:
+    reading = plant.read()
     for ours, slot in enumerate(order.motors):
         motor = message.motor_state[slot]
         motor.q, motor.dq = float(reading.joint_positions[ours]), float(reading.joint_velocities[ours])
@@ -120,7 +114,7 @@ def _publish(message, publisher, world, sensors: Sensors, order: MotorOrder, crc
     for ours, theirs in enumerate(order.feet):
         force[theirs] = int(FOOT_FORCE * bool(reading.foot_contact[ours]))
     message.foot_force = force
-    message.tick = int(round(world.time * 1000)) & 0xFFFFFFFF
+    message.tick = int(round(plant.world.time * 1000)) & 0xFFFFFFFF
     message.crc = crc.Crc(message)
     publisher.Write(message)
 
