@@ -26,8 +26,8 @@ from omegaconf.errors import OmegaConfBaseException
 
 from quadsbs.estimation.kinematic_inertial import EstimatorConfig
 from quadsbs.gait import GaitConfig
-from quadsbs.legs.perception import PerceptionConfig
-from quadsbs.legs.terrain import TerrainEstimateConfig
+from quadsbs.ground.estimate import TerrainEstimateConfig
+from quadsbs.ground.perception import PerceptionConfig
 from quadsbs.motors import MotorConfig
 from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.registry import CONTROLLERS, controller_entry

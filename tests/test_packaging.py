@@ -1,10 +1,10 @@
 """quadsbs installs and runs without the checkout: the wheel carries the configs, the console commands work."""
 
 import json
-import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tomllib
 from pathlib import Path
 
@@ -12,9 +12,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
-# The versions the wheel's dependencies install at: the lock, as the README's setup uses it, or the set
-# that scripts/check_latest.sh is checking.
-CONSTRAINTS = Path(os.environ.get("QUADSBS_CONSTRAINTS", ROOT / "requirements.lock"))
 
 
 def test_the_package_list_names_every_package():
@@ -39,8 +36,9 @@ def test_the_bench_command_runs():
 
 @pytest.mark.slow
 def test_a_wheel_installs_into_a_fresh_venv_and_runs_an_episode_outside_the_checkout(tmp_path):
-    """Build the wheel, install it (torch pinned first, the rest at the locked versions, as the README says)
-    and run 1 s from elsewhere."""
+    """Build the wheel, install it into a fresh venv and run 1 s from elsewhere. The venv sees this one's
+    dependencies (its site added by a .pth file) instead of installing them again: CI's own install is the
+    README's from scratch, and ``pip check`` holds the wheel's requirements to them."""
     if shutil.which("git") is None:
         pytest.skip("git is needed to copy the tracked files")
 
@@ -62,13 +60,18 @@ def test_a_wheel_installs_into_a_fresh_venv_and_runs_an_episode_outside_the_chec
           str(source))
     wheel = next((tmp_path / "dist").glob("quadsbs-*.whl"))
     venv = tmp_path / "venv"
-    check(sys.executable, "-m", "venv", str(venv))
-    pip = str(venv / "bin" / "pip")
-    check(pip, "install", "--quiet", "torch==2.13.0")
-    check(pip, "install", "--quiet", "--constraint", str(CONSTRAINTS), str(wheel))
+    check(sys.executable, "-m", "venv", "--without-pip", str(venv))  # pip and setuptools: ours, as the rest
+    python = str(venv / "bin" / "python")
+    theirs = Path(check(python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])").strip())
+    ours = Path(sysconfig.get_paths()["purelib"])
+    # Our site with its .pth files (pinocchio's path is one); the editable quadsbs's finder comes after the
+    # venv's own site-packages, where the wheel goes: the import below checks that the wheel is what runs.
+    (theirs / "dependencies.pth").write_text(f"import site; site.addsitedir({str(ours)!r})\n")
+    check(python, "-m", "pip", "install", "--quiet", "--no-deps", str(wheel))
+    check(python, "-m", "pip", "check")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    location = check(str(venv / "bin" / "python"), "-c", "import quadsbs; print(quadsbs.__file__)", cwd=elsewhere)
+    location = check(python, "-c", "import quadsbs; print(quadsbs.__file__)", cwd=elsewhere)
     assert Path(location.strip()).is_relative_to(venv)
     check(str(venv / "bin" / "quadsbs-run"), "robot=go2", "duration=1", "plots=false", "hydra.run.dir=out",
           cwd=elsewhere)

@@ -5,10 +5,10 @@ perceptive controller walks up stairs a blind one cannot."""
 import numpy as np
 import pytest
 
-from quadsbs.legs.perception import FootholdPerception, PerceptionConfig
+from quadsbs.ground.perception import FootholdPerception, PerceptionConfig
+from quadsbs.ground.touch_down import TouchDown
 from quadsbs.legs.swing import swing_reference
-from quadsbs.legs.terrain import FLAT, GroundPlane
-from quadsbs.legs.touch_down import TouchDown
+from quadsbs.plane import FLAT, GroundPlane
 from quadsbs.sim.terrain import Terrain, TerrainConfig, TerrainKind
 from quadsbs.sim.world import World
 from quadsbs.validation import ConfigError

@@ -96,12 +96,12 @@ def test_impossible_terrain_numbers_are_refused():
 
 
 def test_the_ground_estimate_is_the_plane_through_the_stance_feet():
-    from quadsbs.legs.terrain import TerrainEstimateConfig, TerrainEstimator
+    from quadsbs.ground.estimate import GroundEstimator, TerrainEstimateConfig
 
     slope = np.array([np.tan(np.deg2rad(10.0)), -0.05])
     feet = np.array([[0.3, 0.2, 0.0], [0.3, -0.2, 0.0], [-0.3, 0.2, 0.0], [-0.3, -0.2, 0.0]])
     feet[:, 2] = 0.5 + feet[:, :2] @ slope
-    estimator = TerrainEstimator(TerrainEstimateConfig(time_constant=0.1))
+    estimator = GroundEstimator(TerrainEstimateConfig(time_constant=0.1))
     plane = estimator.update(feet, np.ones(4, dtype=bool), np.zeros(2), 0.0)
     assert plane.height == pytest.approx(0.5) and np.allclose(plane.slope, slope)
     roll, pitch = plane.tilt(0.0)
@@ -119,8 +119,8 @@ def test_the_trunk_rises_stepping_down_and_only_then():
     """The height reference is the plane's height plus the nominal height, plus ``descent_raise`` per unit
     of downward slope along the heading (to a slope of 1/2): not uphill, not across, not on the flat."""
     from quadsbs.control.reference import VelocityReference
-    from quadsbs.legs.terrain import GroundPlane
     from quadsbs.mpc.problem import RigidBodyState
+    from quadsbs.plane import GroundPlane
     from quadsbs.state import VelocityCommand
 
     def height(slope, yaw=0.0):
@@ -154,7 +154,7 @@ def test_the_blind_controller_climbs(config, terrain):
 
 
 def test_the_torque_rate_plane_fit_is_least_squares():
-    from quadsbs.legs.terrain import fit_plane
+    from quadsbs.plane import fit_plane
 
     rng = np.random.default_rng(2)
     for _ in range(200):

@@ -50,10 +50,10 @@ from quadsbs.control.stages import (
 )
 from quadsbs.gait import GaitConfig, GaitSchedule, StepFrequencySwitch, paired_legs
 from quadsbs.geometry import euler_zyx
+from quadsbs.ground.estimate import GroundEstimator, TerrainEstimateConfig
+from quadsbs.ground.perception import FootholdPerception, HeightMap, PerceptionConfig
+from quadsbs.ground.touch_down import TouchDown
 from quadsbs.legs.controller import LegCommand, LegController
-from quadsbs.legs.perception import FootholdPerception, HeightMap, PerceptionConfig
-from quadsbs.legs.terrain import TerrainEstimateConfig, TerrainEstimator
-from quadsbs.legs.touch_down import TouchDown
 from quadsbs.motors import JointCommand
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
@@ -143,7 +143,7 @@ class LocomotionController:
                                    self.legs, lambda: self.height_map)
                 if perception.enabled else None)
         stages: list[Stage | None] = [
-            GroundEstimate(TerrainEstimator(terrain), lambda: None if seen is None else seen.perception.footholds)
+            GroundEstimate(GroundEstimator(terrain), lambda: None if seen is None else seen.perception.footholds)
             if terrain.enabled else None,
             ReferenceStage(self.reference),
             TrueWrench(lambda: self.true_wrench) if self.oracle

@@ -11,8 +11,8 @@ import math
 import numpy as np
 
 from quadsbs.geometry import rotation_from_quaternion, skew
-from quadsbs.legs.terrain import FLAT, GroundPlane
 from quadsbs.mpc.problem import Reference, RigidBodyState
+from quadsbs.plane import FLAT, GroundPlane
 from quadsbs.state import RobotState, VelocityCommand
 
 

@@ -18,12 +18,13 @@ import numpy as np
 
 from quadsbs.control.reference import Reference, VelocityReference
 from quadsbs.gait import GaitSchedule
+from quadsbs.ground.estimate import GroundEstimator
+from quadsbs.ground.perception import FootholdPerception, HeightMap
+from quadsbs.ground.touch_down import TouchDown
 from quadsbs.legs.controller import LegCommand, LegController
-from quadsbs.legs.perception import FootholdPerception, HeightMap
-from quadsbs.legs.terrain import FLAT, GroundPlane, TerrainEstimator
-from quadsbs.legs.touch_down import TouchDown
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import RigidBodyState
+from quadsbs.plane import FLAT, GroundPlane
 from quadsbs.robots.kinematics import LegDynamics
 from quadsbs.state import RobotState, VelocityCommand
 
@@ -72,7 +73,7 @@ class GroundEstimate(Stage):
     runs through where the swing feet will land, not where they were: on stairs the trunk then rises with the
     step ahead instead of a step late."""
 
-    def __init__(self, estimator: TerrainEstimator, perceived: Callable[[], np.ndarray | None]):
+    def __init__(self, estimator: GroundEstimator, perceived: Callable[[], np.ndarray | None]):
         self.plane, self._perceived = estimator, perceived
 
     def reset(self) -> None:

@@ -15,10 +15,10 @@ import numpy as np
 
 from quadsbs.legs.foothold import foothold_reference
 from quadsbs.legs.swing import swing_reference
-from quadsbs.legs.terrain import GroundPlane
 from quadsbs.legs.torques import stance_torques, swing_torques
 from quadsbs.motors import JointCommand
 from quadsbs.mpc.problem import safe_forces
+from quadsbs.plane import GroundPlane
 from quadsbs.robots.description import RobotModel
 from quadsbs.robots.kinematics import LegDynamics, LegKinematics
 from quadsbs.state import RobotState

@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 
 from quadsbs.geometry import euler_zyx
-from quadsbs.legs.terrain import fit_plane
 from quadsbs.motors import JointCommand
+from quadsbs.plane import fit_plane
 from quadsbs.robots.description import RobotModel
 from quadsbs.sim.disturbances import TERMINATIONS
 from quadsbs.sim.terrain import GROUND_GROUP, Terrain, TerrainConfig

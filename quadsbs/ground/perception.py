@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from quadsbs.legs.terrain import GroundPlane
+from quadsbs.plane import GroundPlane
 from quadsbs.validation import finite, require
 
 HeightMap = Callable[[np.ndarray], np.ndarray]  # world x, y (n, 2) -> ground heights (n,) [m], NaN: unseen
