@@ -114,16 +114,15 @@ def test_the_planner_has_one_path_whatever_the_gait_adaptation():
 
 
 def test_no_import_circle():
-    """Module-level imports, those for type checking included, form no cycle (a module may still import
-    inside a function)."""
+    """Imports anywhere in a module (inside functions and for type checking included) form no cycle: a
+    function-level import is a dependency all the same."""
     names = {module_name(path): path for path in MODULES}
 
     def imports(path: Path) -> set[str]:
-        body = ast.parse(path.read_text()).body
-        statements = body + [n for guard in body if isinstance(guard, ast.If) for n in guard.body]
-        found = {n.module for n in statements if isinstance(n, ast.ImportFrom)}
+        statements = list(ast.walk(ast.parse(path.read_text())))
+        found = {n.module for n in statements if isinstance(n, ast.ImportFrom) and n.module}
         found |= {a.name for n in statements if isinstance(n, ast.Import) for a in n.names}
-        return found & names.keys()
+        return {name for name in found if name in names and name != module_name(path)}
 
     graph = {name: imports(path) for name, path in names.items()}
     state: dict[str, int] = {}  # 1: on the current path, 2: done

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from quadsbs.mpc.sampling.compiled import compile_options
+from quadsbs.mpc.sampling.export import compile_options
 from quadsbs.robots.kinematics import LegKinematics
 from quadsbs.sim.world import World
 

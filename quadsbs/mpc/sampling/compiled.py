@@ -12,7 +12,9 @@ Each package serves as soon as it is compiled: first the rollout as a loop over 
 graph, the eager tick's largest part), then the draw and the solution's forces, then the rollout with the
 horizon unrolled (minutes, and the fastest tick), which replaces the loop when it is there.
 
-A helper process, not a thread, compiles: tracing and code generation are Python that would hold the
+This module keeps the cache (keys, folders, the queue, the helpers' state files) and loads packages; the
+helper's own program, which builds the planner and exports its functions, is ``export.py``. A helper
+process, not a thread, compiles: tracing and code generation are Python that would hold the
 interpreter lock and stall every eager tick meanwhile (docs/architecture.md). Helpers compile one at a
 time per kernel cache (a queue: the cache's ``compile.lock``), at low priority (``nice`` 10), each
 saying what it does in a state file beside its packages; ``python -m quadsbs.kernels`` lists, cancels
@@ -28,7 +30,6 @@ import json
 import logging
 import os
 import pickle
-import shutil
 import signal
 import subprocess
 import sys
@@ -42,56 +43,12 @@ import torch
 
 log = logging.getLogger(__name__)
 
-# Inductor fuses at most this many nodes into one kernel (its default, 64, cut the rollout into several
-# loops that passed every intermediate through memory).
-_MAX_FUSION_SIZE = 4096
 _LOOP_SETTINGS = ("num_samples", "solve")  # not in the graphs
 _SOURCES = ("mpc/sampling", "dynamics", "geometry.py", "constants.py")  # the code the graphs are traced from
-_HELPER = "from quadsbs.mpc.sampling.compiled import main; main()"  # the helper process's program
+_HELPER = "from quadsbs.mpc.sampling.export import main; main()"  # the helper process's program (export.py)
 DONE = "done.json"  # written last: the folder holds every package
 QUEUE = "compile.lock"  # held by the one helper of a cache that compiles; the others wait for it
-_NICENESS = 10  # a helper's: the ticks and benchmarks that run beside it come first
-
-
-def compile_options() -> dict[str, object]:
-    """Inductor's options: fusion without the default size limit, and OpenMP's thread count read at run
-    time, so that one library serves every thread count the thread policy picks."""
-    return {"max_fusion_size": _MAX_FUSION_SIZE, "cpp.dynamic_threads": True}
-
-
-def _plan_loop_buffers_in_their_graph() -> None:
-    """Mend torch 2.13's C++ wrapper for the loop over the horizon: it plans the buffers of a loop body
-    against the outer graph's list of fused-away buffers, so the body allocated some thirty unused (K,)
-    buffers each step (docs/architecture.md). The same planning, with each line planned in its own graph."""
-    from torch._inductor import config
-    from torch._inductor.codegen import wrapper
-    from torch._inductor.virtualized import V
-
-    def memory_plan_reuse(self) -> None:
-        out_names = V.graph._get_output_names(self.get_graph_outputs())
-        while (self.lines and isinstance(self.lines[-1], wrapper.MemoryPlanningLine)
-               and self.lines[-1].node.name not in out_names):
-            self.lines.pop()  # pointless, as in torch's own
-        states, graphs, peaks = [wrapper.MemoryPlanningState()], [V.graph], []
-        for i, line in enumerate(self.lines):
-            if isinstance(line, wrapper.MemoryPlanningLine):
-                with V.set_graph_handler(graphs[-1]):
-                    self.lines[i] = line.plan(states[-1])
-            elif isinstance(line, wrapper.EnterSubgraphLine):
-                states.append(wrapper.MemoryPlanningState())
-                graphs.append(line.graph)
-                if config.allow_buffer_reuse:
-                    peaks.append(self.estimate_peak)
-                    with V.set_graph_handler(line.graph):
-                        self.estimate_peak = wrapper.EfficientPeakEstimate()
-            elif isinstance(line, wrapper.ExitSubgraphLine):
-                states.pop()
-                graphs.pop()
-                if config.allow_buffer_reuse:
-                    self.estimate_peak = peaks.pop()
-
-    if torch.__version__.startswith("2.13."):  # the version this mends (a later one may differ)
-        wrapper.PythonWrapperCodegen.memory_plan_reuse = memory_plan_reuse
+NICENESS = 10  # a helper's: the ticks and benchmarks that run beside it come first
 
 
 def cache_root() -> Path:
@@ -129,31 +86,7 @@ class KernelSpec(NamedTuple):
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-class _Exported(torch.nn.Module):
-    """A function as the module ``torch.export`` takes."""
-
-    def __init__(self, function: Callable):
-        super().__init__()
-        self.function = function
-
-    def forward(self, *args):
-        return self.function(*args)
-
-
-def _dynamic_shapes(examples: tuple, count: int):
-    """The sample count as one dynamic dimension of every argument that has it (None where none has)."""
-
-    def shapes(value):
-        if isinstance(value, torch.Tensor):
-            # Dim.AUTO: export works out what the code assumes about the count and checks it at run time.
-            return {dim: torch.export.Dim.AUTO for dim, size in enumerate(value.shape) if size == count} or None
-        return None
-
-    found = tuple(shapes(value) for value in examples)
-    return {"args": found} if any(found) else None
-
-
-def _paths(key: str) -> tuple[Path, Path, Path]:
+def package_paths(key: str) -> tuple[Path, Path, Path]:
     """The package folder of ``key``, the folder each package is built in, and the lock of whoever builds
     them."""
     root = cache_root()
@@ -166,7 +99,7 @@ def describe(spec: KernelSpec) -> str:
     return f"{spec.cfg.name}, horizon {spec.cfg.horizon}, {spec.device} {spec.dtype}"
 
 
-class _HelperState:
+class HelperState:
     """The state file of the helper that compiles one key (``<key>.helper.json``): its pid, what it is for,
     and whether it waits in the queue or compiles (which package, since when); removed when it ends."""
 
@@ -181,48 +114,6 @@ class _HelperState:
 
     def remove(self) -> None:
         self.path.unlink(missing_ok=True)
-
-
-def ensure_packages(spec: KernelSpec, state: _HelperState | None = None) -> Path:
-    """The cached package folder of ``spec``, each missing package compiled here first, in order (waiting
-    for another process that is compiling the same key, then for the cache's queue: one compile at a time);
-    each appears in the folder by one rename. ``state``: where a helper says what it does."""
-    from quadsbs.mpc.sampling.planner import SamplingMPC
-
-    final, partial, lock_path = _paths(spec.key())
-    with open(lock_path, "w") as lock, open(cache_root() / QUEUE, "w") as queue:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if (final / DONE).is_file():
-            return final
-        if state is not None:
-            state.write("queued")
-        fcntl.flock(queue, fcntl.LOCK_EX)  # released with the file, however this ends
-        final.mkdir(exist_ok=True)
-        partial.mkdir(exist_ok=True)
-        cfg = dataclasses.replace(spec.cfg, solve=dataclasses.replace(spec.cfg.solve, compile=False))
-        mpc = SamplingMPC(cfg, spec.mass, spec.body_inertia, spec.optimizer, device=spec.device, dtype=spec.dtype)
-        functions, device, timings = mpc.compiled_functions(), torch.device(spec.device), {}
-        _plan_loop_buffers_in_their_graph()
-        for name, examples in spec.examples.items():
-            if (final / f"{name}.pt2").is_file():
-                continue
-            if state is not None:
-                state.write("compiling", name)
-            start = time.perf_counter()
-            args = tuple(v.to(device) if isinstance(v, torch.Tensor) else v for v in examples)
-            program = torch.export.export(_Exported(functions[name]), args,
-                                          dynamic_shapes=_dynamic_shapes(args, spec.count), strict=False)
-            traced = time.perf_counter()
-            torch._inductor.aoti_compile_and_package(program, package_path=str(partial / f"{name}.pt2"),
-                                                     inductor_configs=compile_options())
-            (partial / f"{name}.pt2").rename(final / f"{name}.pt2")  # atomic: a reader sees all of it or none
-            timings[name] = {"export_s": traced - start, "compile_s": time.perf_counter() - traced,
-                             "nodes": len(program.graph.nodes)}
-            log.info("compiled %s: export %.1f s, AOTInductor %.1f s, %d nodes", name, traced - start,
-                     timings[name]["compile_s"], timings[name]["nodes"])
-        (final / DONE).write_text(json.dumps({"timings": timings, "torch": torch.__version__}, indent=1))
-        shutil.rmtree(partial, ignore_errors=True)
-    return final
 
 
 def load_packages(folder: Path, names: list[str] | None = None) -> dict[str, Callable]:
@@ -255,7 +146,7 @@ class BackgroundCompile:
 
     def __init__(self, spec: KernelSpec):
         self.spec, self.key = spec, spec.key()
-        self.folder, self.partial, self.lock_path = _paths(self.key)
+        self.folder, self.partial, self.lock_path = package_paths(self.key)
         self.log_path = self.folder.with_name(f"{self.key}.log")
         self._waiting_for_other = False  # told the log that another process compiles
         self.started = time.perf_counter()
@@ -383,20 +274,3 @@ def cached() -> list[dict]:
                         "complete": done.is_file(), "bytes": sum(f.stat().st_size for f in folder.rglob("*")),
                         "timings": json.loads(done.read_text())["timings"] if done.is_file() else {}})
     return entries
-
-
-def main() -> None:
-    """The helper process: ``python -c "$_HELPER" REQUEST.pkl``."""
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
-    os.nice(_NICENESS)
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # cancelled: the state file goes, the lock frees
-    with open(sys.argv[1], "rb") as file:
-        spec = pickle.load(file)
-    state = _HelperState(spec.key(), spec)
-    start = time.perf_counter()
-    try:
-        folder = ensure_packages(spec, state)
-    finally:
-        state.remove()
-    log.info("packages ready in %s after %.1f s", folder, time.perf_counter() - start)
-
