@@ -1,0 +1,222 @@
+"""The headline results, regenerated from their data: ``python -m quadsbs.report [run | tables | check]``.
+
+The manifest (``docs/results/manifest.yaml``) names each headline experiment (its overrides, controllers and
+seeds, and the seeds' role) and each table built from them. ``run [NAME ...] [--workers N]`` runs what is
+missing through ``quadsbs.evaluate`` (resuming: an interrupted run goes on where it stopped) under
+``outputs/report/<name>/``, copies its ``episodes.csv`` and summaries to ``docs/results/report/<name>/``,
+and writes the tables. ``tables`` writes the tables from the data alone; ``check`` (``--check``) writes
+nothing and fails on a table in the docs that differs from what its data gives, or on data that mixes code
+versions or settings, so a number in the docs is always one that the committed data says (CI runs it).
+
+A table lives in each of its files between ``<!-- report:NAME -->`` and ``<!-- /report:NAME -->``; a cell is
+successes / episodes with the 95 % Wilson interval, episodes that repeat another's outcome exactly counted
+once (and flagged), since a seed that did not change the episode is no independent trial.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from quadsbs.experiments.metrics import wilson_interval
+from quadsbs.files import write_text
+
+ROOT = Path(__file__).resolve().parent.parent
+MANIFEST = Path("docs/results/manifest.yaml")
+DATA = Path("docs/results/report")
+WORK = Path("outputs/report")
+_SUMMARIES = ("episodes.csv", "summary.json", "summary.md")
+
+
+class ReportError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    overrides: list[str]
+    controllers: list[str]
+    seeds: list[int]
+    role: str  # of the seeds: "report" (nothing chosen on them) or "development"
+
+
+@dataclass(frozen=True)
+class Table:
+    name: str
+    files: list[str]
+    columns: dict[str, str]  # header -> experiment
+    rows: list[str]  # controllers
+
+
+def load_manifest(root: Path = ROOT) -> tuple[dict[str, Experiment], dict[str, Table]]:
+    path = root / MANIFEST
+    if not path.exists():
+        raise ReportError(f"no manifest at {path}: run the report from a checkout of quadsbs")
+    raw = yaml.safe_load(path.read_text())
+    seeds = {name: (s["start"], s["count"], s["role"]) for name, s in raw["seeds"].items()}
+    experiments = {}
+    for name, e in raw["experiments"].items():
+        if e["seeds"] not in seeds:
+            raise ReportError(f"experiment {name}: unknown seeds {e['seeds']!r}; the manifest names {sorted(seeds)}")
+        start, count, role = seeds[e["seeds"]]
+        experiments[name] = Experiment(name, list(e["overrides"]), list(e["controllers"]),
+                                       list(range(start, start + count)), role)
+    tables = {name: Table(name, list(t["files"]), dict(t["columns"]), list(t["rows"]))
+              for name, t in raw["tables"].items()}
+    for table in tables.values():
+        unknown = sorted(set(table.columns.values()) - set(experiments))
+        if unknown:
+            raise ReportError(f"table {table.name}: unknown experiments {unknown}")
+    return experiments, tables
+
+
+def read_rows(experiment: Experiment, root: Path = ROOT) -> list[dict[str, str]]:
+    """The experiment's episodes from its committed data (empty without data)."""
+    path = root / DATA / experiment.name / "episodes.csv"
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def missing(experiment: Experiment, root: Path = ROOT) -> list[tuple[str, int]]:
+    """(controller, seed) pairs the data lacks."""
+    have = {(r["controller"], int(r["seed"])) for r in read_rows(experiment, root)}
+    return [(c, s) for s in experiment.seeds for c in experiment.controllers if (c, s) not in have]
+
+
+def _outcome(row: dict[str, str]) -> tuple:
+    return tuple(row[k] for k in ("success", "fall_time", "mean_cost", "mean_abs_vx_error", "mean_abs_vy_error"))
+
+
+def cell(rows: list[dict[str, str]], controller: str, seeds: list[int]) -> tuple[str, set[str]]:
+    """The table's cell for ``controller`` on ``seeds`` and the code versions behind it."""
+    mine = [r for r in rows if r["controller"] == controller and int(r["seed"]) in seeds]
+    if not mine:
+        return "-", set()
+    settings = {r["settings"] for r in mine}
+    if len(settings) > 1:
+        raise ReportError(f"{controller}: episodes under {len(settings)} settings digests {sorted(settings)}: "
+                          "a table never mixes settings")
+    distinct = {_outcome(r): r for r in mine}.values()  # a repeated outcome counted once
+    successes = sum(r["success"] == "True" for r in distinct)
+    low, high = wilson_interval(successes, len(distinct))
+    text = f"{successes}/{len(distinct)} ({100 * low:.0f}-{100 * high:.0f} %)"
+    if len(distinct) < len(mine):
+        text += f" [{len(mine)} episodes, {len(mine) - len(distinct)} repeating another]"
+    return text, {r["code_version"] for r in mine}
+
+
+def render(table: Table, experiments: dict[str, Experiment], root: Path = ROOT) -> str:
+    """The table's markdown, with the seeds, the code version and the command that reproduces it."""
+    used = [experiments[name] for name in table.columns.values()]
+    lines = ["| controller | " + " | ".join(table.columns) + " |", "|---|" + "---|" * len(table.columns)]
+    versions: set[str] = set()
+    for controller in table.rows:
+        cells = []
+        for name in table.columns.values():
+            experiment = experiments[name]
+            text, found = cell(read_rows(experiment, root), controller, experiment.seeds)
+            cells.append(text if controller in experiment.controllers else "-")
+            versions |= found
+        lines.append(f"| {controller} | " + " | ".join(cells) + " |")
+    if len(versions) > 1:
+        raise ReportError(f"table {table.name}: its data comes from {len(versions)} code versions "
+                          f"{sorted(versions)}: rerun it (python -m quadsbs.report run ...)")
+    dirty = [v for v in versions if v.endswith(".dirty") or not v]
+    if dirty:
+        raise ReportError(f"table {table.name}: data from uncommitted code ({dirty}): rerun on a commit")
+    seeds = sorted({(e.seeds[0], e.seeds[-1], e.role) for e in used})
+    seed_text = "; ".join(f"seeds {a}-{b} ({role})" for a, b, role in seeds)
+    lacking = sum(len(missing(e, root)) for e in used)
+    lines += ["", f"Data: {seed_text}, code {', '.join(sorted(versions)) or 'none yet'}"
+              + (f", {lacking} episodes still to run" if lacking else "")
+              + f"; `python -m quadsbs.report run {' '.join(table.columns.values())}`."]
+    return "\n".join(lines)
+
+
+def _markers(name: str) -> tuple[str, str]:
+    return f"<!-- report:{name} -->", f"<!-- /report:{name} -->"
+
+
+def replaced(text: str, name: str, body: str, path: Path) -> str:
+    begin, end = _markers(name)
+    if text.count(begin) != 1 or text.count(end) != 1:
+        raise ReportError(f"{path}: needs one {begin} and one {end} around table {name}")
+    head, rest = text.split(begin)
+    _, tail = rest.split(end)
+    return f"{head}{begin}\n{body}\n{end}{tail}"
+
+
+def write_tables(root: Path = ROOT, check: bool = False) -> list[str]:
+    """Write every table into its files, or with ``check`` list the files whose table differs from its data."""
+    experiments, tables = load_manifest(root)
+    differ = []
+    for table in tables.values():
+        body = render(table, experiments, root)
+        for name in table.files:
+            path = root / name
+            text = path.read_text()
+            new = replaced(text, table.name, body, path)
+            if new != text:
+                differ.append(f"{name}: table {table.name}")
+                if not check:
+                    write_text(path, new)
+    return differ
+
+
+def run(names: list[str], workers: int, root: Path = ROOT) -> None:
+    """Run the missing episodes of the named experiments (all by default) and copy their data."""
+    experiments, _ = load_manifest(root)
+    unknown = sorted(set(names) - set(experiments))
+    if unknown:
+        raise ReportError(f"unknown experiments {unknown}; the manifest names {sorted(experiments)}")
+    for experiment in [experiments[n] for n in names] or list(experiments.values()):
+        lacking = missing(experiment, root)
+        print(f"{experiment.name}: {len(lacking)} of {len(experiment.seeds) * len(experiment.controllers)} "
+              "episodes to run", flush=True)
+        if not lacking:
+            continue
+        work = root / WORK / experiment.name
+        command = [sys.executable, "-m", "quadsbs.evaluate", *experiment.overrides,
+                   f"controllers=[{','.join(experiment.controllers)}]", f"seed={experiment.seeds[0]}",
+                   f"episodes={len(experiment.seeds)}", f"workers={workers}", f"hydra.run.dir={work}"]
+        print(" ".join(command), flush=True)
+        subprocess.run(command, check=True)
+        (root / DATA / experiment.name).mkdir(parents=True, exist_ok=True)
+        for name in _SUMMARIES:
+            shutil.copy2(work / name, root / DATA / experiment.name / name)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("action", nargs="?", default="tables", choices=("run", "tables", "check"))
+    parser.add_argument("names", nargs="*", help="experiments to run (default: every one with episodes missing)")
+    parser.add_argument("--check", action="store_true", help="the same as the action check")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args(argv)
+    try:
+        if args.action == "run":
+            run(args.names, args.workers)
+        differ = write_tables(check=args.check or args.action == "check")
+    except (ReportError, subprocess.CalledProcessError) as error:
+        sys.exit(f"quadsbs.report: {error}")
+    if args.check or args.action == "check":
+        if differ:
+            sys.exit("quadsbs.report --check: tables differ from their data (python -m quadsbs.report tables "
+                     "rewrites them):\n  " + "\n  ".join(differ))
+        print("every table matches its data")
+    else:
+        print("\n".join(f"wrote {d}" for d in differ) or "every table already matched its data")
+
+
+if __name__ == "__main__":
+    main()

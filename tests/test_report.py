@@ -1,0 +1,76 @@
+"""The report writes the headline tables from their data and its check fails on a table that differs."""
+
+import csv
+import dataclasses
+
+import pytest
+
+from quadsbs.evaluate import EpisodeRow
+from quadsbs.report import DATA, MANIFEST, ReportError, main, run, write_tables
+
+_MANIFEST = """
+seeds:
+  fresh: {start: 100, count: 4, role: report}
+experiments:
+  pushes:
+    overrides: [scenario=random_wrench_20]
+    controllers: [a, b]
+    seeds: fresh
+tables:
+  headline:
+    files: [README.md]
+    columns: {"+-20": pushes}
+    rows: [a, b]
+"""
+
+
+def _row(controller, seed, success, version="1.0+abc", settings="s1", cost=None):
+    return EpisodeRow(controller, seed, success, None if success else 3.0 + seed, None, 10.0,
+                      cost if cost is not None else float(seed), 0.1, 0.1, 1.0, 2.0, 0, 0.0, 0, 5.0,
+                      settings=settings, code_version=version)
+
+
+def _checkout(tmp_path, rows):
+    (tmp_path / MANIFEST).parent.mkdir(parents=True)
+    (tmp_path / MANIFEST).write_text(_MANIFEST)
+    (tmp_path / DATA / "pushes").mkdir(parents=True)
+    with open(tmp_path / DATA / "pushes" / "episodes.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=[field.name for field in dataclasses.fields(EpisodeRow)])
+        writer.writeheader()
+        writer.writerows(dataclasses.asdict(r) for r in rows)
+    (tmp_path / "README.md").write_text("# x\n\n<!-- report:headline -->\nold\n<!-- /report:headline -->\n\nrest\n")
+    return tmp_path
+
+
+def test_the_tables_come_from_the_data_and_a_changed_cell_fails_the_check(tmp_path):
+    rows = [_row("a", s, True) for s in range(100, 104)] + [_row("b", s, s < 101) for s in range(100, 104)]
+    root = _checkout(tmp_path, rows)
+    assert write_tables(root, check=True) == ["README.md: table headline"]  # the placeholder differs
+    assert write_tables(root) == ["README.md: table headline"]
+    text = (root / "README.md").read_text()
+    assert "| a | 4/4 (51-100 %) |" in text and "| b | 1/4 (5-70 %) |" in text and "seeds 100-103 (report)" in text
+    assert text.endswith("\n\nrest\n") and write_tables(root, check=True) == []
+    (root / "README.md").write_text(text.replace("4/4 (51-100 %)", "3/4 (30-95 %)"))  # a hand edit
+    assert write_tables(root, check=True) == ["README.md: table headline"]
+
+
+def test_repeated_episodes_count_once_and_mixed_versions_or_settings_are_refused(tmp_path):
+    rows = [_row("a", s, True, cost=1.0) for s in range(100, 104)] + [_row("b", s, True) for s in range(100, 104)]
+    root = _checkout(tmp_path, rows)
+    write_tables(root)
+    assert "| a | 1/1 (21-100 %) [4 episodes, 3 repeating another] |" in (root / "README.md").read_text()
+    for changed in ({"version": "1.0+def"}, {"settings": "s2"}, {"version": "1.0+abc.dirty"}):
+        _checkout(tmp_path / str(len(changed)) / next(iter(changed.values())),
+                  [*rows[:-1], _row("b", 103, True, **changed)])
+        with pytest.raises(ReportError):
+            write_tables(tmp_path / str(len(changed)) / next(iter(changed.values())))
+
+
+def test_the_checkouts_tables_match_their_data():
+    """What CI runs: ``python -m quadsbs.report --check`` on the committed docs and data."""
+    main(["--check"])
+
+
+def test_an_unknown_experiment_is_refused_with_the_names(tmp_path):
+    with pytest.raises(ReportError, match="pushes"):
+        run(["nosuch"], workers=1, root=_checkout(tmp_path, []))
