@@ -50,10 +50,13 @@ class Experiment:
 
 @dataclass(frozen=True)
 class Table:
+    """Cells of (experiment, controller): experiments as columns and controllers as rows, or the other way."""
+
     name: str
     files: list[str]
-    columns: dict[str, str]  # header -> experiment
-    rows: list[str]  # controllers
+    experiments: dict[str, str]  # label (column header or row name) -> experiment
+    controllers: list[str]
+    experiments_as_rows: bool = False
 
 
 def load_manifest(root: Path = ROOT) -> tuple[dict[str, Experiment], dict[str, Table]]:
@@ -69,10 +72,13 @@ def load_manifest(root: Path = ROOT) -> tuple[dict[str, Experiment], dict[str, T
         start, count, role = seeds[e["seeds"]]
         experiments[name] = Experiment(name, list(e["overrides"]), list(e["controllers"]),
                                        list(range(start, start + count)), role)
-    tables = {name: Table(name, list(t["files"]), dict(t["columns"]), list(t["rows"]))
-              for name, t in raw["tables"].items()}
+    tables = {}
+    for name, t in raw["tables"].items():
+        by_row = isinstance(t["rows"], dict)  # rows: experiments by label; columns: controllers
+        tables[name] = Table(name, list(t["files"]), dict(t["rows"] if by_row else t["columns"]),
+                             list(t["columns"] if by_row else t["rows"]), by_row)
     for table in tables.values():
-        unknown = sorted(set(table.columns.values()) - set(experiments))
+        unknown = sorted(set(table.experiments.values()) - set(experiments))
         if unknown:
             raise ReportError(f"table {table.name}: unknown experiments {unknown}")
     return experiments, tables
@@ -117,17 +123,23 @@ def cell(rows: list[dict[str, str]], controller: str, seeds: list[int]) -> tuple
 
 def render(table: Table, experiments: dict[str, Experiment], root: Path = ROOT) -> str:
     """The table's markdown, with the seeds, the code version and the command that reproduces it."""
-    used = [experiments[name] for name in table.columns.values()]
-    lines = ["| controller | " + " | ".join(table.columns) + " |", "|---|" + "---|" * len(table.columns)]
+    used = [experiments[name] for name in table.experiments.values()]
     versions: set[str] = set()
-    for controller in table.rows:
-        cells = []
-        for name in table.columns.values():
-            experiment = experiments[name]
-            text, found = cell(read_rows(experiment, root), controller, experiment.seeds)
-            cells.append(text if controller in experiment.controllers else "-")
+    cells: dict[tuple[str, str], str] = {}
+    for label, name in table.experiments.items():
+        experiment, rows = experiments[name], read_rows(experiments[name], root)
+        for controller in table.controllers:
+            text, found = cell(rows, controller, experiment.seeds)
+            cells[label, controller] = text if controller in experiment.controllers else "-"
             versions |= found
-        lines.append(f"| {controller} | " + " | ".join(cells) + " |")
+    if table.experiments_as_rows:
+        header, lines = ["", *table.controllers], [[label, *(cells[label, c] for c in table.controllers)]
+                                                   for label in table.experiments]
+    else:
+        header, lines = ["controller", *table.experiments], [[c, *(cells[label, c] for label in table.experiments)]
+                                                             for c in table.controllers]
+    text = ["| " + " | ".join(header) + " |", "|---|" + "---|" * (len(header) - 1)]
+    text += ["| " + " | ".join(line) + " |" for line in lines]
     if len(versions) > 1:
         raise ReportError(f"table {table.name}: its data comes from {len(versions)} code versions "
                           f"{sorted(versions)}: rerun it (python -m quadsbs.report run ...)")
@@ -137,10 +149,10 @@ def render(table: Table, experiments: dict[str, Experiment], root: Path = ROOT) 
     seeds = sorted({(e.seeds[0], e.seeds[-1], e.role) for e in used})
     seed_text = "; ".join(f"seeds {a}-{b} ({role})" for a, b, role in seeds)
     lacking = sum(len(missing(e, root)) for e in used)
-    lines += ["", f"Data: {seed_text}, code {', '.join(sorted(versions)) or 'none yet'}"
-              + (f", {lacking} episodes still to run" if lacking else "")
-              + f"; `python -m quadsbs.report run {' '.join(table.columns.values())}`."]
-    return "\n".join(lines)
+    text += ["", f"Data: {seed_text}, code {', '.join(sorted(versions)) or 'none yet'}"
+             + (f", {lacking} episodes still to run" if lacking else "")
+             + f"; `python -m quadsbs.report run {' '.join(table.experiments.values())}`."]
+    return "\n".join(text)
 
 
 def _markers(name: str) -> tuple[str, str]:

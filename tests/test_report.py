@@ -21,6 +21,10 @@ tables:
     files: [README.md]
     columns: {"+-20": pushes}
     rows: [a, b]
+  by_experiment:
+    files: [README.md]
+    rows: {"random wrenches": pushes}
+    columns: [a, b]
 """
 
 
@@ -38,19 +42,22 @@ def _checkout(tmp_path, rows):
         writer = csv.DictWriter(f, fieldnames=[field.name for field in dataclasses.fields(EpisodeRow)])
         writer.writeheader()
         writer.writerows(dataclasses.asdict(r) for r in rows)
-    (tmp_path / "README.md").write_text("# x\n\n<!-- report:headline -->\nold\n<!-- /report:headline -->\n\nrest\n")
+    (tmp_path / "README.md").write_text("# x\n\n<!-- report:headline -->\nold\n<!-- /report:headline -->\n\nrest\n"
+                                        "<!-- report:by_experiment --><!-- /report:by_experiment -->\n")
     return tmp_path
 
 
 def test_the_tables_come_from_the_data_and_a_changed_cell_fails_the_check(tmp_path):
     rows = [_row("a", s, True) for s in range(100, 104)] + [_row("b", s, s < 101) for s in range(100, 104)]
     root = _checkout(tmp_path, rows)
-    assert write_tables(root, check=True) == ["README.md: table headline"]  # the placeholder differs
-    assert write_tables(root) == ["README.md: table headline"]
+    both = ["README.md: table headline", "README.md: table by_experiment"]
+    assert write_tables(root, check=True) == both  # the placeholders differ
+    assert write_tables(root) == both
     text = (root / "README.md").read_text()
     assert "| a | 4/4 (51-100 %) |" in text and "| b | 1/4 (5-70 %) |" in text and "seeds 100-103 (report)" in text
-    assert text.endswith("\n\nrest\n") and write_tables(root, check=True) == []
-    (root / "README.md").write_text(text.replace("4/4 (51-100 %)", "3/4 (30-95 %)"))  # a hand edit
+    assert "| random wrenches | 4/4 (51-100 %) | 1/4 (5-70 %) |" in text  # experiments as rows
+    assert "\n\nrest\n" in text and write_tables(root, check=True) == []
+    (root / "README.md").write_text(text.replace("| a | 4/4 (51-100 %)", "| a | 3/4 (30-95 %)"))  # a hand edit
     assert write_tables(root, check=True) == ["README.md: table headline"]
 
 
