@@ -118,8 +118,12 @@ class LocomotionController:
         # the trunk's centre of mass, set before each tick in place of an observer's estimate
         self.oracle = mpc.cfg.observer.enabled and mpc.cfg.observer.source == "oracle"
         self.true_wrench: np.ndarray | None = None
-        self.stages = self._stages(terrain or TerrainEstimateConfig(), perception or PerceptionConfig(),
-                                   paired_legs(gait.phase_offsets))
+        terrain = terrain or TerrainEstimateConfig()
+        # The CoM's height above the ground estimate (the feet's centres, a foot radius up), or above z = 0.
+        height = robot.nominal_height + robot.com_offset[2] - (robot.foot_radius if terrain.enabled else 0.0)
+        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll, pitch_ratio=terrain.pitch_ratio,
+                                           descent_raise=terrain.descent_raise * robot.nominal_height)
+        self.stages = self._stages(terrain, perception or PerceptionConfig(), paired_legs(gait.phase_offsets))
         adaptation = mpc.cfg.step_frequency_adaptation
         # When a chosen step frequency may re-time the swings in progress (else it waits for full stance).
         self.step_frequency_switch = StepFrequencySwitch(FrequencySwitch.full_stance if adaptation is None
@@ -135,10 +139,6 @@ class LocomotionController:
                 pairs: tuple[tuple[int, int], ...]) -> list[Stage]:
         """The per-tick stages the config switches on, in the order a tick fills them (``stages.py``)."""
         robot, mpc = self.robot, self.mpc
-        # The CoM's height above the ground estimate (the feet's centres, a foot radius up), or above z = 0.
-        height = robot.nominal_height + robot.com_offset[2] - (robot.foot_radius if terrain.enabled else 0.0)
-        self.reference = VelocityReference(height, follow_roll=terrain.follow_roll, pitch_ratio=terrain.pitch_ratio,
-                                           descent_raise=terrain.descent_raise * robot.nominal_height)
         seen = (PerceivedFootholds(FootholdPerception(perception, robot.foot_radius, robot.step_height, pairs),
                                    self.legs, lambda: self.height_map)
                 if perception.enabled else None)

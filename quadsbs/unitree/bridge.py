@@ -191,6 +191,8 @@ def main(argv: list[str] | None = None) -> None:
     log.info("unitree bridge: rt/lowstate in, rt/lowcmd out every %g ms (domain %d, %s)", period * 1e3,
              args.domain, args.interface)
     clock, stopping = time.monotonic(), False
+    # Of the walk's ticks: wall time between two commands, and from the state's arrival to its command.
+    periods, ages, last_sent = [], [], None
     try:
         while True:
             with lock:
@@ -202,6 +204,12 @@ def main(argv: list[str] | None = None) -> None:
                 break
             write_command(message, command, bridge.order, crc)
             publisher.Write(message)
+            sent = time.monotonic()
+            if bridge.phase == "walk":
+                if last_sent is not None:
+                    periods.append(sent - last_sent)
+                ages.append(sent - at)
+            last_sent = sent
             clock += period
             time.sleep(max(clock - time.monotonic(), 0.0))
         hold = time.monotonic() + 1.0
@@ -214,7 +222,16 @@ def main(argv: list[str] | None = None) -> None:
         if args.stats:
             with open(args.stats, "w") as f:
                 json.dump({**bridge.counts, **refused, "robot": robot.name, "controller": cfg.controller.name,
-                           "counts": dataclasses.asdict(controller.counts)}, f, indent=2)
+                           "counts": dataclasses.asdict(controller.counts), "period_ms": _percentiles(periods),
+                           "state_age_ms": _percentiles(ages)}, f, indent=2)
+
+
+def _percentiles(seconds: list[float]) -> dict[str, float | None]:
+    """p50 and p99 [ms] of the walk's values (None without any)."""
+    if not seconds:
+        return {"p50": None, "p99": None}
+    p50, p99 = np.percentile(np.asarray(seconds) * 1e3, [50, 99])
+    return {"p50": float(p50), "p99": float(p99)}
 
 
 if __name__ == "__main__":
