@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import subprocess
 import sys
 import tempfile
@@ -29,12 +30,17 @@ def one_run(folder: Path, walk: float, overrides: list[str]) -> dict:
     sim = subprocess.Popen([sys.executable, "-m", "quadsbs.unitree.sim", *connection, "--duration",
                             str(_STAND + walk + 0.3), "--summary", str(folder / "sim.json"), *overrides],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    bridge = subprocess.run([sys.executable, "-m", "quadsbs.unitree.bridge", *connection, "--duration", str(walk),
-                             "--stats", str(folder / "bridge.json"), *overrides],
-                            capture_output=True, text=True, timeout=900)
-    sim_log = sim.communicate(timeout=120)[0]
-    if bridge.returncode != 0 or not (folder / "sim.json").exists():
-        raise SystemExit(f"a run failed:\n{bridge.stderr[-3000:]}\n{sim_log[-3000:]}")
+    bridge = subprocess.Popen([sys.executable, "-m", "quadsbs.unitree.bridge", *connection, "--duration", str(walk),
+                               "--stats", str(folder / "bridge.json"), *overrides],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sim_log = sim.communicate(timeout=900)[0]
+    try:  # the bridge lies down and exits when its walk ends; after a fall it holds damping mode: stop it
+        bridge_log = bridge.communicate(timeout=15)[0]
+    except subprocess.TimeoutExpired:
+        bridge.send_signal(signal.SIGTERM)
+        bridge_log = bridge.communicate(timeout=60)[0]
+    if not (folder / "sim.json").exists() or not (folder / "bridge.json").exists():
+        raise SystemExit(f"a run failed:\n{bridge_log[-3000:]}\n{sim_log[-3000:]}")
     outcome, stats = (json.loads((folder / name).read_text()) for name in ("sim.json", "bridge.json"))
     return {"fell": outcome["fell"], "fall_reason": outcome["fall_reason"],
             "distance_m": outcome["end"][0] - outcome["start"][0], "commands": outcome["commands"],

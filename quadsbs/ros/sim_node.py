@@ -38,15 +38,7 @@ from quadsbs.experiments.episode import make_plant
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import load_robot
-from quadsbs.ros.common import (
-    EXECUTORS,
-    CpuMeter,
-    choice_parameter,
-    config_from_parameters,
-    make_executor,
-    number_parameter,
-    run_node,
-)
+from quadsbs.ros import common
 from quadsbs.ros.messages import RejectedMessage, low_state_message, pack_low_state, read_joint_command
 
 MODES = ("lockstep", "realtime")
@@ -58,15 +50,15 @@ class SimNode(Node):
 
     def __init__(self, **node_options):
         super().__init__("quadsbs_sim", **node_options)
-        cfg = config_from_parameters(self, {"robot": "aliengo"})
-        self.mode = choice_parameter(self, "mode", "lockstep", MODES)
-        self.interface = choice_parameter(self, "interface", "standard", INTERFACES)
-        self.duration = number_parameter(self, "duration", 0.0, positive=False)
+        cfg = common.config_from_parameters(self, {"robot": "aliengo"})
+        self.mode = common.choice_parameter(self, "mode", "lockstep", MODES)
+        self.interface = common.choice_parameter(self, "interface", "standard", INTERFACES)
+        self.duration = common.number_parameter(self, "duration", 0.0, positive=False)
         self.with_odometry = bool(self.declare_parameter("odometry", True).value)
-        self.effort_timeout = number_parameter(self, "effort_timeout", 1.0)
+        self.effort_timeout = common.number_parameter(self, "effort_timeout", 1.0)
         self.summary_path = self.declare_parameter("summary", "").value
-        self.real_time_factor = number_parameter(self, "real_time_factor", 1.0)
-        self.executor_kind = choice_parameter(self, "executor", "single_threaded", EXECUTORS)
+        self.real_time_factor = common.number_parameter(self, "real_time_factor", 1.0)
+        self.executor_kind = common.choice_parameter(self, "executor", "single_threaded", common.EXECUTORS)
         self.cfg = cfg
         robot = load_robot(cfg.robot)
         self.plant = make_plant(cfg, robot, self.duration or 3600.0)
@@ -88,7 +80,7 @@ class SimNode(Node):
         self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, 10)
         self.create_subscription(Float64MultiArray, "joint_command", self._on_joint_command, 10)
         self.steps_behind = 0  # real time: steps run late, to catch up with wall time
-        self.cpu = CpuMeter()  # from the first command, before the clock starts: CPU time per physics step
+        self.cpu = common.CpuMeter()  # from the first command, before the clock starts: CPU time per physics step
         self.get_logger().info(f"{robot.name} on {cfg.terrain.name}, scenario {cfg.scenario.name}, {self.mode}, "
                                f"step {cfg.sim_dt * 1e3:g} ms")
 
@@ -165,7 +157,7 @@ class SimNode(Node):
     def run_realtime(self) -> None:
         import rclpy
 
-        executor = make_executor(self, self.executor_kind)
+        executor = common.make_executor(self, self.executor_kind)
         dt, started = self.cfg.sim_dt / self.real_time_factor, None  # wall seconds per step
         while rclpy.ok() and not self.finished():
             if self.command is None:  # wait for the controller before the clock starts
@@ -187,7 +179,7 @@ class SimNode(Node):
     def run_lockstep(self) -> None:
         import rclpy
 
-        executor = make_executor(self, self.executor_kind)
+        executor = common.make_executor(self, self.executor_kind)
         while rclpy.ok() and not self.finished():
             before = self.received
             self.publish_state()
@@ -226,7 +218,7 @@ class SimNode(Node):
 
 
 def main() -> None:
-    run_node(SimNode)
+    common.run_node(SimNode)
 
 
 if __name__ == "__main__":

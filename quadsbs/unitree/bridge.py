@@ -21,7 +21,9 @@ test against ``quadsbs-unitree-sim`` (domain 1, loopback) before pointing it at 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import io
 import json
 import logging
 import math
@@ -149,8 +151,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--contact-threshold", type=float, default=20.0, help="foot force above which a foot "
                         "touches (the sensor's counts)")
     parser.add_argument("--stats", default="", help="a JSON file written at exit")
+    # 250 Hz: the drivers close the swing PD between commands, and each tick's messages (a LowState read, a
+    # LowCmd written, each with its CRC: about 1 ms of CPU in the SDK's Python, docs/unitree.md) come half as
+    # often as at the physics rate.
     args, cfg, robot = parse_command_line(parser, argv, ["robot=go2", "motors.command=joint_targets",
-                                                          "estimator.contact=measured"])
+                                                          "motors.host_rate=250", "estimator.contact=measured"])
     controller = LocomotionController.from_config(cfg, robot)
     log.info("%s, %s: warming up (a first compile of a sampling controller takes minutes)", robot.name,
              cfg.controller.name)
@@ -161,27 +166,33 @@ def main(argv: list[str] | None = None) -> None:
     source = StateSource(KinematicInertialEstimator(robot, cfg.estimator), robot.foot_radius)
     bridge = Bridge(robot, controller, source, order, args.stand_s, args.damping)
     ChannelFactoryInitialize(args.domain, args.interface)
-    latest: dict[str, object] = {}
-    lock = threading.Lock()
-
     refused = {"bad_crc": 0, "invalid_states": 0}
-
     robot_clock = RobotClock()
 
-    def on_state(msg) -> None:  # a DDS thread: each state read once; a bad CRC or bad values refused, counted
+    message, crc = unitree_go_msg_dds__LowCmd_(), CRC()
+    # Read at the host rate, not in a callback per state: a reader keeps the latest state (history 1), so
+    # only the states the loop uses are deserialised (the robot sends 500 a second).
+    subscriber = ChannelSubscriber("rt/lowstate", LowState_)
+    subscriber.Init()
+    quiet = io.StringIO()  # the SDK prints a line at every read that times out
+
+    def take_state(wait: float) -> SensorReadings | None:
+        """The latest valid state, waiting up to ``wait`` seconds for one; a bad CRC or bad values refused."""
+        with contextlib.redirect_stdout(quiet):
+            msg = subscriber.Read(wait)
+        quiet.seek(0)
+        quiet.truncate()
+        if msg is None:
+            return None
         if msg.crc != crc.Crc(msg):
             refused["bad_crc"] += 1
-            return
+            return None
         sensed = readings(msg, order, robot_clock.seconds(msg), args.contact_threshold)
         if not valid_readings(sensed):
             refused["invalid_states"] += 1
-            return
-        with lock:
-            latest["state"], latest["at"] = sensed, time.monotonic()
+            return None
+        return sensed
 
-    message, crc = unitree_go_msg_dds__LowCmd_(), CRC()
-    subscriber = ChannelSubscriber("rt/lowstate", LowState_)
-    subscriber.Init(on_state, 10)
     publisher = ChannelPublisher("rt/lowcmd", LowCmd_)
     publisher.Init()
     stop = threading.Event()
@@ -191,12 +202,14 @@ def main(argv: list[str] | None = None) -> None:
     log.info("unitree bridge: rt/lowstate in, rt/lowcmd out every %g ms (domain %d, %s)", period * 1e3,
              args.domain, args.interface)
     clock, stopping = time.monotonic(), False
-    # Of the walk's ticks: wall time between two commands, and from the state's arrival to its command.
+    sensed, at = None, -math.inf  # the latest valid state and when it was read
+    # Of the walk's ticks: wall time between two commands, and from reading the state to its command.
     periods, ages, last_sent = [], [], None
     try:
         while True:
-            with lock:
-                sensed, at = latest.get("state"), latest.get("at", -math.inf)
+            taken = take_state(max(clock - time.monotonic(), 0.0) + period)  # waits at most to the next tick
+            if taken is not None:
+                sensed, at = taken, time.monotonic()
             stopping = stopping or stop.is_set() or (args.duration > 0 and bridge.phase == "walk"
                                                      and sensed.time - bridge.phase_start >= args.duration)
             command = bridge.tick(sensed, time.monotonic() - at <= args.stale_ms / 1e3, cfg.command, stopping)
