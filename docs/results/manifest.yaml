@@ -72,7 +72,7 @@ tables:
     rows: [naive_adaptive_gn_observer, convex_mpc_observer, naive]
   # Rows: experiments; columns: controllers.
   terrain:
-    files: [docs/results_terrain.md]
+    files: [README.md, docs/results_terrain.md]
     rows:
       "blind: slope 15 deg up": terrain_slope_up_15
       "blind: slope 15 deg down": terrain_slope_down_15
