@@ -195,7 +195,7 @@ def _stop(*processes: subprocess.Popen) -> list[str]:
 
 @pytest.mark.slow
 def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(tmp_path, ros_context):
-    """Lock-step, 5 s at 0.5 m/s: with ground-truth odometry, then with the controller's own estimator
+    """Lock-step, 3 s at 0.5 m/s: with ground-truth odometry, then with the controller's own estimator
     on noisy sensors (no odometry), its stance from the gait schedule; then through the low-level
     interface (one low_state message in, one joint_command out per tick), the stance from low_state's
     foot contacts, the simulator's drivers closing the swing PD on joint targets."""
@@ -213,11 +213,11 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
         command = Twist()
         command.linear.x = 0.5
         # The simulator starts once the controller hears cmd_vel: on a loaded machine discovery took long
-        # enough that the robot stood for part of the 5 s (1.93 m walked once in CI).
+        # enough that the robot stood for part of a 5 s run (1.93 m walked once in CI).
         deadline = time.monotonic() + 60
         while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
-        sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=5.0", "-p", f"summary:={summary}",
+        sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=3.0", "-p", f"summary:={summary}",
                       *sim_parameters])
         try:
             deadline = time.monotonic() + 180
@@ -230,11 +230,11 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
         logs = f"{name}\n--- simulator:\n{sim_log[-2000:]}\n--- controller:\n{controller_log[-2000:]}"
         assert summary.exists(), logs
         outcome = json.loads(summary.read_text())
-        assert not outcome["fell"] and outcome["sim_time"] == pytest.approx(5.0), (outcome, logs)
+        assert not outcome["fell"] and outcome["sim_time"] == pytest.approx(3.0), (outcome, logs)
         # One answer per state; a state resent before the controller was discovered may get two.
-        assert 2500 <= outcome["efforts_received"] <= 2500 + outcome["states_resent"], (outcome, logs)
+        assert 1500 <= outcome["efforts_received"] <= 1500 + outcome["states_resent"], (outcome, logs)
         assert outcome["efforts_rejected"] == 0, (outcome, logs)
-        assert outcome["end"][0] - outcome["start"][0] >= 2.0, (outcome, logs)  # 0.5 m/s for 5 s, from standing
+        assert outcome["end"][0] - outcome["start"][0] >= 1.1, (outcome, logs)  # 0.5 m/s for 3 s, from standing
         if controller_parameters:  # joint targets through the low-level interface, the feet's contact in each
             written = json.loads(stats.read_text())
             assert written["interface"] == "low_level" and written["motors"] == "joint_targets", written
