@@ -60,6 +60,12 @@ class JointCommand:
         zeros = np.zeros(12)
         return cls(zeros, zeros, zeros, zeros, np.asarray(torques, dtype=float))
 
+    @classmethod
+    def damping(cls, kd: float) -> JointCommand:
+        """A motor driver's damping mode: no stiffness, no torque, ``kd`` [N m s/rad] on its own velocities."""
+        zeros = np.zeros(12)
+        return cls(zeros, zeros, zeros, np.full(12, kd), zeros)
+
     def torques(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The driver's torque (12,) at joint positions ``q`` and velocities ``qd`` (not clipped)."""
         return self.torque + self.kp * (self.position - q) + self.kd * (self.velocity - qd)

@@ -93,9 +93,9 @@ def read_rows(experiment: Experiment, root: Path = ROOT) -> list[dict[str, str]]
         return list(csv.DictReader(f))
 
 
-def missing(experiment: Experiment, root: Path = ROOT) -> list[tuple[str, int]]:
-    """(controller, seed) pairs the data lacks."""
-    have = {(r["controller"], int(r["seed"])) for r in read_rows(experiment, root)}
+def missing(experiment: Experiment, rows: list[dict[str, str]]) -> list[tuple[str, int]]:
+    """(controller, seed) pairs the experiment's ``rows`` (``read_rows``) lack."""
+    have = {(r["controller"], int(r["seed"])) for r in rows}
     return [(c, s) for s in experiment.seeds for c in experiment.controllers if (c, s) not in have]
 
 
@@ -126,8 +126,10 @@ def render(table: Table, experiments: dict[str, Experiment], root: Path = ROOT) 
     used = [experiments[name] for name in table.experiments.values()]
     versions: set[str] = set()
     cells: dict[tuple[str, str], str] = {}
+    lacking = 0
     for label, name in table.experiments.items():
         experiment, rows = experiments[name], read_rows(experiments[name], root)
+        lacking += len(missing(experiment, rows))
         for controller in table.controllers:
             text, found = cell(rows, controller, experiment.seeds)
             cells[label, controller] = text if controller in experiment.controllers else "-"
@@ -148,7 +150,6 @@ def render(table: Table, experiments: dict[str, Experiment], root: Path = ROOT) 
         raise ReportError(f"table {table.name}: data from uncommitted code ({dirty}): rerun on a commit")
     seeds = sorted({(e.seeds[0], e.seeds[-1], e.role) for e in used})
     seed_text = "; ".join(f"seeds {a}-{b} ({role})" for a, b, role in seeds)
-    lacking = sum(len(missing(e, root)) for e in used)
     text += ["", f"Data: {seed_text}, code {', '.join(sorted(versions)) or 'none yet'}"
              + (f", {lacking} episodes still to run" if lacking else "")
              + f"; `python -m quadsbs.report run {' '.join(table.experiments.values())}`."]
@@ -192,7 +193,7 @@ def run(names: list[str], workers: int, root: Path = ROOT) -> None:
     if unknown:
         raise ReportError(f"unknown experiments {unknown}; the manifest names {sorted(experiments)}")
     for experiment in [experiments[n] for n in names] or list(experiments.values()):
-        lacking = missing(experiment, root)
+        lacking = missing(experiment, read_rows(experiment, root))
         print(f"{experiment.name}: {len(lacking)} of {len(experiment.seeds) * len(experiment.controllers)} "
               "episodes to run", flush=True)
         if not lacking:

@@ -15,6 +15,12 @@ STATE_SHAPES = {"base_position": (3,), "base_quaternion": (4,), "base_linear_vel
                 "base_angular_velocity": (3,), "joint_positions": (12,), "joint_velocities": (12,)}
 
 
+def usable_quaternion_norm(norm: float) -> bool:
+    """Whether a quaternion of this norm is a reading to act on (normalised): within 10 % of 1 (a zero one,
+    or a garbled one, is not)."""
+    return 0.9 <= norm <= 1.1
+
+
 @dataclass
 class RobotState:
     """Measured robot state, as a state estimator (or the simulator) provides it. Leg order FL, FR, RL, RR.
@@ -45,7 +51,7 @@ class RobotState:
         if not np.isfinite(np.concatenate(values)).all():
             return None
         norm = math.sqrt(sum(float(c) * float(c) for c in self.base_quaternion))  # math on floats: NumPy is slow
-        if not 0.9 <= norm <= 1.1:
+        if not usable_quaternion_norm(norm):
             return None
         if abs(norm - 1.0) > 1e-9:
             return dataclasses.replace(self, base_quaternion=np.asarray(self.base_quaternion, dtype=float) / norm)

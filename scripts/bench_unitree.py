@@ -21,7 +21,7 @@ from pathlib import Path
 from quadsbs.bench import machine
 from quadsbs.files import write_json
 
-_STAND = 1.5  # [s] the bridge's stand-up (its --stand-s default)
+_STAND = 1.5  # [s] the bridge's stand-up, given to it, and the simulator's run counts it
 
 
 def one_run(folder: Path, walk: float, overrides: list[str]) -> dict:
@@ -31,7 +31,7 @@ def one_run(folder: Path, walk: float, overrides: list[str]) -> dict:
                             str(_STAND + walk + 0.3), "--summary", str(folder / "sim.json"), *overrides],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     bridge = subprocess.Popen([sys.executable, "-m", "quadsbs.unitree.bridge", *connection, "--duration", str(walk),
-                               "--stats", str(folder / "bridge.json"), *overrides],
+                               "--stand-s", str(_STAND), "--stats", str(folder / "bridge.json"), *overrides],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     sim_log = sim.communicate(timeout=900)[0]
     try:  # the bridge lies down and exits when its walk ends; after a fall it holds damping mode: stop it

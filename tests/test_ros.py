@@ -329,9 +329,10 @@ def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_e
     first = next(i for i, t in enumerate(stamps) if t > 0)  # the clock starts with the first efforts
     stepped = stamps[first:]
     assert len(stepped) == len(set(stepped)), "a state was published twice"
-    # 0.2 s of sim time at half speed: at least 0.4 s of wall time from the first step's state on (less the
-    # first step's own 4 ms).
-    assert ended - heard[first] >= 0.4 - 0.005
+    # 0.2 s of sim time at half speed: at least 0.4 s of wall time from the first step's state on, less two
+    # steps' 8 ms (the first step's own, and the first state's delivery to this thread: 0.395 s was measured
+    # once; at full speed it would be 0.2 s).
+    assert ended - heard[first] >= 0.4 - 0.008
     ticking = [(clock, state) for clock, state in clock_and_state if clock > 0]
     assert len(ticking) >= 50
     # 1.0 here; with /clock published first 0.6 (the rest found the step before's state)

@@ -36,7 +36,7 @@ from quadsbs.control.helper import HelperProcess, MPCRecipe
 from quadsbs.control.reference import VelocityReference, rigid_body_state
 from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.control.scheduling import SolveScheduler
-from quadsbs.control.solves import InlineSolves, ProcessSolves, ThreadSolves
+from quadsbs.control.solves import InlineSolves, ProcessSolves, SolveRunner, ThreadSolves
 from quadsbs.control.stages import (
     GroundEstimate,
     LateTouchDown,
@@ -58,14 +58,12 @@ from quadsbs.motors import JointCommand
 from quadsbs.mpc.observer import WrenchObserver
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, safe_forces
 from quadsbs.mpc.registry import make_predictive_controller
-from quadsbs.mpc.sampling.config import FrequencySwitch
 from quadsbs.robots.description import RobotModel, load_robot
 from quadsbs.robots.kinematics import LegDynamics
 from quadsbs.state import RobotState, VelocityCommand
 from quadsbs.threads import ThreadPolicy
 
 log = logging.getLogger("quadsbs")
-_LEVEL_SWING = 0.03  # [m] a swing landing within this of its lift-off height is level (gait_adaptation.switch)
 
 
 @dataclass(frozen=True)
@@ -126,12 +124,12 @@ class LocomotionController:
         self.stages = self._stages(terrain, perception or PerceptionConfig(), paired_legs(gait.phase_offsets))
         adaptation = mpc.cfg.step_frequency_adaptation
         # When a chosen step frequency may re-time the swings in progress (else it waits for full stance).
-        self.step_frequency_switch = StepFrequencySwitch(FrequencySwitch.full_stance if adaptation is None
-                                                         else adaptation.switch, _LEVEL_SWING)
+        self.step_frequency_switch = StepFrequencySwitch() if adaptation is None else StepFrequencySwitch(
+            adaptation.switch)
         # [Hz] the rate the sampler regularises towards (None: no gait adaptation)
         self.nominal_step_frequency = None if adaptation is None else adaptation.nominal
         # Inline; solve_in_background() puts them in a thread beside the torque loop or a helper process.
-        self.solves: InlineSolves = InlineSolves(self._solve)
+        self.solves: SolveRunner = InlineSolves(self._solve)
         self._recipe: MPCRecipe | None = None  # how from_config built the MPC, for a helper process
         self.reset()
 

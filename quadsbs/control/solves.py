@@ -32,15 +32,15 @@ class _Answered:
         return self._solution
 
 
-class InlineSolves:
-    """Each solve runs within the call that starts it."""
+class SolveRunner:
+    """One solve in flight at a time: :meth:`start` it, take it from :meth:`finished` once done. Where it runs
+    is the subclass's :meth:`_submit`."""
 
     # Whether a solve's forces act when it has finished (its wall time, as on a robot) rather than after
     # the latency model's delay: so for the runners beside the torque loop.
     in_background = False
 
-    def __init__(self, solve: Callable[[MPCProblem], MPCSolution]):
-        self._solve = solve
+    def __init__(self):
         self._in_flight: tuple[float, Answer] | None = None  # (started, its answer)
 
     @property
@@ -75,19 +75,31 @@ class InlineSolves:
         self.drain()
 
     def _submit(self, problem: MPCProblem) -> Answer:
-        return _Answered(self._solve(problem))
+        raise NotImplementedError
 
     def _collect(self, answer: Answer) -> MPCSolution:
         return answer.result()
 
 
-class ThreadSolves(InlineSolves):
+class InlineSolves(SolveRunner):
+    """Each solve runs within the call that starts it."""
+
+    def __init__(self, solve: Callable[[MPCProblem], MPCSolution]):
+        super().__init__()
+        self._solve = solve
+
+    def _submit(self, problem: MPCProblem) -> Answer:
+        return _Answered(self._solve(problem))
+
+
+class ThreadSolves(SolveRunner):
     """Solves in a thread beside the torque loop (they share Python's interpreter lock with it)."""
 
     in_background = True
 
     def __init__(self, solve: Callable[[MPCProblem], MPCSolution]):
-        super().__init__(solve)
+        super().__init__()
+        self._solve = solve
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="quadsbs-mpc")
 
     def _submit(self, problem: MPCProblem) -> Future[MPCSolution]:
@@ -98,13 +110,13 @@ class ThreadSolves(InlineSolves):
         self._executor.shutdown()
 
 
-class ProcessSolves(InlineSolves):
+class ProcessSolves(SolveRunner):
     """Solves in a helper process holding its own copy of the MPC (``quadsbs.control.helper``)."""
 
     in_background = True
 
     def __init__(self, helper: HelperProcess, mpc: PredictiveController):
-        super().__init__(mpc.solve)
+        super().__init__()
         self._helper, self._mpc = helper, mpc
 
     def _submit(self, problem: MPCProblem) -> Answer:

@@ -178,7 +178,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
                 state = world.state()
                 seen = state if source is None else source.state(
                     plant.read(state), controller.last.contact, start=state.base_position,
-                    external=None if source.estimator else (state.base_position, state.base_linear_velocity))
+                    external=None if cfg.estimator.enabled else (state.base_position, state.base_linear_velocity))
                 if controller.oracle:
                     controller.true_wrench = plant.wrench()
                 motors = (controller.compute_joint_command(seen, command, t) if joint_targets

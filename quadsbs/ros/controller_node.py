@@ -263,8 +263,7 @@ class ControllerNode(Node):
                 self.get_logger().error("joint states or IMU stale or missing: damped stand-down")
             self.standing_down = True
             if self.joint_targets:  # the drivers' damping mode: they damp on their own fresh velocities
-                zeros = np.zeros(12)
-                return JointCommand(zeros, zeros, zeros, np.full(12, self.damping), zeros)
+                return JointCommand.damping(self.damping)
             return JointCommand.effort(-self.damping * (np.zeros(12) if self.joint_state is None
                                                         else self.joint_state[2]))
         if self.standing_down:

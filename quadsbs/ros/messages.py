@@ -22,7 +22,7 @@ import numpy as np
 
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.motors import COMMAND_ROWS, JointCommand
-from quadsbs.state import SensorReadings, VelocityCommand
+from quadsbs.state import SensorReadings, VelocityCommand, usable_quaternion_norm
 
 # low_state's fields in order, with their sizes: the reading's time [s] (the plant's clock), joints (our
 # order), the IMU's orientation body to world (w, x, y, z), gyroscope (body) and accelerometer (specific
@@ -55,7 +55,7 @@ def _unit_quaternion(q, what: str) -> np.ndarray:
     """(w, x, y, z) of a geometry_msgs/Quaternion, normalised; refused unless its norm is within 10 % of 1."""
     wxyz = _finite(np.array([q.w, q.x, q.y, q.z], dtype=float), what)
     norm = float(np.linalg.norm(wxyz))
-    if not 0.9 <= norm <= 1.1:
+    if not usable_quaternion_norm(norm):
         raise RejectedMessage(f"{what} is not a unit quaternion (norm {norm:.3g})")
     return wxyz / norm
 
@@ -167,7 +167,7 @@ def read_low_state(msg, threshold: float) -> SensorReadings:
     _finite(values, "low_state")
     orientation = values[LOW_STATE["orientation"]]
     norm = math.sqrt(float(orientation @ orientation))
-    if not 0.9 <= norm <= 1.1:
+    if not usable_quaternion_norm(norm):
         raise RejectedMessage(f"low_state's orientation is not a unit quaternion (norm {norm:.3g})")
     return SensorReadings(float(values[0]), orientation / norm, values[LOW_STATE["angular_velocity"]].copy(),
                           values[LOW_STATE["specific_force"]].copy(), values[LOW_STATE["joint_positions"]].copy(),

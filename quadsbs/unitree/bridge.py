@@ -86,8 +86,7 @@ class Bridge:
         self.counts = {"ticks": 0, "stand_downs": 0, "controlled_ticks": 0}
 
     def damped(self) -> JointCommand:
-        zeros = np.zeros(12)
-        return JointCommand(zeros, zeros, zeros, np.full(12, self.damping), zeros)
+        return JointCommand.damping(self.damping)
 
     def _towards(self, target: np.ndarray, now: float) -> JointCommand:
         """The stand-up or lie-down PD: from ``from_pose`` to ``target``, a smooth ramp over ``stand_s``."""

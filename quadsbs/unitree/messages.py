@@ -15,7 +15,7 @@ import logging
 import numpy as np
 
 from quadsbs.motors import JointCommand
-from quadsbs.state import SensorReadings
+from quadsbs.state import SensorReadings, usable_quaternion_norm
 from quadsbs.validation import ConfigError
 
 UNITREE_LEGS = ("FR", "FL", "RR", "RL")
@@ -57,14 +57,14 @@ def readings(msg, order: MotorOrder, time: float, contact_threshold: float) -> S
 
 
 def valid_readings(sensed: SensorReadings) -> bool:
-    """Whether readings are ones to act on: finite, a unit quaternion (within 10 %), joint speeds under
+    """Whether readings are ones to act on: finite, a usable quaternion (``usable_quaternion_norm``), joint speeds under
     100 rad/s (no motor of a quadruped turns faster: a larger value is a bad reading)."""
     values = np.concatenate([sensed.orientation, sensed.angular_velocity, sensed.specific_force,
                              sensed.joint_positions, sensed.joint_velocities])
     if not np.isfinite(values).all():
         return False
     norm = float(np.linalg.norm(sensed.orientation))
-    return 0.9 <= norm <= 1.1 and bool(np.abs(sensed.joint_velocities).max() < _MAX_JOINT_SPEED)
+    return usable_quaternion_norm(norm) and bool(np.abs(sensed.joint_velocities).max() < _MAX_JOINT_SPEED)
 
 
 def write_command(msg, command: JointCommand, order: MotorOrder, crc) -> None:
