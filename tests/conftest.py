@@ -1,4 +1,7 @@
+import fcntl
+import os
 from functools import cache
+from pathlib import Path
 
 import pytest
 
@@ -29,3 +32,40 @@ def config():
         return cfg
 
     return make
+
+
+@pytest.fixture(autouse=True)
+def _exclusive_when_serial(request, tmp_path_factory):
+    """Under pytest-xdist (the suite's default, ``-n auto``), a test marked ``serial`` (real-time loops,
+    load measurements) runs while no other worker runs a test: every test holds a shared lock on a file all
+    workers see, a serial test the exclusive one. A turnstile before it keeps the other worker from taking
+    the shared lock again and again while a serial test waits."""
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        yield
+        return
+    folder = Path(tmp_path_factory.getbasetemp()).parent  # the run's, shared by its workers
+    serial = request.node.get_closest_marker("serial") is not None
+    with open(folder / "serial.lock", "a") as lock, open(folder / "serial.turnstile", "a") as turnstile:
+        fcntl.flock(turnstile, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX if serial else fcntl.LOCK_SH)
+        finally:
+            fcntl.flock(turnstile, fcntl.LOCK_UN)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def pytest_collection_modifyitems(items):
+    """test_compiled first: its cold compile (minutes, mostly in a helper at low priority) is the suite's
+    longest test, and under pytest-xdist the other worker runs the rest beside it. Modules with serial tests
+    last, their serial tests at their ends: a serial test waits for the other worker's test in progress,
+    and at the suite's end that worker has less and less to do."""
+    serial_modules = {item.path for item in items if item.get_closest_marker("serial")}
+
+    def order(item) -> tuple[int, str, bool]:
+        group = 0 if item.path.name == "test_compiled.py" else 2 if item.path in serial_modules else 1
+        return group, item.path.name, item.get_closest_marker("serial") is not None
+
+    items.sort(key=order)  # stable: a module's tests otherwise in their order

@@ -242,6 +242,7 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
 
 
 @pytest.mark.slow
+@pytest.mark.serial  # a wall-clock bound of milliseconds
 def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the_stale_limit(ros_context):
     controller = _start([*CONTROLLER, "-p", "stale_after:=0.05"])
     sim = _start([str(BIN / "quadsbs-ros-sim"), "--ros-args", "-p", "duration:=0.0"])
@@ -279,6 +280,7 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
     assert len(after) >= 3, report  # and the efforts keep coming
 
 
+@pytest.mark.serial  # the first state's delivery in milliseconds
 def test_the_simulator_in_real_time_follows_its_real_time_factor_and_publishes_each_state_once(ros_context):
     """Sim time at half of wall time; every published state is a new one (an effort arriving between two
     steps wakes the loop but sends nothing); a step's /clock comes after its state, so that a controller on a

@@ -55,6 +55,7 @@ def test_busy_time_grows_with_work_and_is_none_without_proc_stat(tmp_path):
     assert not ThreadPolicy(0, stat=tmp_path / "missing").automatic
 
 
+@pytest.mark.serial  # another worker's test would be more load
 @pytest.mark.skipif(min(len(allowed_cores()), torch.get_num_threads()) < 2 or busy_seconds(allowed_cores()) is None,
                     reason="needs two cores for torch and /proc/stat")
 def test_automatic_policy_gives_a_core_to_a_busy_process_and_takes_it_back():
@@ -94,6 +95,7 @@ def test_the_warm_up_runs_one_tick_at_the_current_level():
     assert torch.get_num_threads() == policy.threads
 
 
+@pytest.mark.serial
 def test_this_processs_own_children_are_not_another_programs_load():
     """A compile helper (a child process) busy while this process waits for it (``wait_until_compiled``):
     its CPU time is this process's own, so the first ticks after the wait get every core (the benchmark's

@@ -68,6 +68,7 @@ def _bridge(tmp_path, duration: float, *overrides: str) -> list[str]:
 
 
 @pytest.mark.slow
+@pytest.mark.serial  # in real time
 def test_the_bridge_stands_the_simulated_robot_up_and_trots_it_5_s(tmp_path):
     sim = _sim(tmp_path, 6.8)  # the bridge's 1.5 s stand-up and 5 s trot, ended before it lies down
     bridge = subprocess.run(_bridge(tmp_path, 5, "command.vx=0.4"), capture_output=True, text=True, timeout=180)
@@ -84,6 +85,7 @@ def test_the_bridge_stands_the_simulated_robot_up_and_trots_it_5_s(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.serial  # in real time
 def test_killing_the_simulated_robot_sends_the_bridge_to_damping_mode_within_the_stale_limit(tmp_path):
     import signal
     import time
