@@ -1,0 +1,62 @@
+"""Every Python snippet in README.md and docs/ runs: a file's snippets in order, in one namespace (a later
+one uses what an earlier one made), their free names (the state a user's estimator gives, the time, the
+loop's condition) bound to the robot standing at rest. Sampling controllers run eager here, as in the rest
+of the suite (a cold compile of the kernels takes minutes)."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadsbs import LocomotionController
+from quadsbs.config import load_config
+from quadsbs.motors import JointCommand
+from quadsbs.mpc.sampling import SamplingConfig
+
+ROOT = Path(__file__).resolve().parent.parent
+_SNIPPET = re.compile(r"^```python\n(.*?)^```", re.DOTALL | re.MULTILINE)
+FILES = sorted(path for path in [ROOT / "README.md", *(ROOT / "docs").glob("*.md")] if _SNIPPET.search(path.read_text()))
+
+
+class _Ticks:
+    """A loop condition that holds for three passes (``while running:``)."""
+
+    def __init__(self, passes: int = 3):
+        self.left = passes
+
+    def __bool__(self) -> bool:
+        self.left -= 1
+        return self.left >= 0
+
+
+def test_the_docs_have_snippets_to_run():
+    assert {path.name for path in FILES} >= {"README.md", "integration.md", "usage.md"}
+
+
+@pytest.mark.parametrize("path", FILES, ids=[path.name for path in FILES])
+def test_each_snippet_runs_on_a_robot_standing_at_rest(path, monkeypatch):
+    create = LocomotionController.create.__func__
+
+    def eager(cls, robot="aliengo", controller="convex_mpc", *args, overrides=(), **kwargs):
+        if isinstance(load_config([f"controller={controller}"]).controller, SamplingConfig):
+            overrides = [*overrides, "controller.solve.compile=false"]
+        return create(cls, robot, controller, *args, overrides=overrides, **kwargs)
+
+    monkeypatch.setattr(LocomotionController, "create", classmethod(eager))
+    robot = LocomotionController.create(controller="convex_mpc", warm_up=False).robot
+    rest = robot.nominal_state()
+    namespace = {
+        "np": np, "t": 0.0, "running": _Ticks(),
+        "base_position": rest.base_position, "base_quaternion_wxyz": rest.base_quaternion,
+        "base_linear_velocity_world": rest.base_linear_velocity, "base_angular_velocity_body": rest.base_angular_velocity,
+        "joint_positions": rest.joint_positions, "joint_velocities": rest.joint_velocities,
+    }
+    for number, snippet in enumerate(_SNIPPET.findall(path.read_text()), start=1):
+        exec(compile(snippet, f"{path.name}, snippet {number}", "exec"), namespace)
+        if "torques" in namespace:
+            torques = namespace.pop("torques")
+            assert torques.shape == (12,) and np.isfinite(torques).all(), (path.name, number)
+        if "motors" in namespace:
+            motors = namespace.pop("motors")
+            assert isinstance(motors, JointCommand) and np.isfinite(motors.packed()).all(), (path.name, number)
