@@ -16,7 +16,8 @@ from quadsbs.mpc.sampling import SamplingConfig
 
 ROOT = Path(__file__).resolve().parent.parent
 _SNIPPET = re.compile(r"^```python\n(.*?)^```", re.DOTALL | re.MULTILINE)
-FILES = sorted(path for path in [ROOT / "README.md", *(ROOT / "docs").glob("*.md")] if _SNIPPET.search(path.read_text()))
+FILES = sorted(path for path in [ROOT / "README.md", *(ROOT / "docs").glob("*.md")]
+               if _SNIPPET.search(path.read_text()))
 
 
 class _Ticks:
@@ -49,7 +50,8 @@ def test_each_snippet_runs_on_a_robot_standing_at_rest(path, monkeypatch):
     namespace = {
         "np": np, "t": 0.0, "running": _Ticks(),
         "base_position": rest.base_position, "base_quaternion_wxyz": rest.base_quaternion,
-        "base_linear_velocity_world": rest.base_linear_velocity, "base_angular_velocity_body": rest.base_angular_velocity,
+        "base_linear_velocity_world": rest.base_linear_velocity,
+        "base_angular_velocity_body": rest.base_angular_velocity,
         "joint_positions": rest.joint_positions, "joint_velocities": rest.joint_velocities,
     }
     for number, snippet in enumerate(_SNIPPET.findall(path.read_text()), start=1):
