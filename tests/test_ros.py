@@ -159,7 +159,7 @@ def test_on_latest_state_the_node_ticks_on_its_clock_with_the_newest_state_and_n
 
     node = ControllerNode(parameter_overrides=[
         Parameter("interface", value="low_level"), Parameter("trigger", value="latest_state"),
-        Parameter("background_solve", value=False),
+        Parameter("background_solve", value=False), Parameter("stale_after", value=1.0),
         Parameter("overrides", value="motors.command=joint_targets motors.host_rate=250")])
     driver = rclpy.create_node("quadsbs_test_driver")
     try:
@@ -180,6 +180,7 @@ def test_on_latest_state_the_node_ticks_on_its_clock_with_the_newest_state_and_n
             time.sleep(0.05)
         node._on_latest_state()
         assert node.ticks == 1 and node._state_time == 0.014  # the newest of the three, once
+        assert 0.04 < node.state_ages[0] < 1.0  # from its arrival (the middleware's stamp), not from the tick
         node._on_latest_state()  # no new state: the same one again (its age grows; stale_after bounds it)
         assert node.ticks == 2 and node._state_time == 0.014 and not node.standing_down
         deadline = time.monotonic() + 10

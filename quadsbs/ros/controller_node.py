@@ -195,13 +195,14 @@ class ControllerNode(Node):
         if self.trigger == "joint_states":
             self._on_state(seconds(msg.header.stamp))
 
-    def _on_low_state(self, msg) -> None:
+    def _on_low_state(self, msg, received: float | None = None) -> None:
+        """A ``low_state`` that arrived at wall time ``received`` (default: now, in its callback)."""
         try:
             readings = read_low_state(msg, self.contact_threshold)
         except RejectedMessage as error:
             self._reject("low_state", error)
             return
-        wall = self._wall()
+        wall = self._wall() if received is None else received
         self.joint_state = (wall, readings.joint_positions, readings.joint_velocities)
         self.imu = (wall, readings.orientation, readings.angular_velocity, readings.specific_force)
         self.contact = (wall, readings.foot_contact)
@@ -215,9 +216,13 @@ class ControllerNode(Node):
         newest = None
         with self._latest.handle:
             while (taken := self._latest.handle.take_message(Float64MultiArray, False)) is not None:
-                newest = taken[0]
+                newest = taken
         if newest is not None:
-            self._on_low_state(newest)
+            message, info = newest
+            # Its arrival, from the middleware's reception stamp (system time), so that its age and the stale
+            # limit count from then, not from this tick (where the middleware gives none: this tick).
+            waited = time.time() - info["received_timestamp"] * 1e-9 if info.get("received_timestamp") else 0.0
+            self._on_low_state(message, self._wall() - max(waited, 0.0))
         if self.joint_state is not None:
             self.tick(self._state_time)
 
