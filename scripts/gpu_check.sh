@@ -39,7 +39,8 @@ export QUADSBS_KERNEL_CACHE=${QUADSBS_KERNEL_CACHE:-/tmp/quadsbs-kernels}
 "$py" -c "import torch; print('torch', torch.__version__, 'cuda', torch.version.cuda, torch.cuda.get_device_name(0))" \
     | tee -a "$out/summary.txt"
 
-timeout 210 "$py" -m pytest -q -k cuda -p no:cacheprovider tests/test_sampling.py tests/test_compiled.py \
+# -o addopts=: in this process (the suite's pytest-xdist workers need a plugin not installed here)
+timeout 210 "$py" -m pytest -q -o addopts= -k cuda -p no:cacheprovider tests/test_sampling.py tests/test_compiled.py \
     tests/test_closed_loop.py tests/test_config.py >"$out/tests.log" 2>&1
 summary "tests (exit $?): $(tail -n 1 "$out/tests.log")"
 
