@@ -32,8 +32,7 @@ BIN = Path(sys.executable).parent
 
 
 def run(controller: str, duration: float, folder: Path, solve: str, overrides: str = "",
-        real_time_factor: float = 1.0, executor: str = "events", interface: str = "low_level",
-        trigger: str = "low_state") -> dict:
+        real_time_factor: float = 1.0, executor: str = "events", interface: str = "low_level") -> dict:
     import rclpy
     from geometry_msgs.msg import Twist
 
@@ -41,7 +40,7 @@ def run(controller: str, duration: float, folder: Path, solve: str, overrides: s
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     # The low-level controller answers each state (its time in the message); the standard one ticks on a
     # timer on the simulator's /clock.
-    timing = (["-p", "interface:=low_level", "-p", f"trigger:={trigger}"] if interface == "low_level"
+    timing = (["-p", "interface:=low_level", "-p", "trigger:=low_state"] if interface == "low_level"
               else ["-p", "use_sim_time:=true"])
     node_process = subprocess.Popen([str(BIN / "quadsbs-ros-controller"), "--ros-args", "-p",
                                      f"controller:={controller}", "-p", f"stats:={stats}", *timing,
@@ -164,9 +163,6 @@ def main() -> None:
                         help="one low_state message each way per tick, or the sensor topics")
     parser.add_argument("--motors", choices=["effort", "joint_targets"], default="effort",
                         help="the controller's command: efforts, or joint targets the simulator's drivers track")
-    parser.add_argument("--trigger", choices=["low_state", "latest_state"], default="low_state",
-                        help="the low-level controller answers each state (at its host rate: every n-th), or ticks "
-                             "on the wall clock at its host rate and takes the newest state then")
     parser.add_argument("--floor", action="store_true",
                         help="before each run, the messaging floor: the same messages with nothing else done")
     parser.add_argument("--out", type=Path, default=Path("bench_ros.json"))
@@ -192,10 +188,10 @@ def main() -> None:
                 floor = (messaging_floor(args.duration, Path(folder), args.interface, args.executor)
                          if args.floor else {})
                 r = {**run(controller, args.duration, Path(folder), args.solve, overrides, args.real_time_factor,
-                           args.executor, args.interface, args.trigger),
+                           args.executor, args.interface),
                      "messaging_floor": floor,
                      "solve_in": args.solve, "overrides": overrides, "real_time_factor": args.real_time_factor,
-                     "executor": args.executor, "interface": args.interface, "trigger": args.trigger}
+                     "executor": args.executor, "interface": args.interface}
                 rows.append(r)
                 write_json(args.out, {"machine": machine(), "duration_s": args.duration, "rows": rows})
                 print(_line(r), flush=True)

@@ -152,47 +152,6 @@ def test_the_controller_stands_down_without_fresh_sensors_and_counts_bad_message
         node.destroy_node()
 
 
-def test_on_latest_state_the_node_ticks_on_its_clock_with_the_newest_state_and_no_callback_per_message(ros_context):
-    """A 250 Hz joint-target loop under a driver's 500 Hz state: the node takes the newest low_state at its
-    tick; the states between are never handed to a callback (no wake-up per message)."""
-    from quadsbs.ros.controller_node import ControllerNode
-
-    node = ControllerNode(parameter_overrides=[
-        Parameter("interface", value="low_level"), Parameter("trigger", value="latest_state"),
-        Parameter("background_solve", value=False), Parameter("stale_after", value=1.0),
-        Parameter("overrides", value="motors.command=joint_targets motors.host_rate=250")])
-    driver = rclpy.create_node("quadsbs_test_driver")
-    try:
-        assert "/low_state" not in [s.topic_name for s in node.subscriptions]  # the executor waits on none
-        commands: list[Float64MultiArray] = []
-        driver.create_subscription(Float64MultiArray, "joint_command", commands.append, 10)
-        states = driver.create_publisher(Float64MultiArray, "low_state", 10)
-        message = low_state_message(Float64MultiArray)
-        robot = node.robot
-        deadline = time.monotonic() + 10
-        while not node._latest.handle.get_publisher_count() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        for stamp in (0.010, 0.012, 0.014):
-            readings = SensorReadings(stamp, np.array([1.0, 0, 0, 0]), np.zeros(3), np.array([0, 0, 9.81]),
-                                      robot.stance_joint_positions, np.zeros(12), np.ones(4))
-            pack_low_state(readings, message.values)
-            states.publish(message.message)
-            time.sleep(0.05)
-        node._on_latest_state()
-        assert node.ticks == 1 and node._state_time == 0.014  # the newest of the three, once
-        assert 0.04 < node.state_ages[0] < 1.0  # from its arrival (the middleware's stamp), not from the tick
-        node._on_latest_state()  # no new state: the same one again (its age grows; stale_after bounds it)
-        assert node.ticks == 2 and node._state_time == 0.014 and not node.standing_down
-        deadline = time.monotonic() + 10
-        while len(commands) < 2 and time.monotonic() < deadline:
-            rclpy.spin_once(driver, timeout_sec=0.05)
-        assert len(commands) == 2 and len(commands[0].data) == 60  # joint targets: five rows of 12
-    finally:
-        driver.destroy_node()
-        node.finish()
-        node.destroy_node()
-
-
 def test_with_measured_stance_the_filter_takes_fresh_foot_contact_and_else_the_schedule(ros_context):
     from quadsbs.ros.controller_node import ControllerNode
 

@@ -75,18 +75,11 @@ def make_executor(node, kind: str):
     return executor
 
 
-def sensor_qos(depth: int | None = None):
-    """Best effort, latest few (or ``depth``): matches a reliable or a best-effort publisher (an IMU
-    driver's, say)."""
-    import copy
-
+def sensor_qos():
+    """Best effort, latest few: matches a reliable or a best-effort publisher (an IMU driver's, say)."""
     from rclpy.qos import qos_profile_sensor_data
 
-    if depth is None:
-        return qos_profile_sensor_data
-    profile = copy.copy(qos_profile_sensor_data)
-    profile.depth = depth
-    return profile
+    return qos_profile_sensor_data
 
 
 def run_node(make: Callable[[], object]) -> None:

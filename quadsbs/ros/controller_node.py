@@ -21,11 +21,7 @@ The torque loop never waits for a solve: with ``background_solve`` (default) the
 beside it (``solve_in_process``: in a helper process, out of the torque loop's interpreter lock) and its
 forces act when it finishes. ``trigger:=joint_states`` (or ``low_state``) computes one command per state
 message (every ``1 / (host_rate sim_dt)``-th with a host rate) instead of on a timer, for a simulator in
-lock-step (quadsbs-ros-sim) or a driver that publishes at the torque rate. ``trigger:=latest_state``
-(low-level interface) ticks on the wall clock at the host rate and takes the newest ``low_state`` then,
-with no callback for the states in between: a driver that publishes faster than the host loop runs (a
-Unitree's 500 Hz state under a 250 Hz joint-target loop) then wakes the node once a tick, not once a
-message; the tick's time is the state's stamp.
+lock-step (quadsbs-ros-sim) or a driver that publishes at the torque rate.
 
 Safety: joint states or IMU older than ``stale_after`` seconds of wall time (or none yet) -> a damped
 stand-down (each joint's torque -``stand_down_damping`` x its velocity; as joint targets, the drivers'
@@ -84,7 +80,7 @@ from quadsbs.ros.messages import (
 from quadsbs.state import SensorReadings, VelocityCommand
 from quadsbs.validation import require
 
-TRIGGERS = ("timer", "joint_states", "low_state", "latest_state")
+TRIGGERS = ("timer", "joint_states", "low_state")
 INTERFACES = ("standard", "low_level")
 
 
@@ -96,9 +92,9 @@ class ControllerNode(Node):
         cfg = config_from_parameters(self, {"robot": "aliengo", "controller": "convex_mpc", "gait": "trot"})
         self.trigger = choice_parameter(self, "trigger", "timer", TRIGGERS)
         self.interface = choice_parameter(self, "interface", "standard", INTERFACES)
-        state_triggers = ("low_state", "latest_state") if self.interface == "low_level" else ("joint_states",)
-        require(self.trigger == "timer" or self.trigger in state_triggers, "trigger",
-                f"must be one of {['timer', *state_triggers]} with interface {self.interface}", self.trigger)
+        state_topic = "low_state" if self.interface == "low_level" else "joint_states"
+        require(self.trigger in ("timer", state_topic), "trigger",
+                f"must be timer or {state_topic} with interface {self.interface}", self.trigger)
         self.joint_targets = cfg.motors.command == "joint_targets"
         self.states_per_tick = cfg.motors.steps_per_tick(cfg.sim_dt)
         self._states = 0  # state messages since the start: a state trigger ticks on every states_per_tick-th
@@ -139,12 +135,7 @@ class ControllerNode(Node):
         self._published = -np.inf  # wall time of the last efforts
 
         qos = sensor_qos()
-        self._state_reader: Node | None = None
-        if self.trigger == "latest_state":  # a node no executor spins: its messages wait to be taken
-            self._state_reader = Node("quadsbs_controller_state", context=self.context)
-            self._latest = self._state_reader.create_subscription(Float64MultiArray, "low_state", _unused,
-                                                                  sensor_qos(depth=1))
-        elif self.interface == "low_level":
+        if self.interface == "low_level":
             self.create_subscription(Float64MultiArray, "low_state", self._on_low_state, qos)
         else:
             self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
@@ -159,12 +150,9 @@ class ControllerNode(Node):
         self.commands = self.create_publisher(Float64MultiArray,
                                               "joint_command" if self.joint_targets else "joint_efforts", 10)
         self.diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.trigger == "timer":
             self.create_timer(cfg.sim_dt * self.states_per_tick, self._on_timer)
-        elif self.trigger == "latest_state":
-            self.create_timer(cfg.sim_dt * self.states_per_tick, self._on_latest_state, clock=wall)
-        self._state_time = -np.inf  # the stamp of the last low_state read
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.stale_after / 2, 0.02), self._watchdog, clock=wall)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.get_logger().info(f"publishing {self.commands.topic_name.lstrip('/')} every "
@@ -195,36 +183,18 @@ class ControllerNode(Node):
         if self.trigger == "joint_states":
             self._on_state(seconds(msg.header.stamp))
 
-    def _on_low_state(self, msg, received: float | None = None) -> None:
-        """A ``low_state`` that arrived at wall time ``received`` (default: now, in its callback)."""
+    def _on_low_state(self, msg) -> None:
         try:
             readings = read_low_state(msg, self.contact_threshold)
         except RejectedMessage as error:
             self._reject("low_state", error)
             return
-        wall = self._wall() if received is None else received
+        wall = self._wall()
         self.joint_state = (wall, readings.joint_positions, readings.joint_velocities)
         self.imu = (wall, readings.orientation, readings.angular_velocity, readings.specific_force)
         self.contact = (wall, readings.foot_contact)
-        self._state_time = readings.time
         if self.trigger == "low_state":
             self._on_state(readings.time)
-
-    def _on_latest_state(self) -> None:
-        """The host rate's wall-clock tick: the newest ``low_state`` (the subscription keeps the last one), then
-        a command, on the state's stamp; before the first state, nothing."""
-        newest = None
-        with self._latest.handle:
-            while (taken := self._latest.handle.take_message(Float64MultiArray, False)) is not None:
-                newest = taken
-        if newest is not None:
-            message, info = newest
-            # Its arrival, from the middleware's reception stamp (system time), so that its age and the stale
-            # limit count from then, not from this tick (where the middleware gives none: this tick).
-            waited = time.time() - info["received_timestamp"] * 1e-9 if info.get("received_timestamp") else 0.0
-            self._on_low_state(message, self._wall() - max(waited, 0.0))
-        if self.joint_state is not None:
-            self.tick(self._state_time)
 
     def _on_state(self, stamp: float) -> None:
         """A state message came: tick on every ``states_per_tick``-th (the host rate)."""
@@ -357,8 +327,6 @@ class ControllerNode(Node):
         """Stop the background solver; write ``stats``, if asked for."""
         cpu = self.cpu.per(self.ticks, self.solves)  # before the helper ends
         self.controller.close()
-        if self._state_reader is not None:
-            self._state_reader.destroy_node()
         if not self.stats_path:
             return
 
@@ -379,10 +347,6 @@ class ControllerNode(Node):
                  "cpu": dict(zip(("per_tick_ms", "helper_per_solve_ms"), cpu, strict=True))}
         with open(self.stats_path, "w") as f:
             json.dump(stats, f, indent=2)
-
-
-def _unused(msg) -> None:
-    """The latest_state subscription's callback, which no executor calls: its messages are taken each tick."""
 
 
 def main() -> None:
