@@ -35,7 +35,7 @@ from quadsbs.robots.config import RobotConfig
 from quadsbs.sim.disturbances import ScenarioConfig
 from quadsbs.sim.terrain import TerrainConfig, TerrainKind
 from quadsbs.state import VelocityCommand
-from quadsbs.validation import ConfigError, finite, require
+from quadsbs.validation import ConfigError, finite, positive, require
 
 # conf/ of the checkout, installed as this package (pyproject.toml), so a wheel has it too.
 CONF_MODULE = "quadsbs.conf"
@@ -87,7 +87,7 @@ class Config:
             self.robot.step_height = t.rise + STAIR_CLEARANCE
 
     def _check_run(self) -> None:
-        require(finite(self.sim_dt) and self.sim_dt > 0, "sim_dt", "must be positive and finite", self.sim_dt)
+        positive(self, "", "sim_dt")
         require(0 <= self.seed < 2**32, "seed", "must be in [0, 2**32) (larger seeds wrap)", self.seed)
         require(self.dtype in ("float32", "float64"), "dtype", "must be float32 or float64", self.dtype)
         require(self.threads >= 0, "threads", "must be a non-negative integer (0: automatic)", self.threads)

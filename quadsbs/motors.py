@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadsbs.validation import finite, require
+from quadsbs.validation import finite, one_of, require
 
 MOTOR_COMMANDS = ("effort", "joint_targets")
 # The rows of a packed command (JointCommand.packed): each 12 values in the robot config's joint order.
@@ -29,8 +29,7 @@ class MotorConfig:
     host_rate: float = 0.0  # [Hz] the controller's loop; 0: every physics step
 
     def __post_init__(self) -> None:
-        require(self.command in MOTOR_COMMANDS, "motors.command", f"must be one of {list(MOTOR_COMMANDS)}",
-                self.command)
+        one_of(self.command, "motors.command", MOTOR_COMMANDS)
         require(finite(self.host_rate) and self.host_rate >= 0, "motors.host_rate",
                 "must be finite and >= 0 (0: every physics step)", self.host_rate)
 

@@ -7,7 +7,7 @@ import torch
 from hydra.errors import ConfigCompositionException
 
 from quadsbs.control.locomotion import LocomotionController
-from quadsbs.validation import ConfigError
+from quadsbs.validation import ConfigError, non_negative, one_of, positive
 
 
 @pytest.mark.parametrize(("override", "field"), [
@@ -142,3 +142,17 @@ def test_controller_settings_nest_by_component(config):
 ])
 def test_blind_stairs_up_bring_the_swing_height_walking_them_needs(config, overrides, step_height):
     assert config(*overrides).robot.step_height == pytest.approx(step_height)
+
+
+def test_the_typed_validators_name_the_field_and_refuse_what_a_comparison_lets_through():
+    box = dataclasses.make_dataclass("Box", [("a", float), ("b", float)])
+    positive(box(1.0, 2.0), "x", "a", "b")
+    non_negative(box(0.0, 0.0), "x", "a", "b")
+    for value in (0.0, -1.0, float("inf"), float("nan")):
+        with pytest.raises(ConfigError, match=r"^x\.b must be positive and finite"):
+            positive(box(1.0, value), "x", "a", "b")
+    for value in (-1e-9, float("inf"), float("nan")):
+        with pytest.raises(ConfigError, match=r"^b must be non-negative and finite"):
+            non_negative(box(0.0, value), "", "b")
+    with pytest.raises(ConfigError, match=r"^x\.kind must be one of \['flat', 'slope'\] \(got 'slop'\)"):
+        one_of("slop", "x.kind", ("flat", "slope"))

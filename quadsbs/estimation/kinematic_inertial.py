@@ -31,7 +31,7 @@ from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_quaternion, skew
 from quadsbs.robots.description import RobotModel
 from quadsbs.state import RobotState, SensorReadings
-from quadsbs.validation import finite, require
+from quadsbs.validation import finite, non_negative, one_of, positive, require
 
 CONTACT_SOURCES = ("schedule", "measured")
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -54,16 +54,12 @@ class EstimatorConfig:
     stance_settle: float = 0.06  # [s] a leg counts as swinging this long into its stance
 
     def __post_init__(self) -> None:
-        require(self.contact in CONTACT_SOURCES, "estimator.contact", f"must be one of {list(CONTACT_SOURCES)}",
-                self.contact)
-        for key in ("accelerometer_noise", "position_noise", "stance_foot_noise", "swing_foot_noise",
-                    "kinematics_noise", "foot_velocity_noise"):
-            value = getattr(self, key)
-            require(finite(value) and value > 0, f"estimator.{key}", "must be positive and finite", value)
+        one_of(self.contact, "estimator.contact", CONTACT_SOURCES)
+        positive(self, "estimator", "accelerometer_noise", "position_noise", "stance_foot_noise", "swing_foot_noise",
+                 "kinematics_noise", "foot_velocity_noise")
         require(finite(self.swing_noise_factor) and self.swing_noise_factor >= 1, "estimator.swing_noise_factor",
                 "must be at least 1", self.swing_noise_factor)
-        require(finite(self.stance_settle) and self.stance_settle >= 0, "estimator.stance_settle",
-                "must be non-negative and finite", self.stance_settle)
+        non_negative(self, "estimator", "stance_settle")
 
 
 class KinematicInertialEstimator:

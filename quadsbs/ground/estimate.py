@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadsbs.plane import GroundPlane, fit_plane
-from quadsbs.validation import finite, require
+from quadsbs.validation import finite, positive, require
 
 
 @dataclass
@@ -34,8 +34,7 @@ class TerrainEstimateConfig:
     descent_raise: float = 0.3
 
     def __post_init__(self) -> None:
-        require(finite(self.time_constant) and self.time_constant > 0, "terrain_estimate.time_constant",
-                "must be positive and finite", self.time_constant)
+        positive(self, "terrain_estimate", "time_constant")
         require(finite(self.pitch_ratio) and 0 <= self.pitch_ratio <= 1, "terrain_estimate.pitch_ratio",
                 "must be within [0, 1]", self.pitch_ratio)
         require(finite(self.descent_raise) and 0 <= self.descent_raise <= 1, "terrain_estimate.descent_raise",

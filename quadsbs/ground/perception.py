@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from quadsbs.plane import GroundPlane
-from quadsbs.validation import finite, require
+from quadsbs.validation import finite, non_negative, positive, require
 
 HeightMap = Callable[[np.ndarray], np.ndarray]  # world x, y (n, 2) -> ground heights (n,) [m], NaN: unseen
 
@@ -65,12 +65,8 @@ class PerceptionConfig:
         require(self.cells >= 1 and self.cells % 2 == 1, "perception.cells", "must be a positive odd integer",
                 self.cells)
         require(self.path_points >= 2, "perception.path_points", "must be at least 2", self.path_points)
-        for key in ("resolution", "reach", "touch_down_tolerance", "touch_down_wait", "reach_speed"):
-            value = getattr(self, key)
-            require(finite(value) and value > 0, f"perception.{key}", "must be positive and finite", value)
-        for key in ("margin", "edge_height", "shank_clearance", "pair_balance", "narrowing_weight"):
-            value = getattr(self, key)
-            require(finite(value) and value >= 0, f"perception.{key}", "must be non-negative and finite", value)
+        positive(self, "perception", "resolution", "reach", "touch_down_tolerance", "touch_down_wait", "reach_speed")
+        non_negative(self, "perception", "margin", "edge_height", "shank_clearance", "pair_balance", "narrowing_weight")
         require(finite(self.freeze_after) and 0 <= self.freeze_after <= 1, "perception.freeze_after",
                 "must be within [0, 1]", self.freeze_after)
 

@@ -12,7 +12,7 @@ from enum import StrEnum
 
 from omegaconf import MISSING
 
-from quadsbs.validation import finite, require
+from quadsbs.validation import finite, non_negative, one_of, positive, require
 
 
 class Inertia(StrEnum):
@@ -47,11 +47,8 @@ class ModelConfig:
     force_max_ratio: float = 1.0  # normal force upper bound, as a multiple of m g
 
     def __post_init__(self) -> None:
-        for key in ("friction_coefficient", "force_max_ratio"):
-            value = getattr(self, key)
-            require(finite(value) and value > 0, f"controller.model.{key}", "must be positive and finite", value)
-        require(finite(self.force_min) and self.force_min >= 0, "controller.model.force_min",
-                "must be non-negative and finite", self.force_min)
+        positive(self, "controller.model", "friction_coefficient", "force_max_ratio")
+        non_negative(self, "controller.model", "force_min")
 
 
 @dataclass
@@ -64,8 +61,7 @@ class SolveConfig:
     latency: str = "none"
 
     def __post_init__(self) -> None:
-        require(finite(self.frequency) and self.frequency > 0, "controller.solve.frequency",
-                "must be positive and finite", self.frequency)
+        positive(self, "controller.solve", "frequency")
         require(self.latency in ("none", "measured") or _is_non_negative_number(self.latency),
                 "controller.solve.latency", "must be none, measured or a finite non-negative number of milliseconds",
                 self.latency)
@@ -94,14 +90,9 @@ class ObserverConfig:
     source: str = "estimate"
 
     def __post_init__(self) -> None:
-        require(self.source in OBSERVER_SOURCES, "controller.observer.source",
-                f"must be one of {list(OBSERVER_SOURCES)}", self.source)
-        require(finite(self.time_constant) and self.time_constant > 0, "controller.observer.time_constant",
-                "must be positive and finite", self.time_constant)
-        for key in ("max_force", "max_torque"):
-            value = getattr(self, key)
-            require(finite(value) and value >= 0, f"controller.observer.{key}", "must be non-negative and finite",
-                    value)
+        one_of(self.source, "controller.observer.source", OBSERVER_SOURCES)
+        positive(self, "controller.observer", "time_constant")
+        non_negative(self, "controller.observer", "max_force", "max_torque")
 
 
 @dataclass
@@ -142,7 +133,7 @@ class PredictiveConfig:
 
     def __post_init__(self) -> None:
         require(self.horizon >= 1, "controller.horizon", "must be a positive integer", self.horizon)
-        require(finite(self.dt) and self.dt > 0, "controller.dt", "must be positive and finite", self.dt)
+        positive(self, "controller", "dt")
 
     @property
     def step_frequency_adaptation(self):

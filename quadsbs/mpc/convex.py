@@ -24,7 +24,7 @@ from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_euler, skew, yaw_matrix
 from quadsbs.mpc.config import CostWeights, FrictionNormal, Inertia, ModelConfig, PredictiveConfig
 from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, reference_states
-from quadsbs.validation import finite, require
+from quadsbs.validation import non_negative, require
 
 NX = 13
 NS = NX - 1  # the sparse QP's state variables: the constant gravity state enters as a constant term
@@ -46,9 +46,7 @@ class OSQPConfig:
     scaling: int = 2
 
     def __post_init__(self) -> None:
-        for key in ("eps_abs", "eps_rel"):
-            value = getattr(self, key)
-            require(finite(value) and value >= 0, f"controller.osqp.{key}", "must be non-negative and finite", value)
+        non_negative(self, "controller.osqp", "eps_abs", "eps_rel")
         require(self.eps_abs > 0 or self.eps_rel > 0, "controller.osqp.eps_abs",
                 "and controller.osqp.eps_rel must not both be zero", (self.eps_abs, self.eps_rel))
         require(self.max_iter >= 1, "controller.osqp.max_iter", "must be a positive integer", self.max_iter)

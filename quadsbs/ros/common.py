@@ -11,7 +11,7 @@ from collections.abc import Callable, MutableMapping
 
 from quadsbs.config import Config, load_config
 from quadsbs.threads import process_seconds, tree_seconds
-from quadsbs.validation import ConfigError, finite, require
+from quadsbs.validation import ConfigError, finite, one_of, require
 
 log = logging.getLogger("quadsbs")
 
@@ -53,7 +53,7 @@ def number_parameter(node, name: str, default: float, positive: bool = True) -> 
 def choice_parameter(node, name: str, default: str, choices: tuple[str, ...]) -> str:
     """A string parameter that must be one of ``choices``; a typo is refused listing them."""
     value = node.declare_parameter(name, default).value
-    require(value in choices, name, f"must be one of {list(choices)}", value)
+    one_of(value, name, choices)
     return value
 
 

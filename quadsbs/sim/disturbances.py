@@ -14,7 +14,7 @@ from omegaconf import MISSING
 from quadsbs.geometry import rotation_from_quaternion
 from quadsbs.robots.similarity import Similarity
 from quadsbs.sim.sensors import SensorConfig
-from quadsbs.validation import finite, require
+from quadsbs.validation import finite, non_negative, one_of, positive, require
 
 _STREAM = 0xD157  # keeps the disturbance stream apart from other uses of the episode seed
 _PUSH_STREAM = 0x9054  # the push's draws, apart from the random wrenches' (which stay as they were)
@@ -58,17 +58,14 @@ class ScenarioConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)  # the robot's IMU and encoders (off: exact)
 
     def __post_init__(self) -> None:
-        require(finite(self.friction) and self.friction > 0, "scenario.friction", "must be positive and finite",
-                self.friction)
+        positive(self, "scenario", "friction")
         require(len(self.wrench) == 6 and finite(self.wrench), "scenario.wrench", "must have 6 finite values",
                 list(self.wrench))
         for key in ("wrench_start", "random_wrench_start"):
             require(finite(getattr(self, key)), f"scenario.{key}", "must be finite", getattr(self, key))
-        for key in ("wrench_duration", "random_wrench_bound", "wrench_start_jitter", "wrench_direction_jitter"):
-            value = getattr(self, key)
-            require(finite(value) and value >= 0, f"scenario.{key}", "must be non-negative and finite", value)
-        require(finite(self.random_wrench_period) and self.random_wrench_period > 0, "scenario.random_wrench_period",
-                "must be positive and finite", self.random_wrench_period)
+        non_negative(self, "scenario", "wrench_duration", "random_wrench_bound", "wrench_start_jitter",
+                     "wrench_direction_jitter")
+        positive(self, "scenario", "random_wrench_period")
         require(0 < self.random_wrench_hold <= self.random_wrench_period, "scenario.random_wrench_hold",
                 "must be in (0, random_wrench_period]", self.random_wrench_hold)
         require(len(self.random_wrench_axes) == 6 and finite(self.random_wrench_axes)
@@ -77,10 +74,8 @@ class ScenarioConfig:
         require(self.random_wrench_hold_max == 0 or (finite(self.random_wrench_hold_max)
                 and self.random_wrench_hold_max >= self.random_wrench_hold), "scenario.random_wrench_hold_max",
                 "must be 0 or a finite time >= random_wrench_hold", self.random_wrench_hold_max)
-        require(self.random_torque_frame in TORQUE_FRAMES, "scenario.random_torque_frame",
-                f"must be one of {list(TORQUE_FRAMES)}", self.random_torque_frame)
-        require(self.termination in TERMINATIONS, "scenario.termination", f"must be one of {list(TERMINATIONS)}",
-                self.termination)
+        one_of(self.random_torque_frame, "scenario.random_torque_frame", TORQUE_FRAMES)
+        one_of(self.termination, "scenario.termination", TERMINATIONS)
 
 
 def _push_draws(scenario: ScenarioConfig, seed: int) -> tuple[float, float]:

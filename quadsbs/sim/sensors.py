@@ -16,7 +16,7 @@ import numpy as np
 from quadsbs.constants import GRAVITY
 from quadsbs.geometry import quaternion_multiply, rotation_from_quaternion
 from quadsbs.state import SensorReadings
-from quadsbs.validation import finite, require
+from quadsbs.validation import non_negative, require
 
 _STREAM = 0x5E45  # the sensors' draws, apart from the disturbances' and the controller's
 
@@ -37,10 +37,8 @@ class SensorConfig:
     delay_steps: int = 1  # readings reach the controller this many simulation steps late
 
     def __post_init__(self) -> None:
-        for key in ("gyro_noise", "gyro_bias", "accelerometer_noise", "accelerometer_bias", "orientation_noise",
-                    "orientation_bias", "encoder_resolution", "joint_velocity_noise"):
-            value = getattr(self, key)
-            require(finite(value) and value >= 0, f"scenario.sensors.{key}", "must be non-negative and finite", value)
+        non_negative(self, "scenario.sensors", "gyro_noise", "gyro_bias", "accelerometer_noise", "accelerometer_bias",
+                     "orientation_noise", "orientation_bias", "encoder_resolution", "joint_velocity_noise")
         require(self.delay_steps >= 0, "scenario.sensors.delay_steps", "must be a non-negative integer",
                 self.delay_steps)
 

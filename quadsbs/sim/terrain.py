@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
-from quadsbs.validation import finite, require
+from quadsbs.validation import finite, non_negative, positive, require
 
 _STREAM = 0x7E44  # the terrain's random stream beside the disturbances' (same seed)
 _FAR = 20.0  # [m] how far the run-up and the landing reach
@@ -63,12 +63,8 @@ class TerrainConfig:
     wavelength: float = 0.5  # rough: the noise's smoothing length
 
     def __post_init__(self) -> None:
-        for key in ("length", "width", "tread", "size", "depth", "wavelength"):
-            value = getattr(self, key)
-            require(finite(value) and value > 0, f"terrain.{key}", "must be positive and finite", value)
-        for key in ("start", "placement", "height", "gap", "amplitude"):
-            value = getattr(self, key)
-            require(finite(value) and value >= 0, f"terrain.{key}", "must be non-negative and finite", value)
+        positive(self, "terrain", "length", "width", "tread", "size", "depth", "wavelength")
+        non_negative(self, "terrain", "start", "placement", "height", "gap", "amplitude")
         require(finite(self.angle) and abs(self.angle) < 45.0, "terrain.angle", "must be within (-45, 45) deg",
                 self.angle)
         require(finite(self.rise) and abs(self.rise) < 0.5, "terrain.rise", "must be within (-0.5, 0.5) m", self.rise)

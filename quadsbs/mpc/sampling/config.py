@@ -8,7 +8,7 @@ from enum import StrEnum
 
 from quadsbs.constants import MAX_STEP_FREQUENCY
 from quadsbs.mpc.config import CostWeights, FrictionNormal, ModelConfig, PredictiveConfig, SolveConfig
-from quadsbs.validation import finite, require
+from quadsbs.validation import finite, non_negative, positive, require
 
 
 class FrictionModel(StrEnum):
@@ -51,10 +51,8 @@ class SplineConfig:
     knot_weight: float = 1e-4  # cost per N^2 of knot value: keeps knots of swing legs from drifting
 
     def __post_init__(self) -> None:
-        require(finite(self.horizontal_scale) and self.horizontal_scale > 0, "controller.spline.horizontal_scale",
-                "must be positive and finite", self.horizontal_scale)
-        require(finite(self.knot_weight) and self.knot_weight >= 0, "controller.spline.knot_weight",
-                "must be non-negative and finite", self.knot_weight)
+        positive(self, "controller.spline", "horizontal_scale")
+        non_negative(self, "controller.spline", "knot_weight")
 
 
 @dataclass
@@ -68,8 +66,7 @@ class GaussNewtonConfig:
     def __post_init__(self) -> None:
         require(finite(self.steps) and all(step > 0 for step in self.steps), "controller.gauss_newton.steps",
                 "must all be positive and finite", list(self.steps))
-        require(finite(self.damping) and self.damping > 0, "controller.gauss_newton.damping",
-                "must be positive and finite", self.damping)
+        positive(self, "controller.gauss_newton", "damping")
 
 
 class FrequencySampling(StrEnum):
@@ -105,8 +102,7 @@ class GaitAdaptationConfig:
                 f"must all be in (0, {MAX_STEP_FREQUENCY:g}] Hz", frequencies)
         require(any(abs(f - self.nominal) < 1e-9 for f in frequencies), "controller.gait_adaptation.frequencies",
                 f"must contain the nominal {self.nominal} Hz", frequencies)
-        require(finite(self.weight) and self.weight >= 0, "controller.gait_adaptation.weight",
-                "must be non-negative and finite", self.weight)
+        non_negative(self, "controller.gait_adaptation", "weight")
 
     @property
     def strata(self) -> int:

@@ -16,13 +16,7 @@ import torch
 
 from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.mpc.sampling.noise import NoiseStream
-from quadsbs.validation import finite, require
-
-
-def _positive(group: object, prefix: str, *keys: str) -> None:
-    for key in keys:
-        value = getattr(group, key)
-        require(finite(value) and value > 0, f"{prefix}.{key}", "must be positive and finite", value)
+from quadsbs.validation import finite, positive, require
 
 
 @dataclass
@@ -32,7 +26,7 @@ class NaiveOptimizerConfig:
     uniform_range: float = 10.0  # [N] last third, uniform in +-range
 
     def __post_init__(self) -> None:
-        _positive(self, "controller.optimizer", "small_std", "large_std", "uniform_range")
+        positive(self, "controller.optimizer", "small_std", "large_std", "uniform_range")
 
 
 @dataclass
@@ -41,7 +35,7 @@ class MPPIOptimizerConfig:
     temperature: float = 1.0  # lambda
 
     def __post_init__(self) -> None:
-        _positive(self, "controller.optimizer", "noise_std", "temperature")
+        positive(self, "controller.optimizer", "noise_std", "temperature")
 
 
 @dataclass
@@ -52,7 +46,7 @@ class CEMOptimizerConfig:
     std_max: float = 5.0
 
     def __post_init__(self) -> None:
-        _positive(self, "controller.optimizer", "noise_std")
+        positive(self, "controller.optimizer", "noise_std")
         require(finite(self.std_max), "controller.optimizer.std_max", "must be finite", self.std_max)
         require(0 < self.std_min <= self.std_max, "controller.optimizer.std_min",
                 "must be positive and at most controller.optimizer.std_max", (self.std_min, self.std_max))
