@@ -36,7 +36,7 @@ def test_the_docs_have_snippets_to_run():
 
 
 @pytest.mark.parametrize("path", FILES, ids=[path.name for path in FILES])
-def test_each_snippet_runs_on_a_robot_standing_at_rest(path, monkeypatch):
+def test_each_snippet_runs_on_a_robot_standing_at_rest(path, monkeypatch, robot_named):
     create = LocomotionController.create.__func__
 
     def eager(cls, robot="aliengo", controller="convex_mpc", *args, overrides=(), **kwargs):
@@ -45,8 +45,7 @@ def test_each_snippet_runs_on_a_robot_standing_at_rest(path, monkeypatch):
         return create(cls, robot, controller, *args, overrides=overrides, **kwargs)
 
     monkeypatch.setattr(LocomotionController, "create", classmethod(eager))
-    robot = LocomotionController.create(controller="convex_mpc", warm_up=False).robot
-    rest = robot.nominal_state()
+    rest = robot_named("aliengo").nominal_state()  # the snippets' robot
     namespace = {
         "np": np, "t": 0.0, "running": _Ticks(),
         "base_position": rest.base_position, "base_quaternion_wxyz": rest.base_quaternion,

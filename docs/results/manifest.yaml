@@ -11,7 +11,7 @@ seeds:
   # Chosen on 2026-12-24, before any run on them: the paper's Table I under its code's protocol.
   table1: {start: 8200, count: 50, role: report}
   # Chosen on 2026-12-24, before any run on them: every robot at +-10 scaled (not yet run: 17 kernel compiles
-  # and about 1,000 episodes, some two hours on 2 cores).
+  # and 1,020 episodes; not timed, estimated at 1.5-2 hours on 2 cores).
   robots: {start: 8300, count: 20, role: report}
 
 experiments:
