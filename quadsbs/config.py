@@ -33,7 +33,7 @@ from quadsbs.mpc.config import PredictiveConfig
 from quadsbs.mpc.registry import CONTROLLERS, controller_entry
 from quadsbs.robots.config import RobotConfig
 from quadsbs.sim.disturbances import ScenarioConfig
-from quadsbs.sim.terrain import TerrainConfig, TerrainKind
+from quadsbs.sim.terrain import TERRAINS, StairsConfig, TerrainConfig
 from quadsbs.state import VelocityCommand
 from quadsbs.validation import ConfigError, finite, positive, require
 
@@ -82,7 +82,7 @@ class Config:
         is set: the model's default (0.2 x hip height, 7 cm on aliengo) trips on the 8 cm steps, so the
         terrain brings what walking it needs (a perceptive controller takes each apex from its map)."""
         t = self.terrain
-        if (t.kind == TerrainKind.stairs and t.rise > 0 and not self.perception.enabled
+        if (isinstance(t, StairsConfig) and t.rise > 0 and not self.perception.enabled
                 and self.robot.step_height is None):
             self.robot.step_height = t.rise + STAIR_CLEARANCE
 
@@ -254,8 +254,9 @@ def has_setting(schema: type, key: str) -> bool:
 
 def register_configs() -> None:
     """Register the schemas with Hydra's ConfigStore: ``conf/config.yaml`` names ``quadsbs_schema``, each
-    ``conf/controller/*.yaml`` its controller's ``/schema/controller/<name>``, and ``conf/evaluate.yaml``
-    the stand-in ``/schema/evaluation/any_controller``."""
+    ``conf/controller/*.yaml`` its controller's ``/schema/controller/<name>``, each ``conf/terrain/*.yaml``
+    its kind's ``/schema/terrain/<kind>``, and ``conf/evaluate.yaml`` the stand-in
+    ``/schema/evaluation/any_controller``."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
@@ -264,6 +265,8 @@ def register_configs() -> None:
     cs.store(name="quadsbs_tune_schema", node=TuneConfig)
     for name, entry in CONTROLLERS.items():
         cs.store(group="schema/controller", name=name, node=entry.config)
+    for kind, config in TERRAINS.items():
+        cs.store(group="schema/terrain", name=kind, node=config)
     cs.store(group="schema/evaluation", name="any_controller", node=any_controller_schema())
 
 
@@ -276,47 +279,63 @@ def to_config(cfg: DictConfig | Config) -> Config:
     return obj
 
 
-# The flat controller keys of quadsbs 0.x and where they live now; still read, with a warning, for one release.
+# The flat keys of quadsbs 0.x and where they live now, per group; still read, with a warning, for one release.
 RENAMED_KEYS = {
-    **{key: f"solve.{key}" for key in ("frequency", "latency", "iterations", "time_budget_ms", "compile")},
-    **{key: f"model.{key}" for key in ("inertia", "friction_coefficient", "force_min", "force_max_ratio",
-                                       "friction_model")},
-    **{key: f"spline.{key}" for key in ("num_knots", "horizontal_scale", "knot_weight")},
-    **{key: f"optimizer.{key}" for key in ("noise_std", "temperature", "num_elites", "std_min", "std_max")},
-    **{f"naive_{key}": f"optimizer.{key}" for key in ("small_std", "large_std", "uniform_range")},
-    "disturbance_observer": "observer.enabled",
-    "step_frequencies": "gait_adaptation.frequencies",
-    "nominal_step_frequency": "gait_adaptation.nominal",
-    "frequency_weight": "gait_adaptation.weight",
-    "frequency_sampling": "gait_adaptation.sampling",
-    "frequency_switch": "gait_adaptation.switch",
-    "gauss_newton_steps": "gauss_newton.steps",
-    "gauss_newton_damping": "gauss_newton.damping",
+    "controller": {
+        **{key: f"solve.{key}" for key in ("frequency", "latency", "iterations", "time_budget_ms", "compile")},
+        **{key: f"model.{key}" for key in ("inertia", "friction_coefficient", "force_min", "force_max_ratio",
+                                           "friction_model")},
+        **{key: f"spline.{key}" for key in ("num_knots", "horizontal_scale", "knot_weight")},
+        **{key: f"optimizer.{key}" for key in ("noise_std", "temperature", "num_elites", "std_min", "std_max")},
+        **{f"naive_{key}": f"optimizer.{key}" for key in ("small_std", "large_std", "uniform_range")},
+        "disturbance_observer": "observer.enabled",
+        "step_frequencies": "gait_adaptation.frequencies",
+        "nominal_step_frequency": "gait_adaptation.nominal",
+        "frequency_weight": "gait_adaptation.weight",
+        "frequency_sampling": "gait_adaptation.sampling",
+        "frequency_switch": "gait_adaptation.switch",
+        "gauss_newton_steps": "gauss_newton.steps",
+        "gauss_newton_damping": "gauss_newton.damping",
+    },
+    "scenario": {
+        "wrench": "push.wrench",
+        **{f"wrench_{key}": f"push.{key}" for key in ("start", "duration", "start_jitter", "direction_jitter")},
+        **{f"random_wrench_{key}": f"random_wrench.{key}" for key in ("bound", "start", "period", "hold", "axes",
+                                                                      "hold_max")},
+        "random_torque_frame": "random_wrench.torque_frame",
+    },
+    "perception": {
+        "late_touch_down": "touch_down.enabled",
+        "touch_down_tolerance": "touch_down.tolerance",
+        "touch_down_wait": "touch_down.max_wait",
+        "reach_speed": "touch_down.reach_speed",
+    },
 }
-_OLD_OVERRIDE = re.compile(r"^(?P<prefix>[+~]{0,2}controller\.)(?P<key>\w+)(?P<rest>=.*)?$")
+_OLD_OVERRIDE = re.compile(rf"^(?P<prefix>[+~]{{0,2}})(?P<group>{'|'.join(RENAMED_KEYS)})\.(?P<key>\w+)(?P<rest>=.*)?$")
 
 
 def upgrade_override(override: str) -> str:
-    """``override`` with a renamed controller key (``controller.frequency_switch=immediate``) written as
-    its new one (``controller.gait_adaptation.switch=immediate``), with a deprecation warning."""
+    """``override`` with a renamed key (``controller.frequency_switch=immediate``,
+    ``scenario.random_wrench_bound=10``) written as its new one (``controller.gait_adaptation.switch=immediate``,
+    ``scenario.random_wrench.bound=10``), with a deprecation warning."""
     match = _OLD_OVERRIDE.match(override)
     if match is None:
         return override
-    key, rest = match["key"], match["rest"] or ""
-    if key == "gait_adaptation" and rest.lower() in ("=true", "=false"):  # was a switch, now a group
-        new = "gait_adaptation.enabled"
-    elif key in RENAMED_KEYS:
-        new = RENAMED_KEYS[key]
+    group, key, rest = match["group"], match["key"], match["rest"] or ""
+    if group == "controller" and key == "gait_adaptation" and rest.lower() in ("=true", "=false"):
+        new = "gait_adaptation.enabled"  # was a switch, now a group
+    elif key in RENAMED_KEYS[group]:
+        new = RENAMED_KEYS[group][key]
     else:
         return override
-    warnings.warn(f"controller.{key} is now controller.{new} (the old name goes in the next release)",
+    warnings.warn(f"{group}.{key} is now {group}.{new} (the old name goes in the next release)",
                   DeprecationWarning, stacklevel=2)
-    logging.getLogger("quadsbs").warning("controller.%s is deprecated: use controller.%s", key, new)
-    return f"{match['prefix']}{new}{rest}"
+    logging.getLogger("quadsbs").warning("%s.%s is deprecated: use %s.%s", group, key, group, new)
+    return f"{match['prefix']}{group}.{new}{rest}"
 
 
 def run_with_upgraded_keys(app: Callable[[], None]) -> None:
-    """Run the Hydra ``app`` with the renamed controller keys of the command line written as the new ones."""
+    """Run the Hydra ``app`` with the renamed keys of the command line written as the new ones."""
     sys.argv[1:] = [upgrade_override(argument) for argument in sys.argv[1:]]
     app()
 

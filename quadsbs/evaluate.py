@@ -280,10 +280,10 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
     done = total - len(todo)
     if done:
         log.info("resuming: %d of %d episodes already in %s", done, total, out_dir)
-    extra = {"scenario": evaluation.scenario.name, "random_wrench_bound": evaluation.scenario.random_wrench_bound,
-             "terrain": dataclasses.asdict(evaluation.terrain), "seeds": [seeds[0], seeds[-1]],
-             "duration": evaluation.duration, "command": dataclasses.asdict(evaluation.command),
-             "perception": dataclasses.asdict(evaluation.perception)}
+    extra = {"scenario": evaluation.scenario.name, "random_wrench_bound": evaluation.scenario.random_wrench.bound,
+             "terrain": {"kind": evaluation.terrain.kind, **dataclasses.asdict(evaluation.terrain)},
+             "seeds": [seeds[0], seeds[-1]], "duration": evaluation.duration,
+             "command": dataclasses.asdict(evaluation.command), "perception": dataclasses.asdict(evaluation.perception)}
 
     def write() -> dict[str, dict]:
         ordered = [rows[(c, s)] for s in seeds for c in evaluation.controllers if (c, s) in rows]

@@ -18,7 +18,7 @@ CASES = ("convex_mpc", "mppi", "naive_adaptive", "naive_adaptive_gn_observer")
 _CLOCK = ("time", "wall", "real_time", "mpc_time", "compiled", "warm_up", "overrun")  # machine-dependent
 
 
-def run_cases(duration: float, extra: list[str]) -> dict[str, np.ndarray]:
+def run_cases(duration: float, scenario: str, extra: list[str]) -> dict[str, np.ndarray]:
     from quadsbs.config import load_config
     from quadsbs.experiments.episode import run_episode
     from quadsbs.experiments.metrics import episode_metrics
@@ -27,7 +27,7 @@ def run_cases(duration: float, extra: list[str]) -> dict[str, np.ndarray]:
     arrays = {}
     for controller in CASES:
         # One torch thread: the automatic policy picks fewer on a busy machine, which changes reductions
-        overrides = [f"controller={controller}", "scenario=random_wrench_5", f"duration={duration}", "seed=3",
+        overrides = [f"controller={controller}", f"scenario={scenario}", f"duration={duration}", "seed=3",
                      "threads=1", *extra]
         if controller != "convex_mpc":
             overrides.append("controller.solve.compile=false")
@@ -59,9 +59,10 @@ def main() -> None:
     parser.add_argument("mode", choices=("record", "compare"))
     parser.add_argument("path", type=Path)
     parser.add_argument("--duration", type=float, default=2.0)
+    parser.add_argument("--scenario", default="random_wrench_5")
     parser.add_argument("overrides", nargs="*", help="more overrides for every case (a new feature switched off)")
     args = parser.parse_args()
-    arrays = run_cases(args.duration, args.overrides)
+    arrays = run_cases(args.duration, args.scenario, args.overrides)
     if args.mode == "record":
         np.savez(args.path, **arrays)
         print(f"wrote {len(arrays)} arrays to {args.path}")

@@ -1,6 +1,6 @@
 """Success rate against a difficulty, from several evaluations:
 
-    python -m quadsbs.evaluate --multirun scenario.random_wrench_bound=5,10,15,20 episodes=10
+    python -m quadsbs.evaluate --multirun scenario.random_wrench.bound=5,10,15,20 episodes=10
     python scripts/plot_success_vs_push.py outputs/evaluate-sweep/random_wrench_20/*/ --out success_vs_push.png
     python scripts/plot_success_vs_push.py outputs/terrain/slope_*/ --key terrain.angle --label "slope [deg]"
 """

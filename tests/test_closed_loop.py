@@ -103,7 +103,7 @@ def test_gauss_newton_candidates_carry_naive_sampling_through_a_lateral_push(con
     outcomes = {}
     for controller in ("naive", "naive_gn"):
         cfg = config(f"controller={controller}", "controller.num_samples=1000", "scenario=lateral_push",
-                     "scenario.wrench_start=0.5", "scenario.wrench_duration=2.0", "duration=3.0")
+                     "scenario.push.start=0.5", "scenario.push.duration=2.0", "duration=3.0")
         outcomes[controller] = run_episode(cfg, robot_named("aliengo"))
     assert outcomes["naive"].fall_reason is not None
     result = outcomes["naive_gn"]

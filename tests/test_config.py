@@ -33,12 +33,15 @@ REFUSED = {
     "GaitConfig": ["gait.step_frequency=inf", "gait.step_frequency=1e6", "gait.phase_offsets=[0.5,nan,0.0,0.5]",
                    "gait=pace gait.step_frequency=0"],  # pace starts two legs in swing: they would never land
     "RobotConfig": ["robot.nominal_height=inf", "robot.swing_kp=nan", "robot.step_height=inf"],
-    "ScenarioConfig": ["scenario.friction=inf", "scenario.friction=nan", "scenario.wrench=[nan,0,0,0,0,0]",
-                       "scenario.wrench_start=nan", "scenario.random_wrench_bound=inf",
-                       "scenario=random_wrench_5 scenario.random_wrench_hold=3.0",
-                       "scenario.random_wrench_axes=[1,1,nan,1,1,1]", "scenario.random_wrench_axes=[1,1]",
-                       "scenario=random_wrench_paper scenario.random_wrench_hold_max=1.0",
-                       "scenario.random_torque_frame=trunk", "scenario.termination=tilt"],
+    "ScenarioConfig": ["scenario.friction=inf", "scenario.friction=nan", "scenario.push.wrench=[nan,0,0,0,0,0]",
+                       "scenario.push.start=nan", "scenario.random_wrench.bound=inf",
+                       "scenario=random_wrench_5 scenario.random_wrench.hold=3.0",
+                       "scenario.random_wrench.axes=[1,1,nan,1,1,1]", "scenario.random_wrench.axes=[1,1]",
+                       "scenario=random_wrench_paper scenario.random_wrench.hold_max=1.0",
+                       "scenario.random_wrench.torque_frame=trunk", "scenario.termination=tilt"],
+    "PerceptionConfig": ["perception.cells=4", "perception.touch_down.max_wait=0",
+                         "perception.touch_down.reach_speed=nan"],
+    "terrains": ["terrain=slope terrain.angle=50", "terrain=stairs terrain.steps=0", "terrain=flat terrain.width=0"],
     "PredictiveConfig": ["controller.dt=inf", "controller.solve.frequency=inf", "controller.solve.latency=inf",
                          "controller.solve.latency=nan", "controller.model.force_min=nan",
                          "controller.weights.position=[inf,0,0]",
@@ -125,6 +128,10 @@ def test_a_renamed_key_still_works_for_one_release_and_says_its_new_name(config)
     assert any("controller.gait_adaptation.switch" in m for m in messages)
     assert any("controller.gait_adaptation.enabled" in m for m in messages)
     assert cfg.controller.gait_adaptation.switch == "immediate" and cfg.controller.gait_adaptation.enabled
+    with pytest.warns(DeprecationWarning) as warned:
+        cfg = config("scenario=random_wrench_5", "scenario.random_wrench_bound=7", "scenario.wrench_duration=1")
+    assert {"scenario.random_wrench.bound", "scenario.push.duration"} <= {str(w.message).split()[3] for w in warned}
+    assert cfg.scenario.random_wrench.bound == 7.0 and cfg.scenario.push.duration == 1.0
 
 
 def test_controller_settings_nest_by_component(config):

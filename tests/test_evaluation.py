@@ -23,7 +23,7 @@ from quadsbs.experiments.episode import run_episode
 from quadsbs.experiments.executors import EpisodeRunner
 from quadsbs.experiments.metrics import episode_metrics, tracking_cost, wilson_interval
 from quadsbs.files import atomic_write, write_json
-from quadsbs.sim.disturbances import Disturbance, ScenarioConfig
+from quadsbs.sim.disturbances import Disturbance, RandomWrenchConfig, ScenarioConfig
 from quadsbs.sim.world import World
 from quadsbs.validation import ConfigError
 
@@ -40,8 +40,8 @@ def test_wilson_interval_matches_known_values(successes, trials, low, high):
 
 
 def test_random_wrenches_are_seeded_piecewise_constant_and_bounded():
-    scenario = ScenarioConfig(name="test", random_wrench_bound=20.0, random_wrench_start=1.0,
-                              random_wrench_period=2.0, random_wrench_hold=1.5)
+    scenario = ScenarioConfig(name="test", random_wrench=RandomWrenchConfig(bound=20.0, start=1.0, period=2.0,
+                                                                            hold=1.5))
     first, again, other = (Disturbance(scenario, s, 10.0) for s in (3, 3, 4))
     times = np.arange(0.0, 10.0, 0.01)
     a = np.array([first.wrench(t) for t in times])
@@ -55,8 +55,8 @@ def test_random_wrenches_are_seeded_piecewise_constant_and_bounded():
 
 
 def test_paper_protocol_wrenches_hold_2_to_6_s_back_to_back_without_vertical_force():
-    scenario = ScenarioConfig(name="test", random_wrench_bound=18.0, random_wrench_axes=[1, 1, 0, 1, 1, 1],
-                              random_wrench_hold=2.0, random_wrench_hold_max=6.0, random_torque_frame="body")
+    scenario = ScenarioConfig(name="test", random_wrench=RandomWrenchConfig(
+        bound=18.0, axes=[1, 1, 0, 1, 1, 1], hold=2.0, hold_max=6.0, torque_frame="body"))
     disturbance = Disturbance(scenario, 7, 30.0)
     times = np.arange(0.0, 30.0, 0.002)
     identity = np.array([1.0, 0.0, 0.0, 0.0])
@@ -93,8 +93,8 @@ def test_paper_protocol_ends_an_episode_only_on_non_foot_ground_contact(config, 
 
 
 def test_same_seed_gives_the_same_disturbances_and_metrics(config):
-    cfg = config("scenario=random_wrench_20", "scenario.random_wrench_start=0.2", "scenario.random_wrench_period=0.5",
-                 "scenario.random_wrench_hold=0.5", "duration=1.2", "seed=5")
+    cfg = config("scenario=random_wrench_20", "scenario.random_wrench.start=0.2", "scenario.random_wrench.period=0.5",
+                 "scenario.random_wrench.hold=0.5", "duration=1.2", "seed=5")
     runs = [run_episode(cfg) for _ in range(2)]
     logs = [r.log.arrays() for r in runs]
     np.testing.assert_array_equal(logs[0]["disturbance"], logs[1]["disturbance"])
@@ -225,8 +225,8 @@ def test_bad_evaluation_settings_are_refused(tmp_path, config):
         dataclasses.replace(_evaluation(tmp_path, config, 1), seed=2**32 - 1, episodes=2)
     with pytest.raises(ConfigError, match="controllers"):
         run_evaluation(_evaluation(tmp_path, config, 1), ["controller=naive"], tmp_path)
-    with pytest.raises(ConfigError, match="random_wrench_hold"):
-        config("scenario=random_wrench_5", "scenario.random_wrench_hold=3.0")
+    with pytest.raises(ConfigError, match="random_wrench.hold"):
+        config("scenario=random_wrench_5", "scenario.random_wrench.hold=3.0")
 
 
 def test_controller_overrides_apply_to_every_controller_of_an_evaluation(tmp_path, config):
@@ -317,8 +317,8 @@ def test_a_multirun_sweep_runs_through_the_submitit_launcher(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     run = subprocess.run([sys.executable, "-m", "quadsbs.evaluate", "--multirun", "hydra/launcher=submitit_local",
                           "hydra.launcher.timeout_min=5", "controllers=[convex_mpc]", "episodes=1", "duration=0.3",
-                          "plots=false", "scenario.random_wrench_bound=5,10", f"hydra.sweep.dir={tmp_path}",
-                          "hydra.sweep.subdir=bound_${scenario.random_wrench_bound}"],
+                          "plots=false", "scenario.random_wrench.bound=5,10", f"hydra.sweep.dir={tmp_path}",
+                          "hydra.sweep.subdir=bound_${scenario.random_wrench.bound}"],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     for bound in (5.0, 10.0):

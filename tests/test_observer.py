@@ -45,7 +45,7 @@ def test_in_closed_loop_a_push_is_estimated_within_10_percent_in_0_3_s_and_flat_
     # The observer alone: the ground estimate's own ripple (its plane follows the stance feet) adds about
     # 1.7 N to the estimate's here (docs/results.md, terrain).
     cfg = config("controller=convex_mpc", "controller.observer.enabled=true", "scenario=lateral_push",
-                 "scenario.wrench_start=0.5", "scenario.wrench_duration=2.0", "duration=1.2",
+                 "scenario.push.start=0.5", "scenario.push.duration=2.0", "duration=1.2",
                  "terrain_estimate.enabled=false")
     result = run_episode(cfg)
     assert result.fall_reason is None
@@ -98,7 +98,7 @@ def test_bad_observer_settings_are_refused(config, override, field):
 def test_the_oracle_hands_the_mpc_the_simulators_true_wrench_and_is_refused_elsewhere(config):
     """controller.observer.source=oracle, an upper bound for studies: the plan sees the disturbance itself."""
     cfg = config("controller=convex_mpc", "controller.observer.enabled=true", "controller.observer.source=oracle",
-                 "scenario=lateral_push", "scenario.wrench_start=0.2", "scenario.wrench_duration=0.5", "duration=1.0")
+                 "scenario=lateral_push", "scenario.push.start=0.2", "scenario.push.duration=0.5", "duration=1.0")
     a = run_episode(cfg).log.arrays()
     np.testing.assert_array_equal(a["wrench_estimate"], a["disturbance"])  # the plan's wrench is the true one
     assert np.abs(a["disturbance"][:, 1]).max() == 40.0

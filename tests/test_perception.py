@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from quadsbs.ground.perception import FootholdPerception, PerceptionConfig
-from quadsbs.ground.touch_down import TouchDown
+from quadsbs.ground.touch_down import TouchDown, TouchDownConfig
 from quadsbs.legs.swing import swing_reference
 from quadsbs.plane import FLAT, GroundPlane
-from quadsbs.sim.terrain import Terrain, TerrainConfig, TerrainKind
+from quadsbs.sim.terrain import StonesConfig, Terrain
 from quadsbs.sim.world import World
 from quadsbs.validation import ConfigError
 from tests.conftest import _robot
@@ -50,7 +50,7 @@ def stones_beside(y_start: float, size: float, pitch: float):
 
 @pytest.mark.parametrize("robot", ["aliengo", "a1"])  # a1's geoms share MuJoCo's default group with the ground
 def test_the_simulated_height_map_is_the_ground_under_the_robot(robot):
-    world = World(_robot(robot), terrain=Terrain(TerrainConfig(kind=TerrainKind.stones), seed=2))
+    world = World(_robot(robot), terrain=Terrain(StonesConfig(size=0.3), seed=2))
     rng = np.random.default_rng(0)
     xy = np.column_stack([rng.uniform(-0.4, 3.0, 400), rng.uniform(-0.3, 0.3, 400)])  # under the trunk and feet too
     assert np.allclose(world.ground_heights(xy), world.terrain.height(xy[:, 0], xy[:, 1]), atol=1e-9)
@@ -162,7 +162,7 @@ def test_a_given_apex_is_the_height_at_mid_swing():
 
 
 def test_a_late_foot_takes_no_load_until_it_lands():
-    touch = TouchDown(tolerance=0.01, max_wait=0.1, reach_speed=0.5)
+    touch = TouchDown(TouchDownConfig(tolerance=0.01, max_wait=0.1, reach_speed=0.5))
     swing, stance = np.zeros(4, dtype=bool), np.ones(4, dtype=bool)
     target = np.zeros((4, 3))
     touch.update(swing, np.full(4, 0.1), target, None, 0.002)  # all four in the air
@@ -180,7 +180,7 @@ def test_a_late_foot_takes_no_load_until_it_lands():
 def test_a_waiting_foot_keeps_the_foothold_its_swing_aimed_at():
     """Once the gait puts a leg down, its foothold reference is the next step's (a stride on, a step lower
     going down stairs): a late foot must not chase it, nor be judged against its height."""
-    touch = TouchDown(tolerance=0.01, max_wait=0.1, reach_speed=0.5)
+    touch = TouchDown(TouchDownConfig(tolerance=0.01, max_wait=0.1, reach_speed=0.5))
     swing, stance = np.zeros(4, dtype=bool), np.ones(4, dtype=bool)
     aimed = np.array([[0.3, 0.15, 0.0]] * 4)
     touch.update(swing, np.full(4, 0.05), aimed, None, 0.002)

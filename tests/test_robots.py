@@ -172,7 +172,7 @@ def test_scaled_settings_follow_froude_similarity(config):
 
 def test_scaled_wrenches_are_the_reference_ones_times_mass_and_mass_times_length(config):
     s = Similarity(length=2.0, mass=3.0, leg_mass=1.0)
-    plain = config("scenario=random_wrench_5", "scenario.random_wrench_bound=10").scenario
+    plain = config("scenario=random_wrench_5", "scenario.random_wrench.bound=10").scenario
     scaled = config("scenario=random_wrench_10_scaled").scenario
     reference = Disturbance(plain, 7, 10.0, s).random_wrenches
     np.testing.assert_allclose(Disturbance(scaled, 7, 10.0).random_wrenches, reference)  # no robot given

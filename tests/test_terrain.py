@@ -5,24 +5,30 @@ import mujoco
 import numpy as np
 import pytest
 
-from quadsbs.sim.terrain import Terrain, TerrainConfig, TerrainKind
+from quadsbs.sim.terrain import TERRAINS, StairsConfig, Terrain
 from quadsbs.sim.world import World
 from tests.conftest import _robot
 
 CASES = {
-    "slope_up": dict(kind=TerrainKind.slope, angle=15.0),
-    "slope_down": dict(kind=TerrainKind.slope, angle=-10.0),
-    "slope_across": dict(kind=TerrainKind.slope, angle=15.0, across=True),
-    "stairs_up": dict(kind=TerrainKind.stairs, rise=0.12, tread=0.25, steps=6),
-    "stairs_down": dict(kind=TerrainKind.stairs, rise=-0.12, tread=0.25, steps=6),
-    "blocks": dict(kind=TerrainKind.blocks, height=0.1, size=0.3),
-    "stones": dict(kind=TerrainKind.stones, size=0.2, gap=0.1, depth=0.3),
-    "rough": dict(kind=TerrainKind.rough, amplitude=0.05, wavelength=0.4),
+    "slope_up": dict(kind="slope", angle=15.0),
+    "slope_down": dict(kind="slope", angle=-10.0),
+    "slope_across": dict(kind="slope", angle=15.0, across=True),
+    "stairs_up": dict(kind="stairs", rise=0.12, tread=0.25, steps=6),
+    "stairs_down": dict(kind="stairs", rise=-0.12, tread=0.25, steps=6),
+    "blocks": dict(kind="blocks", height=0.1, size=0.3),
+    "stones": dict(kind="stones", size=0.2, gap=0.1, depth=0.3),
+    "rough": dict(kind="rough", amplitude=0.05, wavelength=0.4),
 }
 
 
+def terrain_config(case: str, **changes):
+    """The case's config: its kind's class with the case's sizes."""
+    sizes = dict(CASES[case])
+    return TERRAINS[sizes.pop("kind")](name=case, **sizes, **changes)
+
+
 def world_on(case: str, seed: int = 0) -> World:
-    return World(_robot("aliengo"), terrain=Terrain(TerrainConfig(name=case, **CASES[case]), seed))
+    return World(_robot("aliengo"), terrain=Terrain(terrain_config(case), seed))
 
 
 def ray_heights(world: World, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -81,7 +87,7 @@ def test_height_and_tilt_are_measured_against_the_local_ground():
 
 
 def test_the_same_seed_gives_the_same_ground_and_another_seed_another():
-    a, b, c = (Terrain(TerrainConfig(**CASES["blocks"]), seed) for seed in (3, 3, 4))
+    a, b, c = (Terrain(terrain_config("blocks"), seed) for seed in (3, 3, 4))
     points = np.linspace(1.0, 6.0, 50)
     assert np.array_equal(a.height(points, 0.1), b.height(points, 0.1))
     assert not np.array_equal(a.height(points, 0.1), c.height(points, 0.1))
@@ -90,9 +96,10 @@ def test_the_same_seed_gives_the_same_ground_and_another_seed_another():
 def test_impossible_terrain_numbers_are_refused():
     from quadsbs.validation import ConfigError
 
-    for bad in (dict(tread=0.0), dict(angle=60.0), dict(steps=0), dict(gap=-0.1)):
+    for kind, bad in (("stairs", dict(tread=0.0)), ("slope", dict(angle=60.0)), ("stairs", dict(steps=0)),
+                      ("stones", dict(gap=-0.1)), ("flat", dict(width=0.0))):
         with pytest.raises(ConfigError, match=f"terrain.{next(iter(bad))}"):
-            TerrainConfig(**bad)
+            TERRAINS[kind](**bad)
 
 
 def test_the_ground_estimate_is_the_plane_through_the_stance_feet():
@@ -169,15 +176,15 @@ def test_the_torque_rate_plane_fit_is_least_squares():
 
 
 def test_a_regular_terrain_is_placed_per_seed_so_seeds_are_not_copies():
-    starts = {Terrain(TerrainConfig(kind=TerrainKind.stairs), seed).start for seed in range(5)}
+    starts = {Terrain(StairsConfig(), seed).start for seed in range(5)}
     assert len(starts) == 5 and all(1.0 <= s <= 1.3 for s in starts)
-    assert Terrain(TerrainConfig(kind=TerrainKind.stairs, placement=0.0), 7).start == 1.0
-    a, b = (Terrain(TerrainConfig(**CASES["stones"]), seed) for seed in (1, 2))
+    assert Terrain(StairsConfig(placement=0.0), 7).start == 1.0
+    a, b = (Terrain(terrain_config("stones"), seed) for seed in (1, 2))
     assert not np.array_equal(a.height(1.6, np.linspace(-0.5, 0.5, 50)), b.height(1.6, np.linspace(-0.5, 0.5, 50)))
 
 
 def test_a_stepping_stones_pit_is_not_the_ground_the_trunk_is_measured_against():
-    world = World(_robot("aliengo"), terrain=Terrain(TerrainConfig(**CASES["stones"], placement=0.0), 0))
+    world = World(_robot("aliengo"), terrain=Terrain(terrain_config("stones", placement=0.0), 0))
     pose = np.array([2.0, 0.0, 0.32, 1.0, 0.0, 0.0, 0.0])  # hips over stones and gaps alike
     ground, roll, pitch = world.local_ground(pose)
     assert ground == pytest.approx(0.0) and roll == pytest.approx(0.0) and pitch == pytest.approx(0.0)

@@ -57,8 +57,8 @@ def test_an_unstable_simulation_ends_the_episode_as_a_failure(config, robot_name
     world.wrench[0] = np.nan  # MuJoCo resets the data and warns
     world.step(np.zeros(12))
     assert "unstable" in world.termination() and world.time == pytest.approx(0.004)
-    cfg = config("duration=0.5", "scenario.wrench=[1e30,0,0,0,0,0]", "scenario.wrench_start=0.2",
-                 "scenario.wrench_duration=0.1")
+    cfg = config("duration=0.5", "scenario.push.wrench=[1e30,0,0,0,0,0]", "scenario.push.start=0.2",
+                 "scenario.push.duration=0.1")
     result = run_episode(cfg, robot)
     metrics = episode_metrics(result, cfg, robot.nominal_height)
     assert "unstable" in result.fall_reason and not metrics["success"]
@@ -73,7 +73,7 @@ def test_the_plant_steps_under_the_scenarios_wrench_drawn_once_a_step_and_effort
     from quadsbs.motors import JointCommand
     from quadsbs.sim.disturbances import Disturbance
 
-    cfg = config("scenario=random_wrench_20", "scenario.random_wrench_start=0.2", "duration=1")
+    cfg = config("scenario=random_wrench_20", "scenario.random_wrench.start=0.2", "duration=1")
     robot = robot_named("aliengo")
     efforts, commanded = make_plant(cfg, robot), make_plant(cfg, robot)
     reference = Disturbance(cfg.scenario, cfg.seed, cfg.duration, robot.similarity)

@@ -3,9 +3,10 @@
 scenario:
   name: lateral_push
   friction: 1.0
-  wrench: [0.0, 40.0, 0.0, 0.0, 0.0, 0.0]  # world frame: force x, y, z [N], torque x, y, z [N m]
-  wrench_start: 2.0
-  wrench_duration: 3.0
+  push:
+    wrench: [0.0, 40.0, 0.0, 0.0, 0.0, 0.0]  # world frame: force x, y, z [N], torque x, y, z [N m]
+    start: 2.0
+    duration: 3.0
 command:
   vx: 0.0
   vy: 0.1

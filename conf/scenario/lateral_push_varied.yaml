@@ -7,5 +7,6 @@ defaults:
   - lateral_push
 scenario:
   name: lateral_push_varied
-  wrench_start_jitter: 0.5
-  wrench_direction_jitter: 20.0
+  push:
+    start_jitter: 0.5
+    direction_jitter: 20.0

@@ -5,5 +5,6 @@ defaults:
   - _self_
 
 name: random_wrench_10_scaled
-random_wrench_bound: 10.0
+random_wrench:
+  bound: 10.0
 scale_to_robot: true

@@ -4,10 +4,11 @@
 scenario:
   name: random_wrench_20
   friction: 1.0
-  random_wrench_bound: 20.0
-  random_wrench_start: 1.0  # after the first second of trotting
-  random_wrench_period: 2.0
-  random_wrench_hold: 2.0
+  random_wrench:
+    bound: 20.0
+    start: 1.0  # after the first second of trotting
+    period: 2.0
+    hold: 2.0
 command:
   vx: 0.5
   vy: 0.0

@@ -6,13 +6,14 @@
 scenario:
   name: random_wrench_paper
   friction: 1.0
-  random_wrench_bound: 18.0
-  random_wrench_axes: [1.0, 1.0, 0.0, 1.0, 1.0, 1.0]
-  random_wrench_start: 0.0
-  random_wrench_period: 2.0
-  random_wrench_hold: 2.0
-  random_wrench_hold_max: 6.0
-  random_torque_frame: body
+  random_wrench:
+    bound: 18.0
+    axes: [1.0, 1.0, 0.0, 1.0, 1.0, 1.0]
+    start: 0.0
+    period: 2.0
+    hold: 2.0
+    hold_max: 6.0
+    torque_frame: body
   termination: ground_contact
 command:
   vx: 0.5

@@ -1,3 +1,6 @@
 # Flat ground at z = 0.
+defaults:
+  - /schema/terrain/flat@_here_
+  - _self_
+
 name: flat
-kind: flat

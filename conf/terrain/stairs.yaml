@@ -1,6 +1,9 @@
 # Stairs 1 m ahead: terrain.steps steps of terrain.rise (negative: down) and terrain.tread.
+defaults:
+  - /schema/terrain/stairs@_here_
+  - _self_
+
 name: stairs
-kind: stairs
 rise: 0.08
 tread: 0.25
 steps: 8

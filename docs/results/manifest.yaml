@@ -16,11 +16,11 @@ seeds:
 
 experiments:
   robustness_bound_10:
-    overrides: [scenario=random_wrench_20, scenario.random_wrench_bound=10]
+    overrides: [scenario=random_wrench_20, scenario.random_wrench.bound=10]
     controllers: [naive_adaptive_gn_observer, convex_mpc_observer]
     seeds: headline
   robustness_bound_15:
-    overrides: [scenario=random_wrench_20, scenario.random_wrench_bound=15]
+    overrides: [scenario=random_wrench_20, scenario.random_wrench.bound=15]
     controllers: [naive_adaptive_gn_observer, convex_mpc_observer]
     seeds: headline
   robustness_bound_20:

@@ -149,9 +149,8 @@ class LocomotionController:
                                 self.legs) if mpc.cfg.observer.enabled else None,
             NominalFootholds(self.legs, self.reference),
             seen,
-            LateTouchDown(TouchDown(perception.touch_down_tolerance, perception.touch_down_wait,
-                                    perception.reach_speed))
-            if perception.enabled and perception.late_touch_down else None,
+            LateTouchDown(TouchDown(perception.touch_down))
+            if perception.enabled and perception.touch_down.enabled else None,
         ]
         return [stage for stage in stages if stage is not None]
 

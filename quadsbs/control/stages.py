@@ -171,7 +171,7 @@ class PerceivedFootholds(Stage):
 
 class LateTouchDown(Stage):
     """A leg the gait puts down before its foot has found the ground is held at its swing's end, reaching
-    down, until it touches (``perception.late_touch_down``)."""
+    down, until it touches (``perception.touch_down``)."""
 
     def __init__(self, touch_down: TouchDown):
         self.touch_down = touch_down

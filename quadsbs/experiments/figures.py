@@ -33,7 +33,7 @@ def evaluation_figures(out_dir: Path, summary: dict[str, dict], seeds: list[int]
         return []
     names = list(data)
     paths = []
-    bound = scenario.random_wrench_bound
+    bound = scenario.random_wrench.bound
     label = scenario.name + (f" (random wrenches +-{bound:g} N, N m)" if bound > 0 else "")
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))

@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
+from quadsbs.ground.touch_down import TouchDownConfig
 from quadsbs.plane import GroundPlane
 from quadsbs.validation import finite, non_negative, positive, require
 
@@ -55,17 +56,13 @@ class PerceptionConfig:
     # ... and the squared narrowing of the pair's width across the heading, times this: two feet drawn in
     # towards the trunk's middle (a column of stones under it) leave the four-legged phases no width to roll on.
     narrowing_weight: float = 4.0
-    # A leg the gait puts down takes load only once its foot has found the ground (``touch_down.py``).
-    late_touch_down: bool = True
-    touch_down_tolerance: float = 0.01  # [m] of the foot's centre above its foothold that counts as landed
-    touch_down_wait: float = 0.1  # [s] after which a late leg is taken as down
-    reach_speed: float = 0.5  # [m/s] at which a late leg reaches on down
+    touch_down: TouchDownConfig = field(default_factory=TouchDownConfig)
 
     def __post_init__(self) -> None:
         require(self.cells >= 1 and self.cells % 2 == 1, "perception.cells", "must be a positive odd integer",
                 self.cells)
         require(self.path_points >= 2, "perception.path_points", "must be at least 2", self.path_points)
-        positive(self, "perception", "resolution", "reach", "touch_down_tolerance", "touch_down_wait", "reach_speed")
+        positive(self, "perception", "resolution", "reach")
         non_negative(self, "perception", "margin", "edge_height", "shank_clearance", "pair_balance", "narrowing_weight")
         require(finite(self.freeze_after) and 0 <= self.freeze_after <= 1, "perception.freeze_after",
                 "must be within [0, 1]", self.freeze_after)

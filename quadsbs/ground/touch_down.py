@@ -12,9 +12,25 @@ a step lower), and chasing it would carry the foot over the edge it should land 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+from quadsbs.validation import positive
+
+
+@dataclass
+class TouchDownConfig:
+    """``perception.touch_down``: a leg the gait puts down takes load only once its foot has found the ground."""
+
+    enabled: bool = True
+    tolerance: float = 0.01  # [m] of the foot's centre above its foothold that counts as landed
+    max_wait: float = 0.1  # [s] after which a late leg is taken as down
+    reach_speed: float = 0.5  # [m/s] at which a late leg reaches on down
+
+    def __post_init__(self) -> None:
+        positive(self, "perception.touch_down", "tolerance", "max_wait", "reach_speed")
 
 
 class TouchDownState(NamedTuple):
@@ -23,8 +39,8 @@ class TouchDownState(NamedTuple):
 
 
 class TouchDown:
-    def __init__(self, tolerance: float, max_wait: float, reach_speed: float):
-        self.tolerance, self.max_wait, self.reach_speed = tolerance, max_wait, reach_speed
+    def __init__(self, cfg: TouchDownConfig):
+        self.tolerance, self.max_wait, self.reach_speed = cfg.tolerance, cfg.max_wait, cfg.reach_speed
         self.reset()
 
     def reset(self) -> None:

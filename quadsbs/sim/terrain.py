@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import StrEnum
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -31,44 +31,101 @@ _COLOR = (0.55, 0.5, 0.42, 1.0)
 GROUND_GROUP = 1  # the geom group of every ground geom (shown by default): what the height map's rays see
 
 
-class TerrainKind(StrEnum):
-    flat = "flat"
-    slope = "slope"  # a ramp of ``angle`` deg (negative: down), or across the path with ``across``
-    stairs = "stairs"  # ``steps`` steps of ``rise`` (negative: down) and ``tread``
-    blocks = "blocks"  # random boxes of side ``size`` and heights in [0, ``height``]
-    stones = "stones"  # square stones of side ``size`` with ``gap`` between them over a pit ``depth`` deep
-    rough = "rough"  # smooth noise of ``amplitude`` and ``wavelength``
-
-
 @dataclass
 class TerrainConfig:
-    """``terrain``: the ground of an episode. Every size in metres, the angle in degrees."""
+    """``terrain``: the ground of an episode, where it lies (each kind's own config adds its shape). Every
+    size in metres, every angle in degrees. This class itself is flat ground (``terrain=flat``)."""
 
+    kind: ClassVar[str] = "flat"
     name: str = "flat"
-    kind: TerrainKind = TerrainKind.flat
     start: float = 1.0  # where the terrain begins ahead of the robot (flat run-up before)
     placement: float = 0.3  # slope, stairs, stones: up to this much further per seed (stones: and across)
     length: float = 6.0  # along the path (x)
     width: float = 3.0  # across the path (y), centred on it
-    angle: float = 0.0  # slope: up positive, down negative
-    across: bool = False  # slope: the fall line across the path (y) instead of along it, over the whole ground
-    rise: float = 0.08  # stairs: per step, negative down
-    tread: float = 0.25  # stairs
-    steps: int = 8  # stairs
-    height: float = 0.04  # blocks: the highest block
-    size: float = 0.3  # blocks, stones: side of a block or stone
-    gap: float = 0.1  # stones: between two stones
-    depth: float = 0.3  # stones: of the pit between them
-    amplitude: float = 0.03  # rough: the noise's largest height
-    wavelength: float = 0.5  # rough: the noise's smoothing length
 
     def __post_init__(self) -> None:
-        positive(self, "terrain", "length", "width", "tread", "size", "depth", "wavelength")
-        non_negative(self, "terrain", "start", "placement", "height", "gap", "amplitude")
+        positive(self, "terrain", "length", "width")
+        non_negative(self, "terrain", "start", "placement")
+
+
+@dataclass
+class SlopeConfig(TerrainConfig):
+    """``terrain=slope``: a ramp of ``angle`` (negative: down), or with ``across`` the whole ground tilted."""
+
+    kind: ClassVar[str] = "slope"
+    angle: float = 15.0  # up positive, down negative
+    across: bool = False  # the fall line across the path (y) instead of along it, over the whole ground
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
         require(finite(self.angle) and abs(self.angle) < 45.0, "terrain.angle", "must be within (-45, 45) deg",
                 self.angle)
+
+
+@dataclass
+class StairsConfig(TerrainConfig):
+    """``terrain=stairs``: ``steps`` steps of ``rise`` (negative: down) and ``tread``."""
+
+    kind: ClassVar[str] = "stairs"
+    rise: float = 0.08  # per step, negative down
+    tread: float = 0.25
+    steps: int = 8
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive(self, "terrain", "tread")
         require(finite(self.rise) and abs(self.rise) < 0.5, "terrain.rise", "must be within (-0.5, 0.5) m", self.rise)
         require(self.steps >= 1, "terrain.steps", "must be a positive integer", self.steps)
+
+
+@dataclass
+class BlocksConfig(TerrainConfig):
+    """``terrain=blocks``: random boxes of side ``size``, their heights uniform in [0, ``height``]."""
+
+    kind: ClassVar[str] = "blocks"
+    height: float = 0.04  # the highest block
+    size: float = 0.3  # side of a block
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive(self, "terrain", "size")
+        non_negative(self, "terrain", "height")
+
+
+@dataclass
+class StonesConfig(TerrainConfig):
+    """``terrain=stones``: square stones of side ``size``, ``gap`` apart, over a pit ``depth`` deep."""
+
+    kind: ClassVar[str] = "stones"
+    size: float = 0.2  # side of a stone
+    gap: float = 0.1  # between two stones
+    depth: float = 0.3  # of the pit between them
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive(self, "terrain", "size", "depth")
+        non_negative(self, "terrain", "gap")
+
+
+@dataclass
+class RoughConfig(TerrainConfig):
+    """``terrain=rough``: smooth noise of largest height ``amplitude`` and smoothing length ``wavelength``."""
+
+    kind: ClassVar[str] = "rough"
+    amplitude: float = 0.03  # the noise's largest height
+    wavelength: float = 0.5  # the noise's smoothing length
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive(self, "terrain", "wavelength")
+        non_negative(self, "terrain", "amplitude")
+
+
+# Each kind's config (the ``terrain`` group's schemas, ``/schema/terrain/<kind>``), as controllers are registered.
+TERRAINS: dict[str, type[TerrainConfig]] = {
+    cls.kind: cls
+    for cls in (TerrainConfig, SlopeConfig, StairsConfig, BlocksConfig, StonesConfig, RoughConfig)
+}
 
 
 @dataclass(frozen=True)
@@ -94,7 +151,9 @@ class Terrain:
         placement = np.random.default_rng([seed, _STREAM, 1]).uniform(0.0, 1.0, 2)  # beside the heights' stream
         self.start = cfg.start + cfg.placement * placement[0]  # slope, stairs, stones: where they begin
         self._across = cfg.placement * (placement[1] - 0.5)  # stones: their rows' lateral shift
-        getattr(self, f"_build_{cfg.kind.value}")()
+        builders = {"flat": self._build_flat, "slope": self._build_slope, "stairs": self._build_stairs,
+                    "blocks": self._build_blocks, "stones": self._build_stones, "rough": self._build_rough}
+        builders[cfg.kind](cfg)
         # The level boxes as arrays, so that a height is one vectorised test per point (500 Hz, ~200 blocks).
         level = [box for box in self.boxes if box.euler == (0.0, 0.0)]
         self._tilted = [box for box in self.boxes if box.euler != (0.0, 0.0)]
@@ -109,11 +168,11 @@ class Terrain:
         return not self.boxes and self._heights is None
 
     # The builders fill ``boxes`` (or the heightfield) and set ``floor``.
-    def _build_flat(self) -> None:
+    def _build_flat(self, c: TerrainConfig) -> None:
         pass
 
-    def _build_slope(self) -> None:
-        c, tilt = self.cfg, math.radians(self.cfg.angle)
+    def _build_slope(self, c: SlopeConfig) -> None:
+        tilt = math.radians(c.angle)
         if c.across:  # one plane through the origin, rising towards +y
             self.boxes.append(_tilted(0.0, 0.0, 2 * _FAR, c.width, tilt, across=True))
             self.floor = -abs(math.tan(tilt)) * c.width - 1.0
@@ -124,8 +183,7 @@ class Terrain:
         self._platform(start + c.length, start + c.length + _FAR, top)
         self.floor = min(0.0, top) - _THICKNESS
 
-    def _build_stairs(self) -> None:
-        c = self.cfg
+    def _build_stairs(self, c: StairsConfig) -> None:
         self._platform(-_FAR, self.start, 0.0)
         for i in range(1, c.steps + 1):
             x0 = self.start + (i - 1) * c.tread
@@ -134,8 +192,7 @@ class Terrain:
         self._platform(end, end + _FAR, c.steps * c.rise)
         self.floor = min(0.0, c.steps * c.rise) - _THICKNESS
 
-    def _build_blocks(self) -> None:
-        c = self.cfg
+    def _build_blocks(self, c: BlocksConfig) -> None:
         for x0 in np.arange(c.start, c.start + c.length - 1e-9, c.size):
             for y0 in np.arange(-c.width / 2, c.width / 2 - 1e-9, c.size):
                 top = float(self.rng.uniform(0.0, c.height))
@@ -143,8 +200,7 @@ class Terrain:
                     half = (c.size / 2, c.size / 2, top / 2)
                     self.boxes.append(Box((x0 + c.size / 2, y0 + c.size / 2, top / 2), half))
 
-    def _build_stones(self) -> None:
-        c = self.cfg
+    def _build_stones(self, c: StonesConfig) -> None:
         pitch = c.size + c.gap
         self._platform(-_FAR, self.start, 0.0)
         count = max(1, int(math.floor((c.length + c.gap) / pitch)))
@@ -158,8 +214,7 @@ class Terrain:
         self._platform(end, end + _FAR, 0.0)
         self.floor = -c.depth
 
-    def _build_rough(self) -> None:
-        c = self.cfg
+    def _build_rough(self, c: RoughConfig) -> None:
         nx = int(math.ceil((c.start + c.length + 4.0) / _CELL)) + 1
         ny = int(math.ceil((c.width) / _CELL)) + 1
         noise = gaussian_filter(self.rng.standard_normal((nx, ny)), sigma=c.wavelength / _CELL / 2, mode="wrap")
@@ -193,7 +248,7 @@ class Terrain:
     def support(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
         """The ground a trunk above (x, y) stands over [m]: the height, except on stepping stones, where a pit
         is not ground: there the highest ground within a gap's width (so tilt and height are the stones')."""
-        if self.cfg.kind != TerrainKind.stones:
+        if not isinstance(self.cfg, StonesConfig):
             return self.height(x, y)
         steps = self.cfg.gap * np.array([-1.0, 0.0, 1.0])
         dx, dy = (offset.reshape(-1) for offset in np.meshgrid(steps, steps))
