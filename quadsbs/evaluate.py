@@ -79,18 +79,22 @@ class EpisodeRow:
 
     @classmethod
     def from_metrics(cls, controller: str, seed: int, metrics: dict) -> EpisodeRow:
-        """The row of an episode's metrics (``episode_metrics``, or its JSON read back)."""
-        m, timing, step_frequency = metrics, metrics["mpc_time_ms"], metrics.get("step_frequency", {})
-        return cls(
-            controller=controller, seed=seed, success=m["success"], fall_time=m["fall_time"],
-            fall_reason=m["fall_reason"], duration=m["duration"], mean_cost=m["mean_cost"],
-            mean_abs_vx_error=_nan_if_none(m["mean_abs_vx_error"]),
-            mean_abs_vy_error=_nan_if_none(m["mean_abs_vy_error"]),
-            mpc_median_ms=timing["median"], mpc_p90_ms=timing["p90"], fallbacks=m["fallbacks"],
-            friction_cone_violations=m["friction_cone_violations"], mpc_overruns=m["mpc_overruns"],
-            wall_time=m["wall_time"], share_at_nominal_step_frequency=step_frequency.get("share_at_nominal"),
-            max_step_frequency_during_push=step_frequency.get("max_during_push"),
-            settings=m.get("settings", ""), code_version=m.get("code_version", ""))
+        """The row of an episode's metrics (``episode_metrics``, or its JSON read back): each column the
+        metric of its name, or of its place in a nested metric (``_NESTED``)."""
+        values = {}
+        for field in dataclasses.fields(cls)[2:]:
+            group, key = _NESTED.get(field.name, (None, field.name))
+            found = metrics.get(group, {}) if group else metrics
+            values[field.name] = found[key] if field.default is dataclasses.MISSING else found.get(key, field.default)
+        for column in ("mean_abs_vx_error", "mean_abs_vy_error"):
+            values[column] = _nan_if_none(values[column])
+        return cls(controller=controller, seed=seed, **values)
+
+
+# Columns read from a nested metric: (its key, the entry).
+_NESTED = {"mpc_median_ms": ("mpc_time_ms", "median"), "mpc_p90_ms": ("mpc_time_ms", "p90"),
+           "share_at_nominal_step_frequency": ("step_frequency", "share_at_nominal"),
+           "max_step_frequency_during_push": ("step_frequency", "max_during_push")}
 
 
 def _nan_if_none(value: float | None) -> float:

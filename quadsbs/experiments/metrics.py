@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -110,10 +111,7 @@ def episode_metrics(result: EpisodeResult, cfg: Config, nominal_height: float) -
         "mpc_iterations_mean": float(a["mpc_iterations"].mean()) if len(a["mpc_iterations"]) else None,
         "mpc_overruns": result.counts.overruns,
         "fallbacks": result.counts.mpc_fallbacks + result.counts.torque_fallbacks,
-        "mpc_fallbacks": result.counts.mpc_fallbacks,
-        "rejected_samples": result.counts.rejected_samples,
-        "time_resyncs": result.counts.time_resyncs,
-        "torque_fallbacks": result.counts.torque_fallbacks,
+        **{name: n for name, n in dataclasses.asdict(result.counts).items() if name != "overruns"},
         "friction_cone_violations": friction_cone_violations(a["forces"], a["contact"],
                                                              cfg.controller.model.friction_coefficient)
         if len(a["forces"]) else 0.0,

@@ -38,6 +38,7 @@ clock), as percentiles.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import json
 import time
 
@@ -300,8 +301,7 @@ class ControllerNode(Node):
             "ticks": self.ticks, "state source": self.state_source.source,
             "solve median ms": f"{np.median(solves):.2f}" if len(solves) else "-",
             "solve p90 ms": f"{np.percentile(solves, 90):.2f}" if len(solves) else "-",
-            "overruns": counts.overruns, "mpc fallbacks": counts.mpc_fallbacks,
-            "torque fallbacks": counts.torque_fallbacks, "rejected samples": counts.rejected_samples,
+            **{name.replace("_", " "): n for name, n in dataclasses.asdict(counts).items()},
             "rejected messages": sum(self.rejected.values()),
             **{f"rejected {topic}": n for topic, n in self.rejected.items()},
             "stand-downs": self.stand_downs,
