@@ -11,8 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 from omegaconf import MISSING
 
+import quadsbs.units as units
 from quadsbs.constants import MAX_STEP_FREQUENCY
 from quadsbs.schedule import ContactSchedule, in_stance
+from quadsbs.units import scaled
 from quadsbs.validation import finite, require
 
 
@@ -22,7 +24,7 @@ class GaitConfig:
     only makes sense with every leg in stance at its phase offset."""
 
     name: str = MISSING
-    step_frequency: float = MISSING  # [Hz]
+    step_frequency: float = scaled(units.FREQUENCY, MISSING)
     duty_factor: float = MISSING  # share of the cycle a leg is in stance
     phase_offsets: list[float] = MISSING  # FL, FR, RL, RR, in cycles
 

@@ -5,6 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import quadsbs.units as units
 from quadsbs.config import load_config
 from quadsbs.control.scaling import scaled_to_robot
 from quadsbs.robots.description import pinocchio_configuration
@@ -165,7 +166,12 @@ def test_scaled_settings_follow_froude_similarity(config):
     assert w.velocity[0] * (2 * 0.1) ** 2 == pytest.approx(w0.velocity[0] * 0.1**2)
     assert w.angular_rate[0] * (0.5 * 1.0) ** 2 == pytest.approx(w0.angular_rate[0])
     assert out.controller.spline.knot_weight * 8.0**2 == pytest.approx(cfg.controller.spline.knot_weight)
+    # Settings without a unit of the robot's (quadsbs.units.scaled) stay: the computer's latency, counts, angles.
+    assert (out.controller.solve.latency, out.controller.horizon, out.controller.num_samples, w.orientation) == (
+        cfg.controller.solve.latency, cfg.controller.horizon, cfg.controller.num_samples, w0.orientation)
     assert cfg.gait.step_frequency == 1.4  # the composed config is not changed
+    with pytest.raises(ValueError, match="unknown unit 'm/s'"):
+        units.scaled("m/s", 1.0)
     off = config("controller=naive_adaptive_gn_observer", "robot.froude_scaling=false")
     assert scaled_to_robot(off, s) is off
 

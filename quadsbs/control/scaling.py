@@ -6,54 +6,49 @@ force by mu, a torque by mu lambda, and each cost weight so that its term stays 
 cost (a weight on a squared length by 1 / lambda^2, on a squared speed by 1 / lambda, on a squared rate
 by lambda, on a squared force by 1 / mu^2). Dimensionless settings (friction, force bounds as multiples
 of the weight, duty factor, sample counts, temperatures of dimensionless costs) stay. On aliengo every
-factor is 1 and the config comes back unchanged. ``robot.froude_scaling=false`` turns this off.
+factor is 1 and the config comes back unchanged. ``robot.froude_scaling=false`` turns this off. Each
+setting's unit is in its field's metadata (:mod:`quadsbs.units`), so a new setting scales once it says its unit.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
+from collections.abc import Callable
+from typing import Any
 
+import quadsbs.units as units
 from quadsbs.config import Config
-from quadsbs.mpc.config import CostWeights
-from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.robots.similarity import Similarity
-
-# The optimizers' settings in newtons (NaiveOptimizerConfig, MPPIOptimizerConfig, CEMOptimizerConfig).
-_NOISE_IN_NEWTONS = {"small_std", "large_std", "uniform_range", "noise_std", "std_min", "std_max"}
+from quadsbs.units import unit_of
 
 
-def _weights(weights: CostWeights, s: Similarity) -> CostWeights:
-    def times(values: list[float], factor: float) -> list[float]:
-        return [v * factor for v in values]
+def _factors(s: Similarity) -> dict[str, Callable[[float], float]]:
+    """Each unit's change of a value (written as before, so that a scaled config has the same floats)."""
+    return {units.TIME: lambda v: v * s.time, units.FREQUENCY: lambda v: v / s.time, units.FORCE: lambda v: v * s.force,
+            units.TORQUE: lambda v: v * s.torque, units.PER_SQUARED_LENGTH: lambda v: v * s.length**-2,
+            units.PER_SQUARED_SPEED: lambda v: v * (1 / s.length), units.PER_SQUARED_RATE: lambda v: v * s.time**2,
+            units.PER_SQUARED_FORCE: lambda v: v * s.force**-2}
 
-    return dataclasses.replace(
-        weights, position=times(weights.position, s.length**-2), velocity=times(weights.velocity, 1 / s.length),
-        orientation=list(weights.orientation), angular_rate=times(weights.angular_rate, s.time**2),
-        force=times(weights.force, s.force**-2))
+
+def _scale(config: Any, factors: dict[str, Callable[[float], float]]) -> None:
+    """Scale in place every field of the dataclass ``config`` (and of its nested ones) that has a unit."""
+    for f in dataclasses.fields(config):
+        value, unit = getattr(config, f.name), unit_of(f)
+        if dataclasses.is_dataclass(value):
+            _scale(value, factors)
+        elif unit is not None:
+            change = factors[unit]
+            setattr(config, f.name, [change(v) for v in value] if isinstance(value, list) else change(value))
 
 
 def scaled_to_robot(cfg: Config, similarity: Similarity) -> Config:
     """``cfg`` (as composed, for aliengo's size) with its gait and controller settings scaled to a robot of
-    these factors; a new config, ``cfg`` is not changed."""
+    these factors (each setting made with ``quadsbs.units.scaled``); a new config, ``cfg`` is not changed."""
     if not cfg.robot.froude_scaling:
         return cfg
-    s = similarity
     out = copy.deepcopy(cfg)
-    out.gait.step_frequency = cfg.gait.step_frequency / s.time
-    c = out.controller
-    c.dt = cfg.controller.dt * s.time
-    c.weights = _weights(cfg.controller.weights, s)
-    c.observer.time_constant *= s.time
-    c.observer.max_force *= s.force
-    c.observer.max_torque *= s.torque
-    if isinstance(c, SamplingConfig):  # its noise is in newtons, its knot cost per N^2
-        for key in _NOISE_IN_NEWTONS & {f.name for f in dataclasses.fields(c.optimizer)}:
-            setattr(c.optimizer, key, getattr(c.optimizer, key) * s.force)
-        c.spline.knot_weight *= s.force**-2
-        c.gauss_newton.damping *= s.force**-2  # on J^T J, whose unit is cost per N^2
-        adaptation = c.gait_adaptation
-        adaptation.frequencies = [f / s.time for f in adaptation.frequencies]
-        adaptation.nominal /= s.time
-        adaptation.weight *= s.time**2  # rho (f - f_nominal)^2 keeps its share of the cost
+    factors = _factors(similarity)
+    _scale(out.gait, factors)
+    _scale(out.controller, factors)
     return out

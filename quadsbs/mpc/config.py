@@ -12,6 +12,8 @@ from enum import StrEnum
 
 from omegaconf import MISSING
 
+import quadsbs.units as units
+from quadsbs.units import scaled
 from quadsbs.validation import finite, non_negative, one_of, positive, require
 
 
@@ -82,9 +84,9 @@ class ObserverConfig:
     """The momentum-based wrench observer (``controller.observer``, beyond the paper; ``mpc/observer.py``)."""
 
     enabled: bool = False
-    time_constant: float = 0.1  # [s]
-    max_force: float = 150.0  # [N] per component: a bad estimate cannot throw the plan
-    max_torque: float = 50.0  # [N m] per component
+    time_constant: float = scaled(units.TIME, 0.1)
+    max_force: float = scaled(units.FORCE, 150.0)  # per component: a bad estimate cannot throw the plan
+    max_torque: float = scaled(units.TORQUE, 50.0)  # per component
     # "estimate": the observer's; "oracle": the simulator's true disturbance, handed in each tick
     # (LocomotionController.true_wrench): an upper bound for studies, never a robot's setting
     source: str = "estimate"
@@ -100,11 +102,11 @@ class CostWeights:
     """Diagonal tracking weights on the single-rigid-body state and the forces; the defaults are the
     paper's (Turrisi et al.; iit-DLSLab/Quadruped-PyMPC)."""
 
-    position: list[float] = field(default_factory=lambda: [0.0, 0.0, 1500.0])  # x, y, z
-    velocity: list[float] = field(default_factory=lambda: [200.0, 200.0, 200.0])  # vx, vy, vz
+    position: list[float] = scaled(units.PER_SQUARED_LENGTH, default_factory=lambda: [0.0, 0.0, 1500.0])  # x, y, z
+    velocity: list[float] = scaled(units.PER_SQUARED_SPEED, default_factory=lambda: [200.0, 200.0, 200.0])  # vx, vy, vz
     orientation: list[float] = field(default_factory=lambda: [500.0, 500.0, 0.0])  # roll, pitch, yaw
-    angular_rate: list[float] = field(default_factory=lambda: [20.0, 20.0, 50.0])  # wx, wy, wz
-    force: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.001])  # fx, fy, fz (R)
+    angular_rate: list[float] = scaled(units.PER_SQUARED_RATE, default_factory=lambda: [20.0, 20.0, 50.0])  # wx, wy, wz
+    force: list[float] = scaled(units.PER_SQUARED_FORCE, default_factory=lambda: [0.1, 0.1, 0.001])  # fx, fy, fz (R)
 
     def __post_init__(self) -> None:
         for key in ("position", "velocity", "orientation", "angular_rate", "force"):
@@ -125,7 +127,7 @@ class PredictiveConfig:
 
     name: str = MISSING  # the registry name (quadsbs.mpc.registry.CONTROLLERS)
     horizon: int = 12  # N prediction steps
-    dt: float = 0.02  # prediction step [s]
+    dt: float = scaled(units.TIME, 0.02)  # prediction step
     model: ModelConfig = field(default_factory=ModelConfig)
     weights: CostWeights = field(default_factory=CostWeights)
     solve: SolveConfig = field(default_factory=SolveConfig)

@@ -6,8 +6,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+import quadsbs.units as units
 from quadsbs.constants import MAX_STEP_FREQUENCY
 from quadsbs.mpc.config import CostWeights, FrictionNormal, ModelConfig, PredictiveConfig, SolveConfig
+from quadsbs.units import scaled
 from quadsbs.validation import finite, non_negative, positive, require
 
 
@@ -48,7 +50,7 @@ class SplineConfig:
 
     num_knots: int = 3  # P spline knots per force component and leg
     horizontal_scale: float = 0.333  # noise on f_x, f_y knots relative to f_z knots
-    knot_weight: float = 1e-4  # cost per N^2 of knot value: keeps knots of swing legs from drifting
+    knot_weight: float = scaled(units.PER_SQUARED_FORCE, 1e-4)  # of knot values: keeps swing legs' knots from drifting
 
     def __post_init__(self) -> None:
         positive(self, "controller.spline", "horizontal_scale")
@@ -61,7 +63,7 @@ class GaussNewtonConfig:
     finite differences over D + 1 rollouts), added as candidates among each stratum's samples."""
 
     steps: list[float] = field(default_factory=list)  # [] = off
-    damping: float = 1e-2  # lambda of (J^T J + lambda I)
+    damping: float = scaled(units.PER_SQUARED_FORCE, 1e-2)  # lambda of (J^T J + lambda I), J^T J per N^2
 
     def __post_init__(self) -> None:
         require(finite(self.steps) and all(step > 0 for step in self.steps), "controller.gauss_newton.steps",
@@ -89,9 +91,9 @@ class GaitAdaptationConfig:
     """``controller.gait_adaptation``: whether and how the sampler chooses the step frequency."""
 
     enabled: bool = False
-    frequencies: list[float] = field(default_factory=lambda: [1.3, 2.0, 2.4])  # [Hz] the sampled set
-    nominal: float = 1.3  # [Hz] the efficient rate the regulariser pulls towards
-    weight: float = 100.0  # rho of rho (f - f_nominal)^2
+    frequencies: list[float] = scaled(units.FREQUENCY, default_factory=lambda: [1.3, 2.0, 2.4])  # the sampled set
+    nominal: float = scaled(units.FREQUENCY, 1.3)  # the efficient rate the regulariser pulls towards
+    weight: float = scaled(units.PER_SQUARED_RATE, 100.0)  # rho of rho (f - f_nominal)^2
     sampling: FrequencySampling = FrequencySampling.discrete
     switch: FrequencySwitch = FrequencySwitch.full_stance
 

@@ -14,16 +14,18 @@ from dataclasses import dataclass, field
 
 import torch
 
+import quadsbs.units as units
 from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.mpc.sampling.noise import NoiseStream
+from quadsbs.units import scaled
 from quadsbs.validation import finite, positive, require
 
 
 @dataclass
 class NaiveOptimizerConfig:
-    small_std: float = 0.2  # [N] first third of the samples
-    large_std: float = 3.0  # [N] second third
-    uniform_range: float = 10.0  # [N] last third, uniform in +-range
+    small_std: float = scaled(units.FORCE, 0.2)  # first third of the samples
+    large_std: float = scaled(units.FORCE, 3.0)  # second third
+    uniform_range: float = scaled(units.FORCE, 10.0)  # last third, uniform in +-range
 
     def __post_init__(self) -> None:
         positive(self, "controller.optimizer", "small_std", "large_std", "uniform_range")
@@ -31,7 +33,7 @@ class NaiveOptimizerConfig:
 
 @dataclass
 class MPPIOptimizerConfig:
-    noise_std: float = 3.0  # [N] sampling standard deviation
+    noise_std: float = scaled(units.FORCE, 3.0)  # sampling standard deviation
     temperature: float = 1.0  # lambda
 
     def __post_init__(self) -> None:
@@ -40,10 +42,10 @@ class MPPIOptimizerConfig:
 
 @dataclass
 class CEMOptimizerConfig:
-    noise_std: float = 3.0  # [N] the standard deviation each tick starts from
+    noise_std: float = scaled(units.FORCE, 3.0)  # the standard deviation each tick starts from
     num_elites: int = 10
-    std_min: float = 0.2  # [N] standard deviation bounds
-    std_max: float = 5.0
+    std_min: float = scaled(units.FORCE, 0.2)  # standard deviation bounds
+    std_max: float = scaled(units.FORCE, 5.0)
 
     def __post_init__(self) -> None:
         positive(self, "controller.optimizer", "noise_std")
