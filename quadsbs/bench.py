@@ -142,7 +142,7 @@ def measure(controller: str, device: str, samples: int, horizon: int, ticks: int
         "controller": controller, "robot": robot, "device": device,
         "num_samples": samples if controller != "convex_mpc" else None,
         "horizon": horizon, "path": "compiled" if compiled else "eager", "first_tick_s": first_tick,
-        "compiled_after_s": mpc.compiled_after,
+        "compiled_after_s": mpc.compile_progress().compiled_after,
         "ticks": ticks, "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
         "max_ms": float(ms.max()), "peak_memory_mb": peak / 2**20,
         "memory_kind": "CUDA allocated" if cuda else "process max RSS", "fallbacks": mpc.fallbacks,

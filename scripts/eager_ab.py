@@ -22,7 +22,7 @@ def main() -> None:
     medians: dict[str, list[float]] = {name: [] for name in arrangements}
     for _ in range(6):
         for name, functions in arrangements.items():
-            mpc.functions = functions
+            mpc.kernels.functions = functions
             times = []
             for i in range(12):
                 start = time.perf_counter()

@@ -38,7 +38,7 @@ def main() -> None:
     from quadsbs.bench import build_case, machine
     from quadsbs.files import write_json
     from quadsbs.mpc.sampling.compiled import DONE, load_packages
-    from quadsbs.mpc.sampling.planner import SamplerFunctions
+    from quadsbs.mpc.sampling.provider import SamplerFunctions
 
     start = time.perf_counter()
     mpc, problems = build_case(args.controller, "cpu", args.samples, args.horizon, compiled=True)
@@ -57,15 +57,15 @@ def main() -> None:
     begin = time.perf_counter()
     mpc.compile_now(problems[0])
     every = time.perf_counter() - begin
-    if mpc._background.helper is not None:
-        mpc._background.helper.wait()  # its exit, not a tick, should have the other core
-    first = mpc.compiled_after  # from the compile's start until the first set served
+    if mpc.kernels.background.helper is not None:
+        mpc.kernels.background.helper.wait()  # its exit, not a tick, should have the other core
+    first = mpc.kernels.compiled_after  # from the compile's start until the first set served
     compiled_ms = tick_ms(mpc, args.repeats)
     folder = next(path.parent for path in cache.glob(f"*/{DONE}"))
     # The loop over the horizon, as served while the unrolled rollout compiles, in a controller of its own.
     first_set = load_packages(folder, ["score", "draw", "solution_forces"])
-    eager.functions = SamplerFunctions(*(first_set.get(name) or function
-                                         for name, function in eager.eager._asdict().items()))
+    eager.kernels.functions = SamplerFunctions(*(first_set.get(name) or function
+                                                 for name, function in eager.kernels.eager._asdict().items()))
     loop_ms = tick_ms(eager, args.repeats)
     phases = json.loads((folder / DONE).read_text())["timings"]
     cpp_lines = sum(len(p.read_text(errors="ignore").splitlines()) for p in cache.rglob("*.cpp"))

@@ -49,7 +49,7 @@ def main() -> None:
     strata = mpc.strata
     costs = mpc.score(samples, frequencies, batch, None)
     optimizer = mpc.optimizer
-    forces = mpc.functions.solution_forces
+    forces = mpc.kernels.functions.solution_forces
     parts = {
         "draw": lambda: mpc.sample(mpc.noise.next_key()),
         "kernel (forces, rollout, cost)": lambda: mpc.score(samples, frequencies, batch, None),

@@ -60,24 +60,25 @@ def test_ticks_run_eager_until_the_helper_is_done_then_compiled_with_the_same_so
     fast, reference = _pair(config, robot, 200, seed=2)
     p = problem(robot, config(*_SMALL))
     start, ticks = time.perf_counter(), 0
-    while fast.functions is fast.eager:
+    while fast.kernels.functions is fast.kernels.eager:
         forces = fast.solve(p).forces
         ticks += 1
-        if fast.functions is fast.eager:
+        if fast.kernels.functions is fast.kernels.eager:
             np.testing.assert_array_equal(forces, reference.solve(p).forces)  # both eager: the same floats
         else:  # this tick switched between two ticks, and ran compiled
             np.testing.assert_allclose(forces, reference.solve(p).forces, rtol=1e-4, atol=1e-3)
         assert time.perf_counter() - start < 600, "the helper did not finish in 10 minutes"
         time.sleep(0.2)  # leave the cores to the helper's compile
-    assert ticks >= 2 and fast.eager_ticks == ticks - 1
-    assert 0 < fast.compiled_after < time.perf_counter() - start
-    first = fast.functions
-    while not fast._background.finished:  # the loop over the horizon serves while the unrolled rollout compiles
+    assert ticks >= 2 and fast.kernels.eager_ticks == ticks - 1
+    assert 0 < fast.kernels.compiled_after < time.perf_counter() - start
+    first = fast.kernels.functions
+    while not fast.kernels.background.finished:  # the loop over the horizon serves while the unrolled rollout compiles
         np.testing.assert_allclose(fast.solve(p).forces, reference.solve(p).forces, rtol=1e-4, atol=1e-3)
         assert time.perf_counter() - start < 600, "the helper did not finish in 10 minutes"
         time.sleep(0.2)
-    assert not fast._background.failed and set(fast._background.functions) == set(fast._background.spec.examples)
-    assert fast.functions.score is fast._background.functions["score_unrolled"] is not first.score
+    background = fast.kernels.background
+    assert not background.failed and set(background.functions) == set(background.spec.examples)
+    assert fast.kernels.functions.score is background.functions["score_unrolled"] is not first.score
     for _ in range(5):
         np.testing.assert_allclose(fast.solve(p).forces, reference.solve(p).forces, rtol=1e-4, atol=1e-3)
     assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1
@@ -90,7 +91,7 @@ def test_one_package_gives_the_eager_samples_costs_and_forces_for_every_sample_c
     compiled, eager = _pair(config, robot, count, seed=7)
     p = problem(robot, config(*_SMALL))
     compiled.compile_now(p)  # finds the package and loads it
-    assert compiled.functions is not compiled.eager
+    assert compiled.kernels.functions is not compiled.kernels.eager
     assert len(list(kernel_cache.glob(f"*/{DONE}"))) == 1  # no new compile for a new count
     compiled.solve(p)
     eager.solve(p)
@@ -183,6 +184,6 @@ def test_the_cuda_packages_give_the_eager_cuda_solutions(config, robot_named, tm
     eager = make(config(*overrides), robot, device="cuda", seed=4)
     p = problem(robot, config(*_SMALL))
     compiled.compile_now(p)
-    assert compiled.functions is not compiled.eager and not compiled._background.failed
+    assert compiled.kernels.functions is not compiled.kernels.eager and not compiled.kernels.background.failed
     for _ in range(3):
         np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)

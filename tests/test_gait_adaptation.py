@@ -189,7 +189,7 @@ def check_strata_scores(mpc, robot, cfg) -> None:
     p = problem(robot, cfg)
     p.schedule = ContactSchedule(np.array([0.62, 0.12, 0.12, 0.62]), 1.3, 0.65)  # legs switch at different steps per f
     mpc.compile_now(p)
-    assert (mpc.functions is mpc.eager) == (not mpc.cfg.solve.compile)
+    assert (mpc.kernels.functions is mpc.kernels.eager) == (not mpc.cfg.solve.compile)
     batch = mpc.batch(p)
     samples, frequencies = mpc.sample(mpc.noise.next_key())
     assert frequencies is None

@@ -153,7 +153,7 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     if controller.oracle:
         controller.true_wrench = np.zeros(6)  # the warm-up tick's, at rest
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
-    eager_before = controller.mpc.eager_ticks  # the warm-up's tick, forgotten, is not the episode's
+    eager_before = controller.mpc.compile_progress().eager_ticks  # the warm-up's tick, forgotten, is not the episode's
     with ExitStack() as outputs:  # closed (a video discarded) however the loop ends
         recorder = live = None
         if video is not None:
@@ -196,10 +196,10 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
             if fall_reason is not None:
                 break
         wall_time = wall.perf_counter() - start
+    compiled = controller.mpc.compile_progress()
     return EpisodeResult(log=log, sim_time=world.time, fall_reason=fall_reason, wall_time=wall_time,
                          counts=controller.counts, warm_up_time=warm_up_time,
-                         compiled_after=controller.mpc.compiled_after,
-                         eager_ticks=controller.mpc.eager_ticks - eager_before,
+                         compiled_after=compiled.compiled_after, eager_ticks=compiled.eager_ticks - eager_before,
                          viewer_frames=0 if live is None else live.frames,
                          nominal_step_frequency=controller.nominal_step_frequency)
 

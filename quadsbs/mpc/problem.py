@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -92,6 +93,11 @@ def safe_forces(contact: np.ndarray, weight: float) -> np.ndarray:
     return forces
 
 
+class CompileProgress(NamedTuple):
+    compiled_after: float | None = None  # [s] from the first solve until compiled code served
+    eager_ticks: int = 0  # solves run eagerly while compiled code was being built
+
+
 class PredictiveController(ABC):
     """A receding-horizon controller configured by ``cfg``; subclasses implement ``_solve`` and ``reset``."""
 
@@ -99,8 +105,6 @@ class PredictiveController(ABC):
         self.cfg = cfg
         self.mass = mass
         self.fallbacks = 0
-        self.compiled_after: float | None = None  # [s] from the first solve until compiled code served
-        self.eager_ticks = 0  # solves run eagerly while compiled code was being built
 
     @abstractmethod
     def _solve(self, problem: MPCProblem) -> MPCSolution:
@@ -115,6 +119,10 @@ class PredictiveController(ABC):
 
     def wait_until_compiled(self) -> None:  # noqa: B027 - only sampling controllers compile
         """Return once compiled code serves the solves (after a first solve has started its compile)."""
+
+    def compile_progress(self) -> CompileProgress:
+        """How far compiled code has come (a controller that compiles nothing: never, no eager solve)."""
+        return CompileProgress()
 
     def start_episode(self, seed: int | None = None) -> None:
         """Forget warm starts, zero the fallback count and, given a ``seed``, reseed."""

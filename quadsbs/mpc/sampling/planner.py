@@ -9,26 +9,25 @@ strata's interface, the same for all three.
 Speed: with ``solve.compile=true`` the draw, the kernel (one loop over the samples), the Gauss-Newton
 linearisation and the solution's forces are compiled ahead of time by a helper process
 (``compiled.py``), for every sample count and thread count at once; the solves run the same functions
-eagerly until the compiled ones are ready, then switch between two ticks. The optimizer updates and
+eagerly until the compiled ones are ready, then switch between two ticks (``provider.py`` decides which
+serve). The optimizer updates and
 the warm start stay eager (a few small ops). Samples are stored samples last (each stratum's (D, K_s)
 contiguous), so that the kernel reads each parameter's K values contiguously.
 """
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Callable
 from functools import partial
-from typing import NamedTuple
 
 import numpy as np
 import torch
 
 from quadsbs.dynamics.srbd import RigidBody
 from quadsbs.mpc.config import FrictionNormal
-from quadsbs.mpc.problem import MPCProblem, MPCSolution, PredictiveController, reference_states
-from quadsbs.mpc.sampling.compiled import BackgroundCompile, KernelSpec
+from quadsbs.mpc.problem import CompileProgress, MPCProblem, MPCSolution, PredictiveController, reference_states
+from quadsbs.mpc.sampling.compiled import KernelSpec
 from quadsbs.mpc.sampling.config import SamplingConfig
 from quadsbs.mpc.sampling.cost import TrackingCost
 from quadsbs.mpc.sampling.gait_adaptation import make_strata
@@ -36,22 +35,12 @@ from quadsbs.mpc.sampling.gauss_newton import GaussNewtonCandidates
 from quadsbs.mpc.sampling.kernel import RolloutBatch, RolloutKernel
 from quadsbs.mpc.sampling.noise import NoiseSource
 from quadsbs.mpc.sampling.optimizers import SamplingOptimizer
+from quadsbs.mpc.sampling.provider import KernelProvider, SamplerFunctions
 from quadsbs.mpc.sampling.spline import ForceSpline
-
-log = logging.getLogger(__name__)
 
 _MAX_ITERATIONS = 100  # with a time budget
 _UP = np.array([0.0, 0.0, 1.0])
 _EXAMPLE_SAMPLES = 97  # the sample count the functions are exported with: any count runs (a prime: no other size)
-
-
-class SamplerFunctions(NamedTuple):
-    """The tick's heavy functions, eager or compiled ahead of time (``compiled.py``); same arguments."""
-
-    draw: Callable  # (key, like (K_s,), means (S, D), stds (S, D) | None, step frequency ()) -> samples, frequencies
-    score: Callable  # (params (D, K), frequencies (K,) | None, *batch tensors) -> (K,) costs
-    solution_forces: Callable  # (mean (D,), step frequency (), *batch tensors) -> (N, 4, 3)
-    normal_equations: Callable | None  # (means (S, D), contact, *batch tensors) -> (S, D, D), (S, D)
 
 
 def _map(function: Callable, value: torch.Tensor | None) -> torch.Tensor | None:
@@ -82,11 +71,7 @@ class SamplingMPC(PredictiveController):
         self._count = torch.empty(cfg.samples_per_stratum, device=self.device, dtype=self.dtype)
         self.gauss_newton = (GaussNewtonCandidates(self.kernel, self._tensor(cfg.gauss_newton.steps),
                                                    cfg.gauss_newton.damping) if cfg.gauss_newton.steps else None)
-        self.eager = self.sampler_functions(fused=False)
-        self.functions = self.eager  # until the compiled ones are loaded
-        self._background: BackgroundCompile | None = None
-        self._served: set[str] = set()  # the package names of the compiled functions in use
-        self._last_tick = 0.0  # [s] the last solve's time, for the switch's log line
+        self.kernels = KernelProvider(self.sampler_functions(fused=False), cfg.solve.compile)
 
     @property
     def optimizer(self) -> SamplingOptimizer:
@@ -125,7 +110,8 @@ class SamplingMPC(PredictiveController):
 
     def sample(self, key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The strata's draw around the optimizers' current state, by the functions in use."""
-        return self.functions.draw(key, self._count, self.strata.means, self.strata.stds, self.strata.step_frequency)
+        strata = self.strata
+        return self.kernels.functions.draw(key, self._count, strata.means, strata.stds, strata.step_frequency)
 
     def _score_flat(self, params: torch.Tensor, frequencies: torch.Tensor | None, *batch, fused: bool = True,
                     loop: bool = False) -> torch.Tensor:
@@ -141,12 +127,12 @@ class SamplingMPC(PredictiveController):
               strata: list[RolloutBatch] | None) -> torch.Tensor:
         """(K,) costs of (S, D, K_s) ``samples`` by the functions in use; ``frequencies`` as the draw gives
         them, ``strata`` the strata's batches."""
-        return self.strata.score(self.functions.score, samples, frequencies, batch, strata)
+        return self.strata.score(self.kernels.functions.score, samples, frequencies, batch, strata)
 
     def candidates(self, batch: RolloutBatch) -> torch.Tensor:
         """(S, L, D) Gauss-Newton candidates of each stratum's mean, each under its stratum's contacts."""
         means = self.strata.means
-        hessian, gradient = self.functions.normal_equations(means, self.strata.candidate_contact(batch), *batch)
+        hessian, gradient = self.kernels.functions.normal_equations(means, self.strata.candidate_contact(batch), *batch)
         return self.gauss_newton.candidates(means, hessian, gradient)
 
     def iterate(self, batch: RolloutBatch, stratum_batches: list[RolloutBatch] | None) -> None:
@@ -211,64 +197,21 @@ class SamplingMPC(PredictiveController):
         return KernelSpec(self.cfg, self.mass, self.body_inertia, self.optimizer_class, str(self.device),
                           str(self.dtype).removeprefix("torch."), k, examples)
 
-    def _adopt(self, functions: dict[str, Callable] | None) -> list[str]:
-        """Serve the next solves with the compiled ``functions`` (by name) when there are new ones: the
-        unrolled rollout where it is there, else the loop; the eager function where none is compiled yet.
-        The package names this switch added (none: no switch)."""
-        if functions is None:
-            return []
-        added = sorted(set(functions) - self._served)
-        self._served = set(functions)
-        compiled = {**functions, "score": functions.get("score_unrolled", functions.get("score"))}
-        self.functions = SamplerFunctions(*(compiled.get(name) or eager
-                                            for name, eager in self.eager._asdict().items()))
-        if self.compiled_after is None:
-            self.compiled_after = time.perf_counter() - self._background.started
-        return added
-
-    def _check_compiled(self, batch: RolloutBatch) -> list[str]:
-        """Start the compile at the first tick; switch to compiled functions between two ticks whenever
-        more of them are loaded. The package names the switch added."""
-        if self._background is None:
-            self._background = BackgroundCompile(self.kernel_spec(batch))
-        return self._adopt(self._background.poll())
+    def compile_progress(self) -> CompileProgress:
+        return CompileProgress(self.kernels.compiled_after, self.kernels.eager_ticks)
 
     def wait_until_compiled(self) -> None:
-        """Block until every compiled function serves (after a first tick has started their compile)."""
-        if self._background is not None and not self._background.finished:
-            self._background.wait(self._adopt)
-            if self.functions is not self.eager:
-                log.info("compiled sampling kernels ready %.1f s after the first tick",
-                         time.perf_counter() - self._background.started)
+        self.kernels.wait()
 
     def compile_now(self, problem: MPCProblem) -> None:
         """Compile (or load from the cache) for ``problem``'s layout and use the compiled functions."""
-        if self.cfg.solve.compile and self._background is None:
-            self._check_compiled(self.batch(problem))
-        self.wait_until_compiled()
+        if self.kernels.pending:
+            self.kernels.poll(lambda: self.kernel_spec(self.batch(problem)))
+        self.kernels.wait()
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
         batch = self.batch(problem)
-        last_tick, switched = self._last_tick, []
-        if self.cfg.solve.compile and (self._background is None or not self._background.finished):
-            switched = self._check_compiled(batch)
-        try:
-            solution = self._solve_with(batch)
-        except Exception:
-            if self.functions is self.eager:
-                raise
-            log.exception("a compiled sampling function failed: back to the eager ones")
-            self.functions, self._background.failed = self.eager, True
-            solution = self._solve_with(batch)
-        if self.cfg.solve.compile and self.functions is self.eager:
-            self.eager_ticks += 1
-        elif switched:
-            change = (f"tick {1e3 * last_tick:.1f} -> {1e3 * self._last_tick:.1f} ms" if self.eager_ticks
-                      else f"loaded from the cache, first tick {1e3 * self._last_tick:.1f} ms")
-            log.info("compiled sampling kernels in use %.1f s after the first tick (%s%s); %s",
-                     time.perf_counter() - self._background.started, ", ".join(switched),
-                     "" if self._background.finished else "; more to come", change)
-        return solution
+        return self.kernels.tick(lambda: self._solve_with(batch), lambda: self.kernel_spec(batch))
 
     def _solve_with(self, batch: RolloutBatch) -> MPCSolution:
         start = time.perf_counter()
@@ -278,10 +221,9 @@ class SamplingMPC(PredictiveController):
         while self._iterations_fit(done, start):
             self.iterate(batch, stratum_batches)
             done += 1
-        plan = self.functions.solution_forces(self.strata.current_mean(), self.strata.step_frequency, *batch)
+        plan = self.kernels.functions.solution_forces(self.strata.current_mean(), self.strata.step_frequency, *batch)
         plan = plan.cpu().numpy().astype(float)
         step_frequency = self.strata.chosen_frequency
         self.strata.shift(self.spline.shift)
-        self._last_tick = time.perf_counter() - start
         return MPCSolution(forces=plan[0].copy(), solve_time=0.0, status="ok", force_plan=plan,
                            step_frequency=step_frequency, iterations=done)
