@@ -172,3 +172,30 @@ def test_the_architecture_map_names_every_package_and_module():
     names = {f"{p.name}/" for p in PACKAGE.iterdir() if (p / "__init__.py").exists()} | {
         p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__"}
     assert not [name for name in sorted(names) if f"`{name}" not in text]
+
+
+# The composition roots (a group per component, and the run's own few settings beside them), and a robot
+# description's overrides (each one derived from the model when null).
+_LARGE_CONFIGS = {"Config", "EvaluationConfig", "TuneConfig", "RobotConfig"}
+
+
+def test_no_config_class_is_a_catch_all():
+    """A config class of more than 12 fields is a union of kinds or a bag of groups: split it (one class per
+    kind, registered, or a nested group) rather than let it grow."""
+    import dataclasses
+    import importlib
+    import pkgutil
+
+    import quadsbs
+
+    large = set()
+    for info in pkgutil.walk_packages(quadsbs.__path__, "quadsbs."):
+        try:
+            module = importlib.import_module(info.name)
+        except ImportError:  # the ROS nodes and the Unitree bridge without their middleware
+            continue
+        for name, value in vars(module).items():
+            if (isinstance(value, type) and dataclasses.is_dataclass(value) and value.__module__ == info.name
+                    and name.endswith("Config") and len(dataclasses.fields(value)) > 12):
+                large.add(name)
+    assert large == _LARGE_CONFIGS
