@@ -1,4 +1,4 @@
-"""Every Python snippet in README.md and docs/ runs: a file's snippets in order, in one namespace (a later
+"""Every Python snippet in README.md and docs/ runs, and every command line of theirs composes: a file's snippets in order, in one namespace (a later
 one uses what an earlier one made), their free names (the state a user's estimator gives, the time, the
 loop's condition) bound to the robot standing at rest. Sampling controllers run eager here, as in the rest
 of the suite (a cold compile of the kernels takes minutes)."""
@@ -61,3 +61,59 @@ def test_each_snippet_runs_on_a_robot_standing_at_rest(path, monkeypatch, robot_
         if "motors" in namespace:
             motors = namespace.pop("motors")
             assert isinstance(motors, JointCommand) and np.isfinite(motors.packed()).all(), (path.name, number)
+
+
+_COMMAND = re.compile(r"python -m quadsbs\.(run|evaluate|tune)\b((?:\\\n|[^\n`|])*)")
+_PLACEHOLDER = re.compile(r"^[A-Z_]+$")  # robot=NAME, controller=C: the reader's choice
+
+
+def _overrides(words: list[str]) -> list[str] | None:
+    """The command line's config overrides, a sweep's first value each; None where it names a placeholder."""
+    multirun = "--multirun" in words or "-m" in words
+    overrides = []
+    for word in words:
+        if word in ("&&", ";", "|", ">"):
+            break
+        key, equals, value = word.partition("=")
+        # Options, shell variables, Hydra's own settings and bracketed optional parts are not config.
+        if not equals or word.startswith(("-", "[", "hydra")) or "$" in word:
+            continue
+        if _PLACEHOLDER.match(value):
+            return None
+        if multirun:  # a sweep's comma list, brackets kept together: its first value
+            depth = 0
+            for i, char in enumerate(value):
+                depth += (char in "[(") - (char in "])")
+                if char == "," and depth == 0:
+                    value = value[:i]
+                    break
+        overrides.append(f"{key}={'cpu' if key == 'device' else value}")  # CUDA as the CPU: this checks keys
+    return overrides
+
+
+def test_every_documented_command_line_composes():
+    """Each ``python -m quadsbs.run | evaluate | tune`` in README.md and docs/ names keys and groups that
+    exist and values the schemas accept (composed as that command would, not run)."""
+    import shlex
+    import warnings
+
+    from hydra import compose, initialize_config_module
+
+    from quadsbs.config import CONF_MODULE, register_configs, to_config, upgrade_override
+
+    register_configs()
+    checked, failed = 0, []
+    with initialize_config_module(config_module=CONF_MODULE, version_base=None), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # an old key in an older section is still read
+        for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+            for match in _COMMAND.finditer(path.read_text()):
+                overrides = _overrides(shlex.split(match[2].replace("\\\n", " "), comments=True))
+                if overrides is None:
+                    continue
+                name = {"run": "config", "evaluate": "evaluate", "tune": "tune"}[match[1]]
+                try:
+                    to_config(compose(config_name=name, overrides=[upgrade_override(o) for o in overrides]))
+                except Exception as error:  # noqa: BLE001 - every failure is listed
+                    failed.append(f"{path.name}: {match[0][:100]!r}: {str(error).splitlines()[0]}")
+                checked += 1
+    assert checked > 100 and not failed, "\n".join(failed)
