@@ -1,7 +1,7 @@
-"""Every Python snippet in README.md and docs/ runs, and every command line of theirs composes: a file's snippets in order, in one namespace (a later
-one uses what an earlier one made), their free names (the state a user's estimator gives, the time, the
-loop's condition) bound to the robot standing at rest. Sampling controllers run eager here, as in the rest
-of the suite (a cold compile of the kernels takes minutes)."""
+"""Every Python snippet in README.md and docs/ runs, and every command line there composes. A file's snippets
+run in order, in one namespace (a later one uses what an earlier one made), their free names (the state a
+user's estimator gives, the time, the loop's condition) bound to the robot standing at rest. Sampling
+controllers run eager here, as in the rest of the suite (a cold compile of the kernels takes minutes)."""
 
 import re
 from pathlib import Path
