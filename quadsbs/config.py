@@ -78,13 +78,13 @@ class Config:
         self._fit_swing_to_terrain()
 
     def _fit_swing_to_terrain(self) -> None:
-        """Blind on stairs up, a swing lifts the foot over the rise and a margin unless ``robot.step_height``
+        """Blind on stairs up, a swing lifts the foot over the rise and a margin unless ``robot.swing.step_height``
         is set: the model's default (0.2 x hip height, 7 cm on aliengo) trips on the 8 cm steps, so the
         terrain brings what walking it needs (a perceptive controller takes each apex from its map)."""
         t = self.terrain
         if (isinstance(t, StairsConfig) and t.rise > 0 and not self.perception.enabled
-                and self.robot.step_height is None):
-            self.robot.step_height = t.rise + STAIR_CLEARANCE
+                and self.robot.swing.step_height is None):
+            self.robot.swing.step_height = t.rise + STAIR_CLEARANCE
 
     def _check_run(self) -> None:
         positive(self, "", "sim_dt")
@@ -303,6 +303,14 @@ RENAMED_KEYS = {
         **{f"random_wrench_{key}": f"random_wrench.{key}" for key in ("bound", "start", "period", "hold", "axes",
                                                                       "hold_max")},
         "random_torque_frame": "random_wrench.torque_frame",
+    },
+    "robot": {
+        "step_height": "swing.step_height",
+        "swing_kp": "swing.kp",
+        "swing_kd": "swing.kd",
+        "torque_limits": "torques.limits",
+        "torque_limit_scale": "torques.limit_scale",
+        "passive_joint_compensation": "torques.passive_compensation",
     },
     "perception": {
         "late_touch_down": "touch_down.enabled",

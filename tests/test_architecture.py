@@ -174,9 +174,8 @@ def test_the_architecture_map_names_every_package_and_module():
     assert not [name for name in sorted(names) if f"`{name}" not in text]
 
 
-# The composition roots (a group per component, and the run's own few settings beside them), and a robot
-# description's overrides (each one derived from the model when null).
-_LARGE_CONFIGS = {"Config", "EvaluationConfig", "TuneConfig", "RobotConfig"}
+# The composition roots: a group per component, and the run's own few settings beside them.
+_LARGE_CONFIGS = {"Config", "EvaluationConfig", "TuneConfig"}
 
 
 def test_no_config_class_is_a_catch_all():

@@ -32,7 +32,8 @@ REFUSED = {
     "VelocityCommand": ["command.vx=nan", "command.vy=inf", "command.yaw_rate=-inf"],
     "GaitConfig": ["gait.step_frequency=inf", "gait.step_frequency=1e6", "gait.phase_offsets=[0.5,nan,0.0,0.5]",
                    "gait=pace gait.step_frequency=0"],  # pace starts two legs in swing: they would never land
-    "RobotConfig": ["robot.nominal_height=inf", "robot.swing_kp=nan", "robot.step_height=inf"],
+    "RobotConfig": ["robot.nominal_height=inf", "robot.swing.kp=nan", "robot.swing.step_height=inf",
+                    "robot.torques.limit_scale=1.5", "robot.torques.limits=[1,2]"],
     "ScenarioConfig": ["scenario.friction=inf", "scenario.friction=nan", "scenario.push.wrench=[nan,0,0,0,0,0]",
                        "scenario.push.start=nan", "scenario.random_wrench.bound=inf",
                        "scenario=random_wrench_5 scenario.random_wrench.hold=3.0",
@@ -131,6 +132,8 @@ def test_a_renamed_key_still_works_for_one_release_and_says_its_new_name(config)
     with pytest.warns(DeprecationWarning) as warned:
         cfg = config("scenario=random_wrench_5", "scenario.random_wrench_bound=7", "scenario.wrench_duration=1")
     assert {"scenario.random_wrench.bound", "scenario.push.duration"} <= {str(w.message).split()[3] for w in warned}
+    with pytest.warns(DeprecationWarning, match="robot.swing.step_height"):
+        assert config("robot.step_height=0.1").robot.swing.step_height == 0.1
     assert cfg.scenario.random_wrench.bound == 7.0 and cfg.scenario.push.duration == 1.0
 
 
@@ -145,10 +148,10 @@ def test_controller_settings_nest_by_component(config):
     (["terrain=stairs", "terrain.rise=0.06"], 0.10),
     (["terrain=stairs", "terrain.rise=-0.08"], None),  # down: the model's default
     (["terrain=stairs", "perception.enabled=true"], None),  # each apex from the map
-    (["terrain=stairs", "robot.step_height=0.09"], 0.09),  # a setting wins
+    (["terrain=stairs", "robot.swing.step_height=0.09"], 0.09),  # a setting wins
 ])
 def test_blind_stairs_up_bring_the_swing_height_walking_them_needs(config, overrides, step_height):
-    assert config(*overrides).robot.step_height == pytest.approx(step_height)
+    assert config(*overrides).robot.swing.step_height == pytest.approx(step_height)
 
 
 def test_the_typed_validators_name_the_field_and_refuse_what_a_comparison_lets_through():

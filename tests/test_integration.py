@@ -89,7 +89,7 @@ def test_the_perception_snippet_of_the_docs_runs():
 def test_passive_joint_compensation_is_a_switch(robot_named):
     robot = robot_named("aliengo")
     on = LegController(robot)
-    off_robot = LocomotionController.create(warm_up=False, **{"robot.passive_joint_compensation": False}).robot
+    off_robot = LocomotionController.create(warm_up=False, **{"robot.torques.passive_compensation": False}).robot
     off = LegController(off_robot)
     state = robot.nominal_state()
     velocities = np.linspace(-1.0, 1.0, 12)

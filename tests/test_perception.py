@@ -200,7 +200,7 @@ def test_the_perceptive_controller_climbs_stairs_the_blind_one_cannot():
 
     stairs = ["terrain=stairs", "terrain.rise=0.12", "terrain.start=0.4", "terrain.placement=0.0", "command.vx=0.3",
               "duration=4"]
-    blind = run_episode(load_config(["controller=convex_mpc", *stairs, "robot.step_height=0.12"]))
+    blind = run_episode(load_config(["controller=convex_mpc", *stairs, "robot.swing.step_height=0.12"]))
     assert blind.fall_reason is not None
     perceptive = run_episode(load_config(["controller=convex_mpc", *stairs, "perception.enabled=true"]))
     assert perceptive.fall_reason is None

@@ -6,4 +6,5 @@ joints: [FL_HAA, FL_HFE, FL_KFE, FR_HAA, FR_HFE, FR_KFE, HL_HAA, HL_HFE, HL_KFE,
 feet: [FL_FOOT, FR_FOOT, HL_FOOT, HR_FOOT]
 # Model quirk: the URDF gives every joint an effort limit of 1000 N m; Solo12's motors (T-motor
 # Antigravity 4004 with 9:1 belt reductions) give about 2.7 N m (Grimminger et al., RA-L 2020).
-torque_limits: [2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7]
+torques:
+  limits: [2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7]

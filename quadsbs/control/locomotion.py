@@ -197,7 +197,7 @@ class LocomotionController:
         ``conf/gait``); ``sim_dt`` is the period at which you call :meth:`compute_torques` [s] (your
         plant's control period; the MPC rate must divide its rate). Further settings as Hydra overrides
         (``overrides=["controller.num_samples=1000"]``) or as dotted keys with Python values
-        (``**{"controller.num_samples": 1000, "robot.passive_joint_compensation": False, "seed": 3}``),
+        (``**{"controller.num_samples": 1000, "robot.torques.passive_compensation": False, "seed": 3}``),
         checked by the same config classes as the command line: a typo, a wrong type or an impossible
         value raises naming the field, an unknown name lists the configs there are.
 

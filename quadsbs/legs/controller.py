@@ -42,8 +42,8 @@ class LegController:
     def __init__(self, robot: RobotModel):
         self.robot = robot
         self.kinematics = LegKinematics(robot)
-        self.limits = robot.torque_limits * robot.config.torque_limit_scale
-        compensate = robot.config.passive_joint_compensation
+        self.limits = robot.torque_limits * robot.config.torques.limit_scale
+        compensate = robot.config.torques.passive_compensation
         self.joint_damping = robot.joint_damping if compensate else np.zeros(12)
         self.joint_friction = robot.joint_friction if compensate else np.zeros(12)
         self.reset()
@@ -99,7 +99,7 @@ class LegController:
                 position_error, velocity_error, legs.foot_bias_accelerations[swing], acceleration,
                 robot.swing_kp, robot.swing_kd)
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity), unless
-        # robot.passive_joint_compensation is off.
+        # robot.torques.passive_compensation is off.
         qd = joint_velocities
         compensation = self.joint_damping * qd + self.joint_friction * np.tanh(qd / 0.05)
         torques = torques.reshape(-1) + compensation

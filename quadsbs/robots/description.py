@@ -100,9 +100,9 @@ def _urdf_text_for_mujoco(path: Path, robots_dir: Path) -> str:
 
 def _mujoco_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(path)) if path.suffix == ".xml" else _urdf_spec(cfg, path)
-    if cfg.torque_limits is not None:
+    if cfg.torques.limits is not None:
         motors = {actuator.target: actuator for actuator in spec.actuators}
-        for joint_name, limit in zip(cfg.joints, cfg.torque_limits, strict=True):
+        for joint_name, limit in zip(cfg.joints, cfg.torques.limits, strict=True):
             motor = motors[joint_name]
             motor.ctrlrange = np.array([-limit, limit]) / motor.gear[0]
             motor.ctrllimited = True
@@ -138,7 +138,7 @@ def _urdf_spec(cfg: RobotConfig, path: Path) -> mujoco.MjSpec:
     for joint_name in cfg.joints:
         joint = spec.joint(joint_name)
         limit = float(joint.actfrcrange[1])
-        if limit <= 0 and cfg.torque_limits is None:  # with robot.torque_limits, _mujoco_spec sets the range
+        if limit <= 0 and cfg.torques.limits is None:  # with robot.torques.limits, _mujoco_spec sets the range
             raise ValueError(f"robot {cfg.name}: joint {joint_name} has no effort limit in {path}")
         spec.add_actuator(name=joint_name, target=joint_name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
                           ctrlrange=[-limit, limit], ctrllimited=True)
@@ -304,10 +304,10 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         torque_limits=_torque_limits(cfg, mj_model), joint_damping=mj_model.dof_damping[dofs].copy(),
         joint_friction=mj_model.dof_frictionloss[dofs].copy(),
         nominal_height=nominal_height,
-        step_height=cfg.step_height if cfg.step_height is not None else 0.2 * nominal_height,
+        step_height=cfg.swing.step_height if cfg.swing.step_height is not None else 0.2 * nominal_height,
         foot_radius=foot_radius, leg_length=leg_length, leg_mass=leg_mass, similarity=similarity,
-        swing_kp=cfg.swing_kp if cfg.swing_kp is not None else similarity.swing_kp,
-        swing_kd=cfg.swing_kd if cfg.swing_kd is not None else similarity.swing_kd,
+        swing_kp=cfg.swing.kp if cfg.swing.kp is not None else similarity.swing_kp,
+        swing_kd=cfg.swing.kd if cfg.swing.kd is not None else similarity.swing_kd,
         capture_offset_max=(cfg.capture_offset_max if cfg.capture_offset_max is not None
                             else 0.05 * similarity.length),
     )
