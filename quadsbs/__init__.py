@@ -8,7 +8,10 @@ pulls in neither MuJoCo nor Pinocchio::
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from importlib import import_module
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 _PUBLIC = {
@@ -20,6 +23,25 @@ _PUBLIC = {
 }
 
 __all__ = ["LocomotionController", "RobotState", "VelocityCommand", "load_config", "load_robot"]
+
+
+
+def _configs_of_this_checkout() -> None:
+    """In a checkout (this package beside ``conf/`` and ``pyproject.toml``), ``quadsbs.conf`` is that
+    ``conf/``, whatever an editable install maps the name to: a second checkout or a worktree run with
+    ``PYTHONPATH`` composes its own configs, so the code version its episodes record is the configs' too."""
+    root = Path(__file__).resolve().parent.parent
+    conf = root / "conf"
+    if "quadsbs.conf" in sys.modules or not (conf / "config.yaml").is_file() or not (root / "pyproject.toml").is_file():
+        return
+    spec = importlib.util.spec_from_file_location("quadsbs.conf", conf / "__init__.py",
+                                                  submodule_search_locations=[str(conf)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["quadsbs.conf"] = globals()["conf"] = module  # as an import would: in sys.modules and here
+    spec.loader.exec_module(module)
+
+
+_configs_of_this_checkout()
 
 if TYPE_CHECKING:
     from quadsbs.config import load_config

@@ -1,6 +1,7 @@
 """quadsbs installs and runs without the checkout: the wheel carries the configs, the console commands work."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -27,6 +28,22 @@ def test_the_console_commands_find_the_configs_outside_the_checkout(tmp_path, co
                          text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert "name: go2" in run.stdout
+
+
+@pytest.mark.slow
+def test_another_checkout_on_the_python_path_composes_its_own_configs(tmp_path):
+    """A worktree run with PYTHONPATH (the report's way of running a commit) reads its conf/, not the one
+    the editable install maps quadsbs.conf to: the code version its episodes record is its configs' too."""
+    copy = tmp_path / "checkout"
+    for name in ("quadsbs", "conf"):
+        shutil.copytree(ROOT / name, copy / name, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", copy)
+    stairs = copy / "conf" / "terrain" / "stairs.yaml"
+    stairs.write_text(stairs.read_text().replace("name: stairs", "name: stairs_of_the_copy"))
+    run = subprocess.run([str(BIN / "python"), "-m", "quadsbs.run", "terrain=stairs", "--cfg", "job"], cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(copy)}, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "name: stairs_of_the_copy" in run.stdout
 
 
 def test_the_bench_command_runs():
