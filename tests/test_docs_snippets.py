@@ -102,7 +102,7 @@ def test_every_documented_command_line_composes():
     from quadsbs.config import CONF_MODULE, register_configs, to_config, upgrade_override
 
     register_configs()
-    checked, failed = 0, []
+    checked, failed, seen = 0, [], set()
     with initialize_config_module(config_module=CONF_MODULE, version_base=None), warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)  # an old key in an older section is still read
         for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
@@ -111,9 +111,12 @@ def test_every_documented_command_line_composes():
                 if overrides is None:
                     continue
                 name = {"run": "config", "evaluate": "evaluate", "tune": "tune"}[match[1]]
+                if (name, *overrides) in seen:  # the same command again (a table's rows share most)
+                    continue
+                seen.add((name, *overrides))
                 try:
                     to_config(compose(config_name=name, overrides=[upgrade_override(o) for o in overrides]))
                 except Exception as error:  # noqa: BLE001 - every failure is listed
                     failed.append(f"{path.name}: {match[0][:100]!r}: {str(error).splitlines()[0]}")
                 checked += 1
-    assert checked > 100 and not failed, "\n".join(failed)
+    assert checked > 80 and not failed, "\n".join(failed)
