@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import MISSING, Field, field
 from typing import Any
 
+LENGTH = "m"
+SPEED = "m/s"
 TIME = "s"
 FREQUENCY = "Hz"
 FORCE = "N"
@@ -19,7 +21,8 @@ PER_SQUARED_LENGTH = "1/m^2"  # a weight on a squared position
 PER_SQUARED_SPEED = "1/(m/s)^2"
 PER_SQUARED_RATE = "1/(rad/s)^2"  # on a squared angular rate, or a squared frequency
 PER_SQUARED_FORCE = "1/N^2"
-UNITS = (TIME, FREQUENCY, FORCE, TORQUE, PER_SQUARED_LENGTH, PER_SQUARED_SPEED, PER_SQUARED_RATE, PER_SQUARED_FORCE)
+UNITS = (LENGTH, SPEED, TIME, FREQUENCY, FORCE, TORQUE, PER_SQUARED_LENGTH, PER_SQUARED_SPEED, PER_SQUARED_RATE,
+         PER_SQUARED_FORCE)
 
 
 def scaled(unit: str, default: Any = MISSING, default_factory: Any = MISSING) -> Any:

@@ -166,12 +166,16 @@ def test_scaled_settings_follow_froude_similarity(config):
     assert w.velocity[0] * (2 * 0.1) ** 2 == pytest.approx(w0.velocity[0] * 0.1**2)
     assert w.angular_rate[0] * (0.5 * 1.0) ** 2 == pytest.approx(w0.angular_rate[0])
     assert out.controller.spline.knot_weight * 8.0**2 == pytest.approx(cfg.controller.spline.knot_weight)
+    p, p0 = out.perception, cfg.perception  # the height map's grid and the touch-down wait with the robot's size
+    assert (p.resolution, p.reach, p.touch_down.max_wait, p.touch_down.reach_speed) == pytest.approx(
+        (4 * p0.resolution, 4 * p0.reach, 2 * p0.touch_down.max_wait, 2 * p0.touch_down.reach_speed))
+    assert (p.cells, p.pair_balance) == (p0.cells, p0.pair_balance)  # a count, a ratio of squared lengths
     # Settings without a unit of the robot's (quadsbs.units.scaled) stay: the computer's latency, counts, angles.
     assert (out.controller.solve.latency, out.controller.horizon, out.controller.num_samples, w.orientation) == (
         cfg.controller.solve.latency, cfg.controller.horizon, cfg.controller.num_samples, w0.orientation)
     assert cfg.gait.step_frequency == 1.4  # the composed config is not changed
-    with pytest.raises(ValueError, match="unknown unit 'm/s'"):
-        units.scaled("m/s", 1.0)
+    with pytest.raises(ValueError, match="unknown unit 'furlong'"):
+        units.scaled("furlong", 1.0)
     off = config("controller=naive_adaptive_gn_observer", "robot.froude_scaling=false")
     assert scaled_to_robot(off, s) is off
 

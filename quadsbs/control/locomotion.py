@@ -218,8 +218,9 @@ class LocomotionController:
     @classmethod
     def from_config(cls, cfg: Config, robot: RobotModel) -> LocomotionController:
         """From a composed config (``quadsbs.config.load_config``; its scenario, command and duration are not
-        used) and the robot it names; see :meth:`create` for the short way. The gait's and controller's
-        settings are scaled to the robot's size here (``quadsbs.control.scaling``; unchanged on aliengo)."""
+        used) and the robot it names; see :meth:`create` for the short way. The gait's, controller's and
+        perception's settings are scaled to the robot's size here (``quadsbs.control.scaling``; unchanged on
+        aliengo)."""
         cfg = scaled_to_robot(cfg, robot.similarity)
         c = cfg.controller
         mpc = make_predictive_controller(c, robot.mass, robot.inertia(c.model.inertia), device=cfg.device,

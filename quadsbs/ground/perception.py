@@ -25,8 +25,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+import quadsbs.units as units
 from quadsbs.ground.touch_down import TouchDownConfig
 from quadsbs.plane import GroundPlane
+from quadsbs.units import scaled
 from quadsbs.validation import finite, non_negative, positive, require
 
 HeightMap = Callable[[np.ndarray], np.ndarray]  # world x, y (n, 2) -> ground heights (n,) [m], NaN: unseen
@@ -40,13 +42,13 @@ class PerceptionConfig:
     # The grid's side per leg (odd: the nominal foothold is its centre cell): 11 x 3 cm reaches 15 cm either
     # way, past a 10 cm gap and 3 cm of margin to the stone beyond.
     cells: int = 11
-    resolution: float = 0.03  # [m] between cells
-    margin: float = 0.03  # [m] around a cell that must be level: the foot's radius and its landing error
-    edge_height: float = 0.02  # [m] a height difference within ``margin`` beyond this is an edge
-    reach: float = 0.2  # [m] a cell further above or below the ground estimate is a gap or out of reach
+    resolution: float = scaled(units.LENGTH, 0.03)  # between cells
+    margin: float = scaled(units.LENGTH, 0.03)  # around a cell that must be level: the foot's radius, its landing error
+    edge_height: float = scaled(units.LENGTH, 0.02)  # a height difference within ``margin`` beyond this is an edge
+    reach: float = scaled(units.LENGTH, 0.2)  # a cell further above or below the ground estimate: a gap, out of reach
     # [m] behind a cell (towards the trunk, where the shank slopes down to the foot) no ground may stand
     # higher than ``edge_height`` above it: stepping down, the shank would meet the edge left behind.
-    shank_clearance: float = 0.1
+    shank_clearance: float = scaled(units.LENGTH, 0.1)
     path_points: int = 8  # height samples along each swing's path for its apex
     freeze_after: float = 0.5  # swing progress after which a leg's foothold is no longer moved
     # Legs that stand together (a trot's diagonals) choose together: the squared sideways shift of their

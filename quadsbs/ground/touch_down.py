@@ -17,6 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+import quadsbs.units as units
+from quadsbs.units import scaled
 from quadsbs.validation import positive
 
 
@@ -25,9 +27,9 @@ class TouchDownConfig:
     """``perception.touch_down``: a leg the gait puts down takes load only once its foot has found the ground."""
 
     enabled: bool = True
-    tolerance: float = 0.01  # [m] of the foot's centre above its foothold that counts as landed
-    max_wait: float = 0.1  # [s] after which a late leg is taken as down
-    reach_speed: float = 0.5  # [m/s] at which a late leg reaches on down
+    tolerance: float = scaled(units.LENGTH, 0.01)  # of the foot's centre above its foothold that counts as landed
+    max_wait: float = scaled(units.TIME, 0.1)  # after which a late leg is taken as down
+    reach_speed: float = scaled(units.SPEED, 0.5)  # at which a late leg reaches on down
 
     def __post_init__(self) -> None:
         positive(self, "perception.touch_down", "tolerance", "max_wait", "reach_speed")
