@@ -25,7 +25,6 @@ _PUBLIC = {
 __all__ = ["LocomotionController", "RobotState", "VelocityCommand", "load_config", "load_robot"]
 
 
-
 def _configs_of_this_checkout() -> None:
     """In a checkout (this package beside ``conf/`` and ``pyproject.toml``), ``quadsbs.conf`` is that
     ``conf/``, whatever an editable install maps the name to: a second checkout or a worktree run with

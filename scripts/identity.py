@@ -2,8 +2,9 @@
 then, after the change, ``python scripts/identity.py compare base.npz``.
 
 Runs a few short closed-loop episodes (the eager sampling path: the compiled one switches in at a time
-that depends on the machine) under random wrenches, and keeps every time series and every metric that
-is not a wall-clock time. ``compare`` reruns them and lists every array that differs in any bit.
+that depends on the machine) under random wrenches (``--scenario NAME``: another scenario; overrides such as
+``terrain=stones perception.enabled=true`` before it), and keeps every time series and every metric that is
+not a wall-clock time. ``compare`` reruns them and lists every array that differs in any bit.
 """
 
 from __future__ import annotations
