@@ -4,7 +4,9 @@ The manifest (``docs/results/manifest.yaml``) names each headline experiment (it
 seeds, and the seeds' role) and each table built from them. ``run [NAME ...] [--workers N]`` runs what is
 missing through ``quadsbs.evaluate`` (resuming: an interrupted run goes on where it stopped) under
 ``outputs/report/<name>/``, copies its ``episodes.csv`` and summaries to ``docs/results/report/<name>/``,
-and writes the tables. ``tables`` writes the tables from the data alone; ``check`` (``--check``) writes
+and writes the tables; ``run --at COMMIT`` does so in a clean worktree of that commit (a table's data then
+comes from one code version even while this checkout has changes, and a half-run table goes on at its
+commit). ``tables`` writes the tables from the data alone; ``check`` (``--check``) writes
 nothing and fails on a table in the docs that differs from what its data gives, or on data that mixes code
 versions or settings, so a number in the docs is always one that the committed data says (CI runs it).
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import shutil
 import subprocess
 import sys
@@ -209,15 +212,51 @@ def run(names: list[str], workers: int, root: Path = ROOT) -> None:
             shutil.copy2(work / name, root / DATA / experiment.name / name)
 
 
+def run_at(commit: str, names: list[str], workers: int, root: Path = ROOT) -> None:
+    """``run`` in a clean worktree of ``commit``, so that every episode records that commit whatever the
+    state of this checkout: the worktree (``outputs/report/at-<commit>``, kept, so that an interrupted run
+    resumes there) starts from this checkout's data of the named experiments and hands their data back."""
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=10", "--verify", f"{commit}^{{commit}}"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    except subprocess.CalledProcessError:
+        raise ReportError(f"--at {commit}: not a commit of {root}") from None
+    experiments, _ = load_manifest(root)
+    unknown = sorted(set(names) - set(experiments))
+    if unknown:
+        raise ReportError(f"unknown experiments {unknown}; the manifest names {sorted(experiments)}")
+    tree = root / WORK / f"at-{sha}"
+    if not tree.exists():
+        subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", str(tree), sha], check=True)
+    link = tree / "quadsbs" / "conf"  # commits before the package found its own conf/ read it through this
+    if not link.exists():
+        link.symlink_to("../conf")
+    for name in names or list(experiments):
+        if (root / DATA / name).is_dir():
+            shutil.copytree(root / DATA / name, tree / DATA / name, dirs_exist_ok=True)
+    print(f"running at {sha} in {tree}", flush=True)
+    done = subprocess.run([sys.executable, "-m", "quadsbs.report", "run", *names, "--workers", str(workers)],
+                          cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
+    for name in names or list(experiments):  # what finished, also when a later experiment failed
+        if (tree / DATA / name).is_dir():
+            shutil.copytree(tree / DATA / name, root / DATA / name, dirs_exist_ok=True)
+    if done.returncode != 0:
+        raise ReportError(f"the run at {sha} failed (exit {done.returncode}); what finished is copied back")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("action", nargs="?", default="tables", choices=("run", "tables", "check"))
     parser.add_argument("names", nargs="*", help="experiments to run (default: every one with episodes missing)")
     parser.add_argument("--check", action="store_true", help="the same as the action check")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--at", default="", help="run: in a clean worktree of this commit (HEAD: the last commit, "
+                        "whatever this checkout's changes), its data copied back here")
     args = parser.parse_args(argv)
     try:
-        if args.action == "run":
+        if args.action == "run" and args.at:
+            run_at(args.at, args.names, args.workers)
+        elif args.action == "run":
             run(args.names, args.workers)
         differ = write_tables(check=args.check or args.action == "check")
     except (ReportError, subprocess.CalledProcessError) as error:

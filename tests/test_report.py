@@ -81,3 +81,23 @@ def test_the_checkouts_tables_match_their_data():
 def test_an_unknown_experiment_is_refused_with_the_names(tmp_path):
     with pytest.raises(ReportError, match="pushes"):
         run(["nosuch"], workers=1, root=_checkout(tmp_path, []))
+
+
+@pytest.mark.slow
+def test_a_run_at_a_commit_runs_in_a_clean_worktree_of_it_and_hands_the_data_back(tmp_path):
+    import subprocess
+
+    from quadsbs.report import ROOT, WORK, run_at
+
+    clone = tmp_path / "clone"  # a checkout of this commit, so that the worktree is made beside it, not here
+    subprocess.run(["git", "clone", "--quiet", "--shared", str(ROOT), str(clone)], check=True)
+    committed = (clone / DATA / "paper_table1" / "episodes.csv").read_text()
+    run_at("HEAD", ["paper_table1"], 1, root=clone)  # every episode is there: nothing to run
+    tree = next((clone / WORK).glob("at-*"))
+    assert (tree / DATA / "paper_table1" / "episodes.csv").read_text() == committed
+    assert (clone / DATA / "paper_table1" / "episodes.csv").read_text() == committed
+    status = subprocess.run(["git", "-C", str(tree), "status", "--porcelain", "--untracked-files=no"],
+                            capture_output=True, text=True, check=True).stdout
+    assert status == ""  # a clean checkout of the commit: its episodes record it, not a .dirty version
+    with pytest.raises(ReportError, match="not a commit"):
+        run_at("no-such-commit", [], 1, root=clone)
