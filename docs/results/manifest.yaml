@@ -159,7 +159,7 @@ tables:
     rows: [convex_mpc, naive, naive_adaptive, convex_mpc_observer, naive_adaptive_gn_observer]
   # Rows: experiments; columns: controllers.
   robots:
-    files: [docs/robots.md]
+    files: [docs/robots.md, docs/results.md]
     rows:
       "solo12": robot_solo12
       "mini_cheetah": robot_mini_cheetah
