@@ -189,13 +189,18 @@ def write_tables(root: Path = ROOT, check: bool = False) -> list[str]:
     return differ
 
 
-def run(names: list[str], workers: int, root: Path = ROOT) -> None:
-    """Run the missing episodes of the named experiments (all by default) and copy their data."""
+def chosen(names: list[str], root: Path = ROOT) -> list[Experiment]:
+    """The named experiments of the manifest (all of them for none), an unknown name refused listing them."""
     experiments, _ = load_manifest(root)
     unknown = sorted(set(names) - set(experiments))
     if unknown:
         raise ReportError(f"unknown experiments {unknown}; the manifest names {sorted(experiments)}")
-    for experiment in [experiments[n] for n in names] or list(experiments.values()):
+    return [experiments[n] for n in names] or list(experiments.values())
+
+
+def run(names: list[str], workers: int, root: Path = ROOT) -> None:
+    """Run the missing episodes of the named experiments (all by default) and copy their data."""
+    for experiment in chosen(names, root):
         lacking = missing(experiment, read_rows(experiment, root))
         print(f"{experiment.name}: {len(lacking)} of {len(experiment.seeds) * len(experiment.controllers)} "
               "episodes to run", flush=True)
@@ -221,23 +226,20 @@ def run_at(commit: str, names: list[str], workers: int, root: Path = ROOT) -> No
                              capture_output=True, text=True, check=True).stdout.strip()
     except subprocess.CalledProcessError:
         raise ReportError(f"--at {commit}: not a commit of {root}") from None
-    experiments, _ = load_manifest(root)
-    unknown = sorted(set(names) - set(experiments))
-    if unknown:
-        raise ReportError(f"unknown experiments {unknown}; the manifest names {sorted(experiments)}")
+    experiments = [e.name for e in chosen(names, root)]
     tree = root / WORK / f"at-{sha}"
     if not tree.exists():
         subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", str(tree), sha], check=True)
     link = tree / "quadsbs" / "conf"  # commits before the package found its own conf/ read it through this
     if not link.exists():
         link.symlink_to("../conf")
-    for name in names or list(experiments):
+    for name in experiments:
         if (root / DATA / name).is_dir():
             shutil.copytree(root / DATA / name, tree / DATA / name, dirs_exist_ok=True)
     print(f"running at {sha} in {tree}", flush=True)
     done = subprocess.run([sys.executable, "-m", "quadsbs.report", "run", *names, "--workers", str(workers)],
                           cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
-    for name in names or list(experiments):  # what finished, also when a later experiment failed
+    for name in experiments:  # what finished, also when a later experiment failed
         if (tree / DATA / name).is_dir():
             shutil.copytree(tree / DATA / name, root / DATA / name, dirs_exist_ok=True)
     if done.returncode != 0:

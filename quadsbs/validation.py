@@ -32,6 +32,14 @@ def positive(config: object, prefix: str, *keys: str) -> None:
         require(finite(value) and value > 0, _field(prefix, key), "must be positive and finite", value)
 
 
+def positive_or_derived(config: object, prefix: str, *keys: str) -> None:
+    """Each ``config.<key>`` None (derived from the model) or a positive finite number."""
+    for key in keys:
+        value = getattr(config, key)
+        require(value is None or (finite(value) and value > 0), _field(prefix, key),
+                "must be positive and finite (or null: derived)", value)
+
+
 def non_negative(config: object, prefix: str, *keys: str) -> None:
     """Each ``config.<key>`` a non-negative finite number, else a ConfigError naming ``prefix.key``."""
     for key in keys:

@@ -91,11 +91,14 @@ def test_a_run_at_a_commit_runs_in_a_clean_worktree_of_it_and_hands_the_data_bac
 
     clone = tmp_path / "clone"  # a checkout of this commit, so that the worktree is made beside it, not here
     subprocess.run(["git", "clone", "--quiet", "--shared", str(ROOT), str(clone)], check=True)
-    committed = (clone / DATA / "paper_table1" / "episodes.csv").read_text()
+    data = DATA / "paper_table1"
+    (clone / data / "here.txt").write_text("this checkout's")  # data the commit does not have
     run_at("HEAD", ["paper_table1"], 1, root=clone)  # every episode is there: nothing to run
     tree = next((clone / WORK).glob("at-*"))
-    assert (tree / DATA / "paper_table1" / "episodes.csv").read_text() == committed
-    assert (clone / DATA / "paper_table1" / "episodes.csv").read_text() == committed
+    assert (tree / data / "here.txt").read_text() == "this checkout's"  # copied in
+    (tree / data / "there.txt").write_text("the worktree's")  # as a finished experiment's data would be
+    run_at("HEAD", ["paper_table1"], 1, root=clone)  # the same worktree again (a resumed run)
+    assert (clone / data / "there.txt").read_text() == "the worktree's"  # copied back
     status = subprocess.run(["git", "-C", str(tree), "status", "--porcelain", "--untracked-files=no"],
                             capture_output=True, text=True, check=True).stdout
     assert status == ""  # a clean checkout of the commit: its episodes record it, not a .dirty version

@@ -121,13 +121,6 @@ class RoughConfig(TerrainConfig):
         non_negative(self, "terrain", "amplitude")
 
 
-# Each kind's config (the ``terrain`` group's schemas, ``/schema/terrain/<kind>``), as controllers are registered.
-TERRAINS: dict[str, type[TerrainConfig]] = {
-    cls.kind: cls
-    for cls in (TerrainConfig, SlopeConfig, StairsConfig, BlocksConfig, StonesConfig, RoughConfig)
-}
-
-
 @dataclass(frozen=True)
 class Box:
     """An axis-aligned box or, with ``roll`` or ``pitch``, one tilted about x or y: its top face is the
@@ -151,9 +144,7 @@ class Terrain:
         placement = np.random.default_rng([seed, _STREAM, 1]).uniform(0.0, 1.0, 2)  # beside the heights' stream
         self.start = cfg.start + cfg.placement * placement[0]  # slope, stairs, stones: where they begin
         self._across = cfg.placement * (placement[1] - 0.5)  # stones: their rows' lateral shift
-        builders = {"flat": self._build_flat, "slope": self._build_slope, "stairs": self._build_stairs,
-                    "blocks": self._build_blocks, "stones": self._build_stones, "rough": self._build_rough}
-        builders[cfg.kind](cfg)
+        _BUILDERS[type(cfg)](self, cfg)
         # The level boxes as arrays, so that a height is one vectorised test per point (500 Hz, ~200 blocks).
         level = [box for box in self.boxes if box.euler == (0.0, 0.0)]
         self._tilted = [box for box in self.boxes if box.euler != (0.0, 0.0)]
@@ -291,6 +282,14 @@ class Terrain:
             names.append(geom.name)
         return names
 
+
+
+# Each kind's config and its builder: the one list of kinds (``TERRAINS`` serves the ``terrain`` group's schemas,
+# ``/schema/terrain/<kind>``, as controllers are registered).
+_BUILDERS = {TerrainConfig: Terrain._build_flat, SlopeConfig: Terrain._build_slope,
+             StairsConfig: Terrain._build_stairs, BlocksConfig: Terrain._build_blocks,
+             StonesConfig: Terrain._build_stones, RoughConfig: Terrain._build_rough}
+TERRAINS: dict[str, type[TerrainConfig]] = {cls.kind: cls for cls in _BUILDERS}
 
 def _tilted(x0: float, y0: float, length: float, width: float, tilt: float, across: bool = False) -> Box:
     """A ramp box whose top face starts on the line x = ``x0`` (or, ``across``, is centred on y = ``y0``) at

@@ -206,12 +206,11 @@ class SamplingMPC(PredictiveController):
     def compile_now(self, problem: MPCProblem) -> None:
         """Compile (or load from the cache) for ``problem``'s layout and use the compiled functions."""
         if self.kernels.pending:
-            self.kernels.poll(lambda: self.kernel_spec(self.batch(problem)))
+            self.kernels.poll(self.kernel_spec, self.batch(problem))
         self.kernels.wait()
 
     def _solve(self, problem: MPCProblem) -> MPCSolution:
-        batch = self.batch(problem)
-        return self.kernels.tick(lambda: self._solve_with(batch), lambda: self.kernel_spec(batch))
+        return self.kernels.tick(self._solve_with, self.kernel_spec, self.batch(problem))
 
     def _solve_with(self, batch: RolloutBatch) -> MPCSolution:
         start = time.perf_counter()

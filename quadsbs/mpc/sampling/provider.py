@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from typing import NamedTuple, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 from quadsbs.mpc.sampling.compiled import BackgroundCompile, KernelSpec
 
@@ -61,11 +61,11 @@ class KernelProvider:
             self.compiled_after = time.perf_counter() - self.background.started
         return added
 
-    def poll(self, spec: Callable[[], KernelSpec]) -> list[str]:
-        """Start the compile of ``spec()`` (the first time) and take what has been loaded since; the package
-        names this switched to."""
+    def poll(self, spec: Callable[[Any], KernelSpec], batch: Any) -> list[str]:
+        """Start the compile of ``spec(batch)`` (the first time) and take what has been loaded since; the
+        package names this switched to."""
         if self.background is None:
-            self.background = BackgroundCompile(spec())
+            self.background = BackgroundCompile(spec(batch))
         return self._adopt(self.background.poll())
 
     def wait(self) -> None:
@@ -76,21 +76,22 @@ class KernelProvider:
                 log.info("compiled sampling kernels ready %.1f s after the first tick",
                          time.perf_counter() - self.background.started)
 
-    def tick(self, run: Callable[[], T], spec: Callable[[], KernelSpec]) -> T:
-        """``run()``, one tick by the functions in use, after taking any newly compiled ones (``spec``: the
-        compile's recipe, built at the first tick); a compiled function's failure runs it again eagerly."""
+    def tick(self, run: Callable[[Any], T], spec: Callable[[Any], KernelSpec], batch: Any) -> T:
+        """``run(batch)``, one tick by the functions in use, after taking any newly compiled ones
+        (``spec(batch)``: the compile's recipe, built at the first tick); a compiled function's failure runs
+        it again eagerly."""
         last_tick = self._last_tick
-        switched = self.poll(spec) if self.pending else []
+        switched = self.poll(spec, batch) if self.pending else []
         start = time.perf_counter()
         try:
-            result = run()
+            result = run(batch)
         except Exception:
             if self.functions is self.eager:
                 raise
             log.exception("a compiled sampling function failed: back to the eager ones")
             self.functions, self.background.failed = self.eager, True
             start = time.perf_counter()
-            result = run()
+            result = run(batch)
         self._last_tick = time.perf_counter() - start
         if self.compile and self.functions is self.eager:
             self.eager_ticks += 1
