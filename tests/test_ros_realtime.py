@@ -36,9 +36,9 @@ def test_killing_the_simulator_sends_the_controller_to_its_stand_down_within_the
         sim.kill()
         killed, killed_epoch = time.monotonic(), time.time()
         sim.wait(timeout=10)
-        # A second of stand-downs; up to two where the machine is loaded (twice in about 25 full-suite runs only
-        # the first came within one second).
-        while time.monotonic() < killed + 1.0 or (time.monotonic() < killed + 2.0
+        # A second of stand-downs; up to five where the machine is loaded (in about 25 full-suite runs, twice only
+        # the first came within one second, and once, in CI, only one came within two).
+        while time.monotonic() < killed + 1.0 or (time.monotonic() < killed + 5.0
                                                   and sum(t > killed + 0.01 for t in efforts) < 3):
             rclpy.spin_once(node, timeout_sec=0.01)
     finally:
