@@ -59,7 +59,7 @@ def compile_kernels(overrides: list[str]) -> str:
     controller = LocomotionController.from_config(cfg, load_robot(cfg.robot))
     controller.warm_up(wait=True)
     controller.close()
-    return f"{cfg.controller.name} on {cfg.robot.name}: kernels ready after {time.perf_counter() - start:.0f} s"
+    return f"{' '.join(overrides) or 'the default config'}: kernels ready after {time.perf_counter() - start:.0f} s"
 
 
 def main(argv: list[str] | None = None) -> None:

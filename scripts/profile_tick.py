@@ -1,8 +1,9 @@
 """Where a sampling tick's time goes: ``python scripts/profile_tick.py [--controller naive] [--samples 10000]``.
 
 Times each part of one ``solve`` on the benchmark's problem, as the planner runs it (compiled ahead of
-time with ``controller.solve.compile``, waiting for the compile): the draw, the kernel (forces, rollout and
-cost in one loop over the samples), the optimizer update and the solution's forces copied to the host;
+time with ``controller.solve.compile``, waiting for the compile): the problem as tensors, the strata's
+contact sequences (gait adaptation), the draw, the kernel (forces, rollout and cost in one loop over the
+samples), the optimizers' update, the solution's forces copied to the host and the warm start's shift;
 then the whole tick. Prints a table and writes JSON.
 """
 
@@ -47,14 +48,17 @@ def main() -> None:
     batch = mpc.batch(problems[0])
     samples, frequencies = mpc.sample(mpc.noise.next_key())
     strata = mpc.strata
-    costs = mpc.score(samples, frequencies, batch, None)
-    optimizer = mpc.optimizer
+    stratum_batches = strata.stratum_batches(batch)
+    costs = mpc.score(samples, frequencies, batch, stratum_batches)
     forces = mpc.kernels.functions.solution_forces
     parts = {
+        "problem to tensors (batch)": lambda: mpc.batch(problems[0]),
+        "strata's contacts": lambda: strata.stratum_batches(batch),
         "draw": lambda: mpc.sample(mpc.noise.next_key()),
-        "kernel (forces, rollout, cost)": lambda: mpc.score(samples, frequencies, batch, None),
-        "optimizer update": lambda: optimizer.update(samples[0].T, costs),
+        "kernel (forces, rollout, cost)": lambda: mpc.score(samples, frequencies, batch, stratum_batches),
+        "optimizer update": lambda: strata.update(samples, costs, frequencies),
         "solution forces to host": lambda: forces(strata.current_mean(), strata.step_frequency, *batch).cpu().numpy(),
+        "warm start shifted": lambda: strata.shift(mpc.spline.shift),
         "whole tick (solve)": lambda: mpc.solve(problems[0]),
     }
     rows = {name: median_ms(function, args.repeats) for name, function in parts.items()}

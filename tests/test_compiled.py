@@ -103,6 +103,13 @@ def test_one_package_gives_the_eager_samples_costs_and_forces_for_every_sample_c
     torch.testing.assert_close(samples, eager.sample(key)[0])
     batch = compiled.batch(p)
     strata = compiled.strata.stratum_batches(batch)
+    # Called with the specs read once, a package gives what torch's own call of it gives, bit for bit.
+    functions, means = compiled.kernels.functions, compiled.strata.means
+    for function, args in ((functions.draw, (key, compiled._count, means, None, compiled.strata.step_frequency)),
+                           (functions.score, (samples[1], None, *strata[1]))):
+        ours, torchs = function(*args), function.package(*(a.contiguous() if a is not None else a for a in args))
+        for mine, theirs in zip(*((r,) if isinstance(r, torch.Tensor) else r for r in (ours, torchs)), strict=True):
+            assert (mine is None and theirs is None) or torch.equal(mine, theirs)
     torch.testing.assert_close(compiled.score(samples, None, batch, strata), eager.score(samples, None, batch, strata),
                                rtol=1e-4, atol=1e-3)
     for _ in range(3):

@@ -35,6 +35,17 @@ def test_draws_are_reproducible_and_distinct():
     torch.testing.assert_close(NoiseStream(a.next_key()).normal((1000,), torch.float64), first[0], rtol=0, atol=0)
 
 
+def test_each_draws_key_is_the_hash_of_its_count_and_the_seed_as_the_tensor_hash_gives_it():
+    from quadsbs.mpc.sampling.noise import mix
+
+    source = NoiseSource(7, torch.device("cpu"))
+    seed_key = mix(torch.tensor(7, dtype=torch.int64))
+    for draw in range(5):
+        key = source.next_key()
+        assert key.dtype == torch.int64 and key.shape == ()
+        assert torch.equal(key, mix(torch.tensor(draw, dtype=torch.int64) ^ seed_key))
+
+
 @pytest.mark.slow
 def test_int32_bits_are_the_32_bit_hash_eager_and_compiled():
     """The per-sample int32 hash gives the bits of the reference hash, for patterns above 2^31 too."""

@@ -5,7 +5,7 @@ Gauss-Newton normal equations) once, with the sample count as a dynamic dimensio
 compiles it into a package (``.pt2``, a shared library) that later processes load in seconds. Inductor's dynamic
 threads keep one library for every thread count. The packages are cached on disk under a key of what
 shapes the code (the controller's config less the sample count and the loop settings, mass, inertia,
-device, dtype, torch's version and this package's source), so a new sample count, a second run, a
+device, dtype, torch's version and the source the graphs are traced from), so a new sample count, a second run, a
 sweep's next job and an evaluation worker all load the same files.
 
 Each package serves as soon as it is compiled: first the rollout as a loop over the horizon (a small
@@ -40,11 +40,13 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import torch
+from torch.utils import _pytree as pytree
 
 log = logging.getLogger(__name__)
 
 _LOOP_SETTINGS = ("num_samples", "solve")  # not in the graphs
 _SOURCES = ("mpc/sampling", "dynamics", "geometry.py", "constants.py")  # the code the graphs are traced from
+_UNTRACED = ("mpc/sampling/compiled.py", "mpc/sampling/provider.py")  # caching, loading and choosing: no graph
 _HELPER = "from quadsbs.mpc.sampling.export import main; main()"  # the helper process's program (export.py)
 DONE = "done.json"  # written last: the folder holds every package
 QUEUE = "compile.lock"  # held by the one helper of a cache that compiles; the others wait for it
@@ -58,11 +60,13 @@ def cache_root() -> Path:
 
 def _source_digest() -> str:
     root = Path(__file__).resolve().parents[2]
+    untraced = {root / name for name in _UNTRACED}
     digest = hashlib.sha256()
     for name in _SOURCES:
         path = root / name
         for file in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
-            digest.update(file.read_bytes())
+            if file not in untraced:
+                digest.update(file.read_bytes())
     return digest.hexdigest()
 
 
@@ -121,17 +125,35 @@ def load_packages(folder: Path, names: list[str] | None = None) -> dict[str, Cal
     from torch._inductor import aoti_load_package
 
     paths = sorted(folder.glob("*.pt2")) if names is None else [folder / f"{name}.pt2" for name in names]
-    return {path.stem: _contiguous_arguments(aoti_load_package(str(path))) for path in paths}
+    return {path.stem: CompiledFunction(aoti_load_package(str(path))) for path in paths}
 
 
-def _contiguous_arguments(function: Callable) -> Callable:
-    """A compiled function reads its tensors with the strides of the examples it was exported with
+class CompiledFunction:
+    """A loaded package, called with the planner's flat arguments (tensors, and None for what a layout leaves
+    out). torch's own call parses the package's argument and result specs from text and flattens the
+    arguments on every call, tens of microseconds: at 1,000 samples a fixed cost as large as a kernel's
+    work. Here the specs are read once and the tensors go to the library as they are; a package whose
+    arguments are not flat is called torch's way.
+
+    A compiled function reads its tensors with the strides of the examples it was exported with
     (contiguous); views (a sample row, one stratum's contacts) are copied first."""
 
-    def call(*args):
-        return function(*(a.contiguous() if isinstance(a, torch.Tensor) else a for a in args))
+    def __init__(self, package: Callable):
+        self.package = package
+        self._run = self._results = None
+        loader = getattr(package, "loader", None)
+        if loader is not None:
+            arguments, results = (pytree.treespec_loads(spec) for spec in loader.get_call_spec())
+            positional, keywords = arguments.children()
+            if keywords.num_leaves == 0 and all(spec.is_leaf() or spec.type is type(None)
+                                                for spec in positional.children()):
+                self._run, self._results = loader.boxed_run, results
 
-    return call
+    def __call__(self, *args):
+        if self._run is None:
+            return self.package(*(a.contiguous() if isinstance(a, torch.Tensor) else a for a in args))
+        results = self._run([a.contiguous() for a in args if isinstance(a, torch.Tensor)])
+        return results[0] if self._results.is_leaf() else pytree.tree_unflatten(results, self._results)
 
 
 class BackgroundCompile:

@@ -147,16 +147,20 @@ class _AdaptiveStrata(Strata):
 class DiscreteFrequencies(_AdaptiveStrata):
     """One stratum per frequency of the set; the best sample's stratum gives the solution."""
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._frequency_costs = self.kernel.cost.frequency_cost(self.frequency_set)[:, None]  # (S, 1), constant
+
     def stratum_batches(self, batch: RolloutBatch) -> list[RolloutBatch]:
-        contacts = self.kernel.contact(batch, self.frequency_set).unbind(-1)
-        return [batch._replace(contact=contact) for contact in contacts]
+        # Strata first and copied once: each stratum's (N, 4) contiguous, as the compiled score reads it.
+        contacts = self.kernel.contact(batch, self.frequency_set).permute(2, 0, 1).contiguous()
+        return [batch._replace(contact=contact) for contact in contacts.unbind(0)]
 
     def score(self, score: Callable, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
               strata: list[RolloutBatch] | None) -> torch.Tensor:
         costs = [score(stratum_samples, None, *stratum_batch)
                  for stratum_samples, stratum_batch in zip(samples, strata, strict=True)]
-        frequency_costs = self.kernel.cost.frequency_cost(self.frequency_set)
-        return (torch.stack(costs) + frequency_costs[:, None]).reshape(-1)
+        return (torch.stack(costs) + self._frequency_costs).reshape(-1)
 
     def choose_frequency(self, costs: torch.Tensor, frequencies: torch.Tensor | None) -> None:
         self._current = torch.argmin(costs) // self.optimizers[0].num_samples  # stays a tensor: no sync

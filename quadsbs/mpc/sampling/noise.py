@@ -48,23 +48,25 @@ def as_int32(x: torch.Tensor) -> torch.Tensor:
 
 
 class NoiseSource:
-    """Owns the seed and a draw counter on the device; ``next_key`` hands one draw's key to a ``NoiseStream``.
+    """Owns the seed and a draw counter; ``next_key`` hands one draw's key to a ``NoiseStream``.
 
-    The counter lives on the device and is advanced in place, so drawing costs no host sync and a
-    compiled consumer sees the same input every tick (no recompilation).
+    The counter is a Python int and each key is hashed on the host (``mix`` of Python ints gives the
+    tensors' bits) and handed over as a new 0-d tensor: one op a tick instead of the hash's eleven, no host
+    sync, and a compiled consumer sees the same input every tick (no recompilation).
     """
 
     def __init__(self, seed: int, device: torch.device):
         self.seed_key = mix(seed & _MASK)
-        self.draws = torch.zeros((), dtype=torch.int64, device=device)
+        self.device = device
+        self.draws = 0
 
     def reset(self) -> None:
-        self.draws.zero_()
+        self.draws = 0
 
     def next_key(self) -> torch.Tensor:
         key = mix(self.draws ^ self.seed_key)
         self.draws += 1
-        return key
+        return torch.full((), key, dtype=torch.int64, device=self.device)
 
 
 class NoiseStream:
