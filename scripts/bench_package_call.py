@@ -5,7 +5,7 @@ Each case is CONTROLLER:SAMPLES (horizon 12, 2 threads, the benchmark's problems
 Ticks alternate, in one process, between the packages called as the planner calls them
 (``compiled.CompiledFunction``: argument and result specs read once) and through torch's own call of each
 package (the specs parsed from text and the arguments flattened on every call), so that both meet the same
-machine. Prints both medians and the difference, and writes JSON.
+machine. Prints both medians and writes JSON.
 """
 
 from __future__ import annotations
