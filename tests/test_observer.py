@@ -109,3 +109,5 @@ def test_the_oracle_hands_the_mpc_the_simulators_true_wrench_and_is_refused_else
     controller = LocomotionController.from_config(cfg, load_robot(cfg.robot))
     with pytest.raises(RuntimeError, match="oracle needs the simulator's wrench"):
         controller.compute_torques(controller.robot.nominal_state(), VelocityCommand(), 0.0)
+    controller.warm_up()  # at rest, undisturbed: what `python -m quadsbs.kernels compile` runs before an episode
+    np.testing.assert_array_equal(controller.true_wrench, np.zeros(6))

@@ -264,6 +264,8 @@ class LocomotionController:
         they are ready and switches between two ticks.
         """
         start = perf_counter()
+        if self.oracle and self.true_wrench is None:
+            self.true_wrench = np.zeros(6)  # at rest, undisturbed: the warm-up's tick needs a true wrench too
 
         def tick() -> None:
             self.compute_torques(state or self.robot.nominal_state(), command or VelocityCommand(), 0.0)
