@@ -111,3 +111,6 @@ def test_the_oracle_hands_the_mpc_the_simulators_true_wrench_and_is_refused_else
         controller.compute_torques(controller.robot.nominal_state(), VelocityCommand(), 0.0)
     controller.warm_up()  # at rest, undisturbed: what `python -m quadsbs.kernels compile` runs before an episode
     np.testing.assert_array_equal(controller.true_wrench, np.zeros(6))
+    controller.true_wrench = np.full(6, 9.0)  # a controller reused after an episode: still warmed up at rest
+    controller.warm_up()
+    np.testing.assert_array_equal(controller.true_wrench, np.zeros(6))

@@ -264,7 +264,7 @@ class LocomotionController:
         they are ready and switches between two ticks.
         """
         start = perf_counter()
-        if self.oracle and self.true_wrench is None:
+        if self.oracle:
             self.true_wrench = np.zeros(6)  # at rest, undisturbed: the warm-up's tick needs a true wrench too
 
         def tick() -> None:

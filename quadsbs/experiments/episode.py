@@ -150,8 +150,6 @@ def run_episode(cfg: Config, robot: RobotModel | None = None, progress: Callable
     steps_per_tick = cfg.motors.steps_per_tick(cfg.sim_dt)
     joint_targets = cfg.motors.command == "joint_targets"
     motors: JointCommand | np.ndarray = np.zeros(12)
-    if controller.oracle:
-        controller.true_wrench = np.zeros(6)  # the warm-up tick's, at rest
     warm_up_time = controller.warm_up(world.state(), command, wait=wait_for_compile)
     eager_before = controller.mpc.compile_progress().eager_ticks  # the warm-up's tick, forgotten, is not the episode's
     with ExitStack() as outputs:  # closed (a video discarded) however the loop ends

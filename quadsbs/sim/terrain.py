@@ -283,13 +283,13 @@ class Terrain:
         return names
 
 
-
 # Each kind's config and its builder: the one list of kinds (``TERRAINS`` serves the ``terrain`` group's schemas,
 # ``/schema/terrain/<kind>``, as controllers are registered).
 _BUILDERS = {TerrainConfig: Terrain._build_flat, SlopeConfig: Terrain._build_slope,
              StairsConfig: Terrain._build_stairs, BlocksConfig: Terrain._build_blocks,
              StonesConfig: Terrain._build_stones, RoughConfig: Terrain._build_rough}
 TERRAINS: dict[str, type[TerrainConfig]] = {cls.kind: cls for cls in _BUILDERS}
+
 
 def _tilted(x0: float, y0: float, length: float, width: float, tilt: float, across: bool = False) -> Box:
     """A ramp box whose top face starts on the line x = ``x0`` (or, ``across``, is centred on y = ``y0``) at

@@ -131,29 +131,23 @@ def load_packages(folder: Path, names: list[str] | None = None) -> dict[str, Cal
 class CompiledFunction:
     """A loaded package, called with the planner's flat arguments (tensors, and None for what a layout leaves
     out). torch's own call parses the package's argument and result specs from text and flattens the
-    arguments on every call, tens of microseconds: at 1,000 samples a fixed cost as large as a kernel's
-    work. Here the specs are read once and the tensors go to the library as they are; a package whose
-    arguments are not flat is called torch's way.
+    arguments on every call (docs/bench.md: as much as a 1,000-sample kernel's work); here the specs are read
+    once and the tensors go to the library as they are.
 
     A compiled function reads its tensors with the strides of the examples it was exported with
-    (contiguous); views (a sample row, one stratum's contacts) are copied first."""
+    (contiguous); views (a sample row) are copied first."""
 
-    def __init__(self, package: Callable):
-        self.package = package
-        self._run = self._results = None
-        loader = getattr(package, "loader", None)
-        if loader is not None:
-            arguments, results = (pytree.treespec_loads(spec) for spec in loader.get_call_spec())
-            positional, keywords = arguments.children()
-            if keywords.num_leaves == 0 and all(spec.is_leaf() or spec.type is type(None)
-                                                for spec in positional.children()):
-                self._run, self._results = loader.boxed_run, results
+    def __init__(self, package: Any):
+        self.package = package  # torch's AOTICompiledModel
+        arguments, self._results = (pytree.treespec_loads(spec) for spec in package.loader.get_call_spec())
+        positional, keywords = arguments.children()
+        if keywords.num_leaves or not all(spec.is_leaf() or spec.type is type(None) for spec in positional.children()):
+            raise TypeError(f"a sampler package takes flat arguments (tensors or None), not {arguments}")
+        self._run, self._one = package.loader.boxed_run, self._results.is_leaf()
 
     def __call__(self, *args):
-        if self._run is None:
-            return self.package(*(a.contiguous() if isinstance(a, torch.Tensor) else a for a in args))
         results = self._run([a.contiguous() for a in args if isinstance(a, torch.Tensor)])
-        return results[0] if self._results.is_leaf() else pytree.tree_unflatten(results, self._results)
+        return results[0] if self._one else pytree.tree_unflatten(results, self._results)
 
 
 class BackgroundCompile:
