@@ -56,9 +56,9 @@ def test_a_state_with_a_nan_a_bad_quaternion_or_a_wild_joint_speed_is_not_one_to
     assert not valid_readings(readings(state, order, 0.0, 20.0))
 
 
-def _sim(tmp_path, duration: float) -> subprocess.Popen:
+def _sim(tmp_path, duration: float, *options: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "quadsbs.unitree.sim", "--domain", "1", "--interface", "lo",
-                             "--duration", str(duration), "--summary", str(tmp_path / "sim.json")],
+                             "--duration", str(duration), "--summary", str(tmp_path / "sim.json"), *options],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -67,21 +67,45 @@ def _bridge(tmp_path, duration: float, *overrides: str) -> list[str]:
             str(duration), "--stats", str(tmp_path / "bridge.json"), *overrides]
 
 
-@pytest.mark.slow
-@pytest.mark.serial  # in real time
-def test_the_bridge_stands_the_simulated_robot_up_and_trots_it_5_s(tmp_path):
-    sim = _sim(tmp_path, 6.8)  # the bridge's 1.5 s stand-up and 5 s trot, ended before it lies down
-    bridge = subprocess.run(_bridge(tmp_path, 5, "command.vx=0.4"), capture_output=True, text=True, timeout=180)
-    output = sim.communicate(timeout=60)[0]
+def _trot(tmp_path, *options: str, lockstep: bool = False) -> tuple[dict, dict]:
+    """The simulated go2 and the bridge: stand up 1.5 s, trot 5 s at 0.4 m/s; the sim's outcome and the bridge's
+    stats, once both have ended with no fall, no bad CRC, no stand-down and >= 1.5 m travelled."""
+    mode = ("--lockstep",) if lockstep else ()
+    sim = _sim(tmp_path, 6.8, *mode)  # ended before the bridge has lain down again
+    try:
+        bridge = subprocess.run(_bridge(tmp_path, 5, *mode, *options, "command.vx=0.4"), capture_output=True,
+                                text=True, timeout=300)
+        output = sim.communicate(timeout=60)[0]
+    finally:
+        sim.kill()
     assert bridge.returncode == 0, bridge.stdout[-3000:] + bridge.stderr[-3000:]
     outcome, stats = (json.loads((tmp_path / name).read_text()) for name in ("sim.json", "bridge.json"))
     assert not outcome["fell"], output[-3000:]
     assert outcome["end"][0] - outcome["start"][0] >= 1.5  # [m] in 5 s at 0.4 m/s, through the SDK's messages
+    assert outcome["bad_crc"] == 0 and stats["stand_downs"] == 0 and stats["bad_crc"] == 0
+    assert "stand_up -> walk" in bridge.stderr + bridge.stdout
+    return outcome, stats
+
+
+@pytest.mark.slow
+@pytest.mark.serial  # in real time
+def test_the_bridge_stands_the_simulated_robot_up_and_trots_it_5_s(tmp_path):
+    outcome, stats = _trot(tmp_path, "controller=convex_mpc")
     # The rates a loaded 2-core machine gives (2,500 ticks on time; 1,068 in one slow run, which walked all the
     # same: the drivers close the PD between commands); real time is the benchmarks' to measure.
-    assert outcome["bad_crc"] == 0 and outcome["commands"] > 1000
-    assert stats["controlled_ticks"] > 500 and stats["stand_downs"] == 0 and stats["bad_crc"] == 0
-    assert "stand_up -> walk" in bridge.stderr + bridge.stdout
+    assert outcome["commands"] > 1000 and stats["controlled_ticks"] > 500
+
+
+@pytest.mark.slow
+def test_in_lock_step_the_bridge_trots_the_simulated_robot_5_s_on_the_recommended_preset(tmp_path):
+    # Eager (CI has no compiled kernels for go2: their compile takes about 5 minutes), every solve at its tick:
+    # sim time waits for each command, so the run is the one a fast enough machine would give in real time.
+    outcome, stats = _trot(tmp_path, "--lockstep", "--stale-ms", "2000", "controller=naive_adaptive_gn_observer",
+                           "controller.solve.compile=false", lockstep=True)
+    # 6.8 s, a state every 4 ms, each stepped on after its answer (a state resent after a lost command, or
+    # damping sent before the first state came, is answered twice)
+    assert outcome["steps"] == 3400 and outcome["commands"] >= 1700 and outcome["steps_behind"] == 0
+    assert stats["controlled_ticks"] >= 1250 and stats["counts"]["mpc_fallbacks"] == 0
 
 
 @pytest.mark.slow

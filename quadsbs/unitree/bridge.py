@@ -16,6 +16,10 @@ once, counted; once states come again the robot stands up anew before it walks.
 
 On a Go2 the firmware's sport mode must be released first (Unitree's app, or the SDK's MotionSwitcherClient);
 test against ``quadsbs-unitree-sim`` (domain 1, loopback) before pointing it at the robot's interface.
+
+``--lockstep`` (tests, against ``quadsbs-unitree-sim --lockstep`` only: a robot does not wait): each state is
+answered as it comes, with the MPC solved inline at its ticks, so the run does not depend on this machine's
+speed (an eager sampler, say, with no compiled kernels at hand).
 """
 
 from __future__ import annotations
@@ -150,6 +154,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--contact-threshold", type=float, default=20.0, help="foot force above which a foot "
                         "touches (the sensor's counts)")
     parser.add_argument("--stats", default="", help="a JSON file written at exit")
+    parser.add_argument("--lockstep", action="store_true", help="answer each state, the MPC inline (tests, against "
+                        "quadsbs-unitree-sim --lockstep)")
     # 250 Hz: the drivers close the swing PD between commands, and each tick's messages (a LowState read, a
     # LowCmd written, each with its CRC: about 1 ms of CPU in the SDK's Python, docs/unitree.md) come half as
     # often as at the physics rate.
@@ -159,7 +165,8 @@ def main(argv: list[str] | None = None) -> None:
     log.info("%s, %s: warming up (a first compile of a sampling controller takes minutes)", robot.name,
              cfg.controller.name)
     controller.warm_up()
-    controller.solve_in_background(process=True)
+    if not args.lockstep:
+        controller.solve_in_background(process=True)
     order = MotorOrder(list(cfg.robot.joints))
     # A robot knows no true state: its own estimate always (its start from the legs, a foot on z = 0).
     source = StateSource(KinematicInertialEstimator(robot, cfg.estimator), robot.foot_radius)
@@ -200,18 +207,21 @@ def main(argv: list[str] | None = None) -> None:
     period = cfg.sim_dt * cfg.motors.steps_per_tick(cfg.sim_dt)
     log.info("unitree bridge: rt/lowstate in, rt/lowcmd out every %g ms (domain %d, %s)", period * 1e3,
              args.domain, args.interface)
-    clock, stopping = time.monotonic(), False
+    clock, stopping, stale = time.monotonic(), False, args.stale_ms / 1e3
     sensed, at = None, -math.inf  # the latest valid state and when it was read
     # Of the walk's ticks: wall time between two commands, and from reading the state to its command.
     periods, ages, last_sent = [], [], None
     try:
         while True:
-            taken = take_state(max(clock - time.monotonic(), 0.0) + period)  # waits at most to the next tick
+            # Waits at most to the next tick; in lock-step for the next state, up to the stale limit.
+            taken = take_state(stale if args.lockstep else max(clock - time.monotonic(), 0.0) + period)
             if taken is not None:
                 sensed, at = taken, time.monotonic()
+            elif args.lockstep and time.monotonic() - at <= stale:
+                continue  # in lock-step only a state is answered
             stopping = stopping or stop.is_set() or (args.duration > 0 and bridge.phase == "walk"
                                                      and sensed.time - bridge.phase_start >= args.duration)
-            command = bridge.tick(sensed, time.monotonic() - at <= args.stale_ms / 1e3, cfg.command, stopping)
+            command = bridge.tick(sensed, time.monotonic() - at <= stale, cfg.command, stopping)
             if command is None:
                 break
             write_command(message, command, bridge.order, crc)
@@ -223,7 +233,8 @@ def main(argv: list[str] | None = None) -> None:
                 ages.append(sent - at)
             last_sent = sent
             clock += period
-            time.sleep(max(clock - time.monotonic(), 0.0))
+            if not args.lockstep:
+                time.sleep(max(clock - time.monotonic(), 0.0))
         hold = time.monotonic() + 1.0
         while time.monotonic() < hold:  # damping mode, then let the drivers be
             write_command(message, bridge.damped(), bridge.order, crc)

@@ -1,12 +1,17 @@
 """``quadsbs-unitree-sim``: a simulated Unitree robot that speaks the robot's own low-level messages, as
 Unitree's unitree_mujoco does, so that a controller is tested against it and then pointed at the robot.
 
-``python -m quadsbs.unitree.sim [--domain 1] [--interface lo] [--duration S] [--summary FILE] [OVERRIDES]``:
-our MuJoCo world (``robot=go2`` unless the overrides name another), in real time, publishes
+``python -m quadsbs.unitree.sim [--domain 1] [--interface lo] [--duration S] [--summary FILE] [--lockstep]
+[OVERRIDES]``: our MuJoCo world (``robot=go2`` unless the overrides name another), in real time, publishes
 ``rt/lowstate`` (unitree_go LowState_: motors in Unitree's order, IMU, foot forces) every physics step and
 closes the PD of the latest ``rt/lowcmd`` (its CRC checked) at every step, as the motor drivers do. Until
 the first command it holds the joints at its start pose (a robot on its own firmware's stand); the
 termination rules count from then. ``--summary`` writes a JSON of the run (fell, where, commands taken).
+
+``--lockstep`` (for tests, with ``quadsbs-unitree --lockstep``): sim time waits for the bridge. Each state
+is published once the command answering the last one has come, a host period (``motors.host_rate``, the
+bridge's 250 Hz by default) of physics steps later; a state left unanswered for ``--resend-s`` is sent
+again. A controller of any speed then sees the robot as it would at full speed, reproducibly.
 """
 
 from __future__ import annotations
@@ -40,14 +45,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--duration", type=float, default=0.0, help="simulated seconds after the first command "
                         "(0: until stopped)")
     parser.add_argument("--summary", default="", help="a JSON file written at the end")
-    args, cfg, robot = parse_command_line(parser, argv, ["robot=go2"])
+    parser.add_argument("--lockstep", action="store_true", help="sim time waits for each command (tests)")
+    parser.add_argument("--resend-s", type=float, default=1.0, help="lock-step: an unanswered state is sent again "
+                        "after this many wall seconds")
+    # motors.host_rate: the bridge's; in lock-step the physics steps between two states.
+    args, cfg, robot = parse_command_line(parser, argv, ["robot=go2", "motors.host_rate=250"])
     plant = make_plant(cfg, robot, args.duration or 3600.0)
     world = plant.world
     order = MotorOrder(list(cfg.robot.joints))
     crc = CRC()
     ChannelFactoryInitialize(args.domain, args.interface)
     latest: dict[str, object] = {}
-    lock = threading.Lock()
+    arrived = threading.Condition()
     counts = {"commands": 0, "bad_crc": 0}
 
     def on_command(msg) -> None:  # a DDS thread: each command read once, as the drivers will track it
@@ -55,9 +64,10 @@ def main(argv: list[str] | None = None) -> None:
             counts["bad_crc"] += 1
             return
         command = joint_command(msg, order)
-        with lock:
+        with arrived:
             latest["command"] = command
             counts["commands"] += 1
+            arrived.notify()
 
     subscriber = ChannelSubscriber("rt/lowcmd", LowCmd_)
     subscriber.Init(on_command, 10)
@@ -70,24 +80,32 @@ def main(argv: list[str] | None = None) -> None:
              args.domain, args.interface)
     start, began, fall_reason = world.state().base_position.copy(), None, None
     behind, started = 0, time.monotonic()
+    per_command = cfg.motors.steps_per_tick(cfg.sim_dt)
     try:
         while fall_reason is None and (began is None or not args.duration
                                        or world.time - began < args.duration - 1e-9):
+            answered = counts["commands"]
             _publish(message, publisher, plant, order, crc)
-            with lock:
+            with arrived:
+                while args.lockstep and counts["commands"] == answered:
+                    if not arrived.wait(args.resend_s):
+                        _publish(message, publisher, plant, order, crc)
                 command = latest.get("command")
             if command is not None and began is None:
                 began = world.time
                 log.info("first command at %.3f s: the drivers follow rt/lowcmd", world.time)
             driven = hold if command is None else command
-            # Sim time follows wall time: steps that came due while this one ran are run at once.
-            due = max(int((time.monotonic() - started) / cfg.sim_dt), plant.steps + 1)
-            behind += due - plant.steps - 1
+            if args.lockstep:
+                due = plant.steps + per_command
+            else:  # sim time follows wall time: steps that came due while this one ran are run at once
+                due = max(int((time.monotonic() - started) / cfg.sim_dt), plant.steps + 1)
+                behind += due - plant.steps - 1
             while plant.steps < due and fall_reason is None:
                 fell = plant.step(driven)
                 if began is not None:
                     fall_reason = fell
-            time.sleep(max(started + plant.steps * cfg.sim_dt - time.monotonic(), 0.0))
+            if not args.lockstep:
+                time.sleep(max(started + plant.steps * cfg.sim_dt - time.monotonic(), 0.0))
     except KeyboardInterrupt:
         pass
     end = world.state().base_position
