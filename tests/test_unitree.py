@@ -56,6 +56,28 @@ def test_a_state_with_a_nan_a_bad_quaternion_or_a_wild_joint_speed_is_not_one_to
     assert not valid_readings(readings(state, order, 0.0, 20.0))
 
 
+def test_the_bridge_refuses_and_counts_a_state_with_a_bad_crc_a_nan_or_a_joint_speed_out_of_range():
+    from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
+    from unitree_sdk2py.utils.crc import CRC
+
+    from quadsbs.unitree.bridge import StateGate
+
+    gate = StateGate(MotorOrder(list(load_config(["robot=go2"]).robot.joints)), 20.0)
+    state, crc = unitree_go_msg_dds__LowState_(), CRC()
+    state.imu_state.quaternion = [1.0, 0.0, 0.0, 0.0]
+    state.tick = 1500
+    state.crc = crc.Crc(state)
+    assert gate.readings(state).time == 1.5 and gate.refused == {"bad_crc": 0, "invalid_states": 0}
+    state.crc ^= 1
+    assert gate.readings(state) is None and gate.refused == {"bad_crc": 1, "invalid_states": 0}
+    for field, value in (("q", float("nan")), ("dq", 1e4)):
+        setattr(state.motor_state[4], field, value)
+        state.crc = crc.Crc(state)  # a good CRC on bad values
+        assert gate.readings(state) is None
+        setattr(state.motor_state[4], field, 0.0)
+    assert gate.refused == {"bad_crc": 1, "invalid_states": 2}
+
+
 def _sim(tmp_path, duration: float, *options: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "quadsbs.unitree.sim", "--domain", "1", "--interface", "lo",
                              "--duration", str(duration), "--summary", str(tmp_path / "sim.json"), *options],

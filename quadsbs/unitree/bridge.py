@@ -74,6 +74,26 @@ class RobotClock:
         return (msg.tick + self._wraps * 2**32) / 1000.0
 
 
+class StateGate:
+    """A LowState_ as readings at the robot's clock, or None, counted in :attr:`refused`, when its CRC is wrong
+    (``bad_crc``) or its values are not ones to act on (``invalid_states``: ``messages.valid_readings``)."""
+
+    def __init__(self, order: MotorOrder, contact_threshold: float):
+        self.order, self.contact_threshold = order, contact_threshold
+        self.crc, self.clock = CRC(), RobotClock()
+        self.refused = {"bad_crc": 0, "invalid_states": 0}
+
+    def readings(self, msg) -> SensorReadings | None:
+        if msg.crc != self.crc.Crc(msg):
+            self.refused["bad_crc"] += 1
+            return None
+        sensed = readings(msg, self.order, self.clock.seconds(msg), self.contact_threshold)
+        if not valid_readings(sensed):
+            self.refused["invalid_states"] += 1
+            return None
+        return sensed
+
+
 class Bridge:
     """The controller between a Unitree robot's state and its command, one tick at a time (:meth:`tick`)."""
 
@@ -172,9 +192,7 @@ def main(argv: list[str] | None = None) -> None:
     source = StateSource(KinematicInertialEstimator(robot, cfg.estimator), robot.foot_radius)
     bridge = Bridge(robot, controller, source, order, args.stand_s, args.damping)
     ChannelFactoryInitialize(args.domain, args.interface)
-    refused = {"bad_crc": 0, "invalid_states": 0}
-    robot_clock = RobotClock()
-
+    gate = StateGate(order, args.contact_threshold)
     message, crc = unitree_go_msg_dds__LowCmd_(), CRC()
     # Read at the host rate, not in a callback per state: a reader keeps the latest state (history 1), so
     # only the states the loop uses are deserialised (the robot sends 500 a second).
@@ -183,21 +201,12 @@ def main(argv: list[str] | None = None) -> None:
     quiet = io.StringIO()  # the SDK prints a line at every read that times out
 
     def take_state(wait: float) -> SensorReadings | None:
-        """The latest valid state, waiting up to ``wait`` seconds for one; a bad CRC or bad values refused."""
+        """The latest state, waiting up to ``wait`` seconds for one; None for none or a refused one."""
         with contextlib.redirect_stdout(quiet):
             msg = subscriber.Read(wait)
         quiet.seek(0)
         quiet.truncate()
-        if msg is None:
-            return None
-        if msg.crc != crc.Crc(msg):
-            refused["bad_crc"] += 1
-            return None
-        sensed = readings(msg, order, robot_clock.seconds(msg), args.contact_threshold)
-        if not valid_readings(sensed):
-            refused["invalid_states"] += 1
-            return None
-        return sensed
+        return None if msg is None else gate.readings(msg)
 
     publisher = ChannelPublisher("rt/lowcmd", LowCmd_)
     publisher.Init()
@@ -244,7 +253,7 @@ def main(argv: list[str] | None = None) -> None:
         controller.close()
         if args.stats:
             with open(args.stats, "w") as f:
-                json.dump({**bridge.counts, **refused, "robot": robot.name, "controller": cfg.controller.name,
+                json.dump({**bridge.counts, **gate.refused, "robot": robot.name, "controller": cfg.controller.name,
                            "counts": dataclasses.asdict(controller.counts), "period_ms": _percentiles(periods),
                            "state_age_ms": _percentiles(ages)}, f, indent=2)
 
