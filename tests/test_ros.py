@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# Before rclpy loads: DDS discovery stays on this machine, and a domain of this run's own.
+# Before rclpy loads: DDS discovery stays on this machine, and a domain of this run's own (not 1: the
+# Unitree tests' SDK, which may run beside these).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(1, 100)))
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(2, 100)))
 rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import Twist  # noqa: E402
