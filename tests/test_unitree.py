@@ -89,14 +89,15 @@ def _bridge(tmp_path, duration: float, *overrides: str) -> list[str]:
             str(duration), "--stats", str(tmp_path / "bridge.json"), *overrides]
 
 
-def _trot(tmp_path, *options: str, lockstep: bool = False) -> tuple[dict, dict]:
-    """The simulated go2 and the bridge: stand up 1.5 s, trot 5 s at 0.4 m/s; the sim's outcome and the bridge's
-    stats, once both have ended with no fall, no bad CRC, no stand-down and >= 1.5 m travelled."""
-    mode = ("--lockstep",) if lockstep else ()
-    sim = _sim(tmp_path, 6.8, *mode)  # ended before the bridge has lain down again
+@pytest.mark.slow
+def test_in_lock_step_the_bridge_trots_the_simulated_robot_5_s_on_the_recommended_preset(tmp_path):
+    # Eager (CI has no compiled kernels for go2: their compile takes about 5 minutes), every solve at its tick:
+    # sim time waits for each command, so the run is the one a fast enough machine would give in real time.
+    sim = _sim(tmp_path, 6.8, "--lockstep")  # ended before the bridge has lain down again
     try:
-        bridge = subprocess.run(_bridge(tmp_path, 5, *mode, *options, "command.vx=0.4"), capture_output=True,
-                                text=True, timeout=300)
+        bridge = subprocess.run(_bridge(tmp_path, 5, "--lockstep", "--stale-ms", "2000",
+                                        "controller=naive_adaptive_gn_observer", "controller.solve.compile=false",
+                                        "command.vx=0.4"), capture_output=True, text=True, timeout=300)
         output = sim.communicate(timeout=60)[0]
     finally:
         sim.kill()
@@ -106,24 +107,6 @@ def _trot(tmp_path, *options: str, lockstep: bool = False) -> tuple[dict, dict]:
     assert outcome["end"][0] - outcome["start"][0] >= 1.5  # [m] in 5 s at 0.4 m/s, through the SDK's messages
     assert outcome["bad_crc"] == 0 and stats["stand_downs"] == 0 and stats["bad_crc"] == 0
     assert "stand_up -> walk" in bridge.stderr + bridge.stdout
-    return outcome, stats
-
-
-@pytest.mark.slow
-@pytest.mark.serial  # in real time
-def test_the_bridge_stands_the_simulated_robot_up_and_trots_it_5_s(tmp_path):
-    outcome, stats = _trot(tmp_path, "controller=convex_mpc")
-    # The rates a loaded 2-core machine gives (2,500 ticks on time; 1,068 in one slow run, which walked all the
-    # same: the drivers close the PD between commands); real time is the benchmarks' to measure.
-    assert outcome["commands"] > 1000 and stats["controlled_ticks"] > 500
-
-
-@pytest.mark.slow
-def test_in_lock_step_the_bridge_trots_the_simulated_robot_5_s_on_the_recommended_preset(tmp_path):
-    # Eager (CI has no compiled kernels for go2: their compile takes about 5 minutes), every solve at its tick:
-    # sim time waits for each command, so the run is the one a fast enough machine would give in real time.
-    outcome, stats = _trot(tmp_path, "--lockstep", "--stale-ms", "2000", "controller=naive_adaptive_gn_observer",
-                           "controller.solve.compile=false", lockstep=True)
     # 6.8 s, a state every 4 ms, each stepped on after its answer (a state resent after a lost command, or
     # damping sent before the first state came, is answered twice)
     assert outcome["steps"] == 3400 and outcome["commands"] >= 1700 and outcome["steps_behind"] == 0
@@ -132,28 +115,41 @@ def test_in_lock_step_the_bridge_trots_the_simulated_robot_5_s_on_the_recommende
 
 @pytest.mark.slow
 @pytest.mark.serial  # in real time
-def test_killing_the_simulated_robot_sends_the_bridge_to_damping_mode_within_the_stale_limit(tmp_path):
+def test_the_bridge_trots_the_simulated_robot_5_s_and_goes_to_damping_mode_once_its_states_stop(tmp_path):
+    """In real time, the convex MPC: stand up, trot 5 s at 0.4 m/s; then the simulated robot is stopped
+    (SIGTERM: it publishes nothing more and writes its summary) and the bridge must be in damping mode within
+    the stale limit."""
     import signal
     import time
 
     sim = _sim(tmp_path, 60)
-    bridge = subprocess.Popen(_bridge(tmp_path, 0, "--stale-ms", "50"), stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True)
-    lines = []
-    while bridge.poll() is None:
-        lines.append(bridge.stdout.readline())
-        if "stand_up -> walk" in lines[-1]:
-            break
-    time.sleep(1.0)
-    sim.kill()
-    killed = time.time()
-    sim.wait(timeout=10)
-    time.sleep(1.0)
-    bridge.send_signal(signal.SIGTERM)
-    lines += bridge.communicate(timeout=30)[0].splitlines()
+    bridge = subprocess.Popen(_bridge(tmp_path, 0, "--stale-ms", "50", "controller=convex_mpc", "command.vx=0.4"),
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        lines = []
+        while bridge.poll() is None:
+            lines.append(bridge.stdout.readline())
+            if "stand_up -> walk" in lines[-1]:
+                break
+        time.sleep(5.2)
+        sim.send_signal(signal.SIGTERM)
+        stopped = time.time()
+        output = sim.communicate(timeout=30)[0]
+        time.sleep(1.0)
+        bridge.send_signal(signal.SIGTERM)
+        lines += bridge.communicate(timeout=30)[0].splitlines()
+    finally:
+        sim.kill()
+        bridge.kill()
     assert bridge.returncode == 0, "".join(lines)[-3000:]
+    outcome, stats = (json.loads((tmp_path / name).read_text()) for name in ("sim.json", "bridge.json"))
+    assert not outcome["fell"], output[-3000:]
+    assert outcome["end"][0] - outcome["start"][0] >= 1.5  # [m] in 5 s at 0.4 m/s, through the SDK's messages
+    assert outcome["bad_crc"] == 0 and stats["bad_crc"] == 0
+    # The rates a loaded 2-core machine gives (2,500 ticks on time; 1,068 in one slow run, which walked all the
+    # same: the drivers close the PD between commands); real time is the benchmarks' to measure.
+    assert outcome["commands"] > 1000 and stats["controlled_ticks"] > 500
     said = [line for line in lines if "damping mode" in line]
-    assert said, "".join(lines)[-3000:]
+    assert said and stats["stand_downs"] == 1, "".join(lines)[-3000:]
     stamp = time.mktime(time.strptime(said[0][1:20], "%Y-%m-%d %H:%M:%S")) + float(said[0][21:24]) / 1e3
-    assert 0 < stamp - killed < 0.05 + 0.1, said[0]  # the stale limit and a tick's scheduling
-    assert json.loads((tmp_path / "bridge.json").read_text())["stand_downs"] == 1
+    assert 0 < stamp - stopped < 0.05 + 0.1, said[0]  # the stale limit and a tick's scheduling

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import signal
 import threading
 import time
 
@@ -81,33 +82,35 @@ def main(argv: list[str] | None = None) -> None:
     start, began, fall_reason = world.state().base_position.copy(), None, None
     behind, started = 0, time.monotonic()
     per_command = cfg.motors.steps_per_tick(cfg.sim_dt)
-    try:
-        while fall_reason is None and (began is None or not args.duration
-                                       or world.time - began < args.duration - 1e-9):
-            answered = counts["commands"]
-            _publish(message, publisher, plant, order, crc)
-            with arrived:
-                while args.lockstep and counts["commands"] == answered:
-                    if not arrived.wait(args.resend_s):
-                        _publish(message, publisher, plant, order, crc)
-                command = latest.get("command")
-            if command is not None and began is None:
-                began = world.time
-                log.info("first command at %.3f s: the drivers follow rt/lowcmd", world.time)
-            driven = hold if command is None else command
-            if args.lockstep:
-                due = plant.steps + per_command
-            else:  # sim time follows wall time: steps that came due while this one ran are run at once
-                due = max(int((time.monotonic() - started) / cfg.sim_dt), plant.steps + 1)
-                behind += due - plant.steps - 1
-            while plant.steps < due and fall_reason is None:
-                fell = plant.step(driven)
-                if began is not None:
-                    fall_reason = fell
-            if not args.lockstep:
-                time.sleep(max(started + plant.steps * cfg.sim_dt - time.monotonic(), 0.0))
-    except KeyboardInterrupt:
-        pass
+    stop = threading.Event()  # Ctrl-C or SIGTERM: no state after it, the summary written
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    while not stop.is_set() and fall_reason is None and (began is None or not args.duration
+                                                         or world.time - began < args.duration - 1e-9):
+        answered = counts["commands"]
+        _publish(message, publisher, plant, order, crc)
+        with arrived:
+            while args.lockstep and counts["commands"] == answered and not stop.is_set():
+                if not arrived.wait(args.resend_s):
+                    _publish(message, publisher, plant, order, crc)
+            command = latest.get("command")
+        if stop.is_set():
+            break
+        if command is not None and began is None:
+            began = world.time
+            log.info("first command at %.3f s: the drivers follow rt/lowcmd", world.time)
+        driven = hold if command is None else command
+        if args.lockstep:
+            due = plant.steps + per_command
+        else:  # sim time follows wall time: steps that came due while this one ran are run at once
+            due = max(int((time.monotonic() - started) / cfg.sim_dt), plant.steps + 1)
+            behind += due - plant.steps - 1
+        while plant.steps < due and fall_reason is None:
+            fell = plant.step(driven)
+            if began is not None:
+                fall_reason = fell
+        if not args.lockstep:
+            time.sleep(max(started + plant.steps * cfg.sim_dt - time.monotonic(), 0.0))
     end = world.state().base_position
     outcome = {"fell": fall_reason is not None, "fall_reason": fall_reason, "sim_time": world.time,
                "controlled_s": None if began is None else world.time - began, "start": start.tolist(),
