@@ -1,5 +1,6 @@
 """The Unitree bridge against a simulated robot that speaks Unitree's own low-level messages, over DDS on
-the loopback interface (nothing leaves the machine): the motor order by name, the CRC, stand up, walk."""
+the loopback interface (nothing leaves the machine): the motor order by name, the CRC, refused states, stand up
+and walk (the convex MPC in real time, the recommended preset in lock-step), damping mode once states stop."""
 
 import json
 import subprocess
