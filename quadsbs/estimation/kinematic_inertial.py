@@ -166,8 +166,9 @@ class KinematicInertialEstimator:
                             np.repeat(factor * cfg.foot_velocity_noise, 3)]) ** 2
         h = self._h
         innovation = z - h @ self.x
-        s = h @ self.p @ h.T + np.diag(r)
-        gain = np.linalg.solve(s, h @ self.p).T  # P H^T S^-1, S and P symmetric
+        hp = h @ self.p
+        s = hp @ h.T + np.diag(r)
+        gain = np.linalg.solve(s, hp).T  # P H^T S^-1, S and P symmetric
         self.x += gain @ innovation
         self.p = (self._eye - gain @ h) @ self.p
         self.p = 0.5 * (self.p + self.p.T)
