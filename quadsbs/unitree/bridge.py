@@ -18,8 +18,9 @@ On a Go2 the firmware's sport mode must be released first (Unitree's app, or the
 test against ``quadsbs-unitree-sim`` (domain 1, loopback) before pointing it at the robot's interface.
 
 ``--lockstep`` (tests, against ``quadsbs-unitree-sim --lockstep`` only: a robot does not wait): each state is
-answered as it comes, with the MPC solved inline at its ticks, so the run does not depend on this machine's
-speed (an eager sampler, say, with no compiled kernels at hand).
+answered as it comes (nothing before the first), with the MPC solved inline at its ticks, and each command
+carries the tick of the state it answers in LowCmd's ``reserve``; so the run does not depend on this
+machine's speed (an eager sampler, say, with no compiled kernels at hand).
 """
 
 from __future__ import annotations
@@ -82,6 +83,7 @@ class StateGate:
         self.order, self.contact_threshold = order, contact_threshold
         self.crc, self.clock = CRC(), RobotClock()
         self.refused = {"bad_crc": 0, "invalid_states": 0}
+        self.tick = 0  # LowState's tick of the last state let through
 
     def readings(self, msg) -> SensorReadings | None:
         if msg.crc != self.crc.Crc(msg):
@@ -91,6 +93,7 @@ class StateGate:
         if not valid_readings(sensed):
             self.refused["invalid_states"] += 1
             return None
+        self.tick = msg.tick
         return sensed
 
 
@@ -226,13 +229,14 @@ def main(argv: list[str] | None = None) -> None:
             taken = take_state(stale if args.lockstep else max(clock - time.monotonic(), 0.0) + period)
             if taken is not None:
                 sensed, at = taken, time.monotonic()
-            elif args.lockstep and time.monotonic() - at <= stale:
+            elif args.lockstep and not stop.is_set() and (sensed is None or time.monotonic() - at <= stale):
                 continue  # in lock-step only a state is answered
             stopping = stopping or stop.is_set() or (args.duration > 0 and bridge.phase == "walk"
                                                      and sensed.time - bridge.phase_start >= args.duration)
             command = bridge.tick(sensed, time.monotonic() - at <= stale, cfg.command, stopping)
             if command is None:
                 break
+            message.reserve = gate.tick if args.lockstep else 0  # lock-step: which state this answers
             write_command(message, command, bridge.order, crc)
             publisher.Write(message)
             sent = time.monotonic()

@@ -9,9 +9,10 @@ the first command it holds the joints at its start pose (a robot on its own firm
 termination rules count from then. ``--summary`` writes a JSON of the run (fell, where, commands taken).
 
 ``--lockstep`` (for tests, with ``quadsbs-unitree --lockstep``): sim time waits for the bridge. Each state
-is published once the command answering the last one has come, a host period (``motors.host_rate``, the
-bridge's 250 Hz by default) of physics steps later; a state left unanswered for ``--resend-s`` is sent
-again. A controller of any speed then sees the robot as it would at full speed, reproducibly.
+is published once the command answering the last one has come (its ``reserve`` the state's ``tick``), a host
+period (``motors.host_rate``, the bridge's 250 Hz by default) of physics steps later; a state left
+unanswered for ``--resend-s`` is sent again. A controller of any speed then sees the robot as it would at
+full speed.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def main(argv: list[str] | None = None) -> None:
             return
         command = joint_command(msg, order)
         with arrived:
-            latest["command"] = command
+            latest["command"], latest["answers"] = command, msg.reserve  # lock-step: the tick it answers
             counts["commands"] += 1
             arrived.notify()
 
@@ -87,10 +88,9 @@ def main(argv: list[str] | None = None) -> None:
         signal.signal(signum, lambda *_: stop.set())
     while not stop.is_set() and fall_reason is None and (began is None or not args.duration
                                                          or world.time - began < args.duration - 1e-9):
-        answered = counts["commands"]
         _publish(message, publisher, plant, order, crc)
         with arrived:
-            while args.lockstep and counts["commands"] == answered and not stop.is_set():
+            while args.lockstep and latest.get("answers") != message.tick and not stop.is_set():
                 if not arrived.wait(args.resend_s):
                     _publish(message, publisher, plant, order, crc)
             command = latest.get("command")
