@@ -40,6 +40,26 @@ def test_our_joints_and_feet_map_to_unitrees_slots_by_name_and_a_command_round_t
         MotorOrder(["front_left_hip", *["x"] * 11])
 
 
+def test_our_checksum_is_the_sdks_crc_of_states_and_commands():
+    from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowCmd_, unitree_go_msg_dds__LowState_
+    from unitree_sdk2py.utils.crc import CRC
+
+    from quadsbs.unitree.crc import checksum
+
+    ours, sdk, rng = checksum(), CRC(), np.random.default_rng(3)
+    assert type(ours) is not CRC  # the fast one, on this Linux machine
+    for _ in range(20):
+        state, command = unitree_go_msg_dds__LowState_(), unitree_go_msg_dds__LowCmd_()
+        state.tick, command.reserve = (int(v) for v in rng.integers(0, 2**32, 2))
+        state.imu_state.quaternion = rng.normal(size=4).tolist()
+        state.foot_force = rng.integers(0, 500, 4).tolist()
+        for i in range(12):
+            state.motor_state[i].q, state.motor_state[i].dq = rng.normal(size=2).tolist()
+            command.motor_cmd[i].q, command.motor_cmd[i].tau, command.motor_cmd[i].kp = rng.normal(size=3).tolist()
+        for msg in (state, command):
+            assert ours.Crc(msg) == sdk.Crc(msg)
+
+
 def test_a_state_with_a_nan_a_bad_quaternion_or_a_wild_joint_speed_is_not_one_to_act_on():
     from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
 

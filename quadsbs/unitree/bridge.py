@@ -40,7 +40,6 @@ import numpy as np
 from unitree_sdk2py.core.channel import ChannelFactoryInitialize, ChannelPublisher, ChannelSubscriber
 from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowCmd_
 from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
-from unitree_sdk2py.utils.crc import CRC
 
 from quadsbs.control.locomotion import LocomotionController
 from quadsbs.estimation.kinematic_inertial import KinematicInertialEstimator
@@ -48,6 +47,7 @@ from quadsbs.estimation.source import StateSource
 from quadsbs.motors import JointCommand
 from quadsbs.robots.description import RobotModel
 from quadsbs.state import SensorReadings
+from quadsbs.unitree.crc import checksum
 from quadsbs.unitree.messages import (
     MotorOrder,
     add_connection_arguments,
@@ -81,7 +81,7 @@ class StateGate:
 
     def __init__(self, order: MotorOrder, contact_threshold: float):
         self.order, self.contact_threshold = order, contact_threshold
-        self.crc, self.clock = CRC(), RobotClock()
+        self.crc, self.clock = checksum(), RobotClock()
         self.refused = {"bad_crc": 0, "invalid_states": 0}
         self.tick = 0  # LowState's tick of the last state let through
 
@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> None:
     bridge = Bridge(robot, controller, source, order, args.stand_s, args.damping)
     ChannelFactoryInitialize(args.domain, args.interface)
     gate = StateGate(order, args.contact_threshold)
-    message, crc = unitree_go_msg_dds__LowCmd_(), CRC()
+    message, crc = unitree_go_msg_dds__LowCmd_(), checksum()
     # Read at the host rate, not in a callback per state: a reader keeps the latest state (history 1), so
     # only the states the loop uses are deserialised (the robot sends 500 a second).
     subscriber = ChannelSubscriber("rt/lowstate", LowState_)

@@ -68,7 +68,8 @@ def valid_readings(sensed: SensorReadings) -> bool:
 
 
 def write_command(msg, command: JointCommand, order: MotorOrder, crc) -> None:
-    """Fill a LowCmd_ with ``command`` (our joint order) and its CRC (``unitree_sdk2py.utils.crc.CRC``)."""
+    """Fill a LowCmd_ with ``command`` (our joint order) and its CRC (``crc``: ``quadsbs.unitree.crc.checksum()``
+    or the SDK's ``CRC``)."""
     msg.head[0], msg.head[1] = HEAD
     msg.level_flag = LOW_LEVEL
     for ours, slot in enumerate(order.motors):

@@ -28,11 +28,11 @@ import numpy as np
 from unitree_sdk2py.core.channel import ChannelFactoryInitialize, ChannelPublisher, ChannelSubscriber
 from unitree_sdk2py.idl.default import unitree_go_msg_dds__LowState_
 from unitree_sdk2py.idl.unitree_go.msg.dds_ import LowCmd_, LowState_
-from unitree_sdk2py.utils.crc import CRC
 
 from quadsbs.experiments.episode import make_plant
 from quadsbs.motors import JointCommand
 from quadsbs.sim.plant import Plant
+from quadsbs.unitree.crc import checksum
 from quadsbs.unitree.messages import MotorOrder, add_connection_arguments, joint_command, parse_command_line
 
 log = logging.getLogger("quadsbs")
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> None:
     plant = make_plant(cfg, robot, args.duration or 3600.0)
     world = plant.world
     order = MotorOrder(list(cfg.robot.joints))
-    crc = CRC()
+    crc = checksum()
     ChannelFactoryInitialize(args.domain, args.interface)
     latest: dict[str, object] = {}
     arrived = threading.Condition()
