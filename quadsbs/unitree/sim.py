@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> None:
         with arrived:
             while args.lockstep and latest.get("answers") != message.tick and not stop.is_set():
                 if not arrived.wait(args.resend_s):
-                    _publish(message, publisher, plant, order, crc)
+                    publisher.Write(message)  # the same state again: the plant has not stepped
             command = latest.get("command")
         if stop.is_set():
             break
