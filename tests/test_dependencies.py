@@ -89,3 +89,46 @@ def test_the_inductor_options_the_sampler_compiles_with_exist():
         owner, _, name = key.rpartition(".")
         assert hasattr(getattr(config, owner) if owner else config, name), (
             f"torch {torch.__version__}: inductor has no option {key!r}")
+
+
+def test_numba_s_filter_step_gives_numpy_s_floats():
+    """The estimator's compiled step (numba) makes the BLAS and LAPACK calls NumPy makes on arrays laid out as
+    NumPy lays them out, so that episodes with the estimator give, bit for bit, the floats the tables were
+    made with. The same arithmetic in NumPy is the reference."""
+    from quadsbs.estimation.kinematic_inertial import _filter_step
+
+    rng = np.random.default_rng(5)
+    h = rng.standard_normal((24, 18))
+    f = np.eye(18)
+    f[:3, 3:6] = 0.002 * np.eye(3)
+    skew = np.array([[0.0, 0.02, 0.0], [-0.02, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    for dt in (0.002, 0.0):
+        x, p = rng.standard_normal(18), np.eye(18) * 0.01 + 1e-3
+        rotation = np.linalg.qr(rng.standard_normal((3, 3)))[0]
+        stance = np.array([True, False, False, True])
+        force, gravity, base = rng.standard_normal(3), np.array([0.0, 0.0, 9.81]), np.full(6, 0.3)
+        feet, velocities, rates, omega = (rng.standard_normal((4, 3)), rng.standard_normal((4, 3)),
+                                          rng.standard_normal((4, 3)), rng.standard_normal(3))
+        got_x = x.copy()
+        got_p, got_innovation = _filter_step(got_x, p, f, h, np.eye(18), dt, stance, rotation, force, gravity, base,
+                                             0.02, 100.0, feet, velocities, rates, omega, skew, 1e4, 0.005, 0.1)
+        if dt > 0:
+            acceleration = rotation @ force - gravity
+            x[:3] += x[3:6] * dt + 0.5 * acceleration * dt * dt
+            x[3:6] += acceleration * dt
+            foot = np.repeat(np.where(stance, 0.02, 100.0) ** 2, 3)
+            p = f @ p @ f.T + np.diag(np.concatenate([base, foot]) * dt)
+        w = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
+        still = -((velocities + feet @ w.T) @ rotation.T + ((rates + omega) @ rotation.T) @ skew)
+        z = np.concatenate([(feet @ rotation.T).ravel(), still.ravel()])
+        factor = np.where(stance, 1.0, 1e4)
+        r = np.concatenate([np.repeat(factor * 0.005, 3), np.repeat(factor * 0.1, 3)]) ** 2
+        innovation = z - h @ x
+        hp = h @ p
+        gain = np.linalg.solve(hp @ h.T + np.diag(r), hp).T
+        x += gain @ innovation
+        p = (np.eye(18) - gain @ h) @ p
+        message = f"dt {dt}: the compiled step's floats differ ({_installed('numba', 'numpy', 'scipy')})"
+        np.testing.assert_array_equal(got_x, x, err_msg=message)
+        np.testing.assert_array_equal(got_p, 0.5 * (p + p.T), err_msg=message)
+        np.testing.assert_array_equal(got_innovation, innovation, err_msg=message)

@@ -109,3 +109,22 @@ def test_the_state_source_starts_the_estimate_takes_outside_motion_while_given_a
         robot.foot_radius - (feet @ rotation_from_quaternion(start.base_quaternion).T)[:, 2].min())
     with pytest.raises(ValueError, match="external"):
         StateSource(None, robot.foot_radius).state(at_rest, stance)
+
+
+def test_the_filter_step_is_compiled_once_whatever_arrays_a_reading_holds(robot_named):
+    """The compiled step is specialised on its arrays' types; a reading of read-only, strided or float32
+    views (a message buffer) must not compile a second one in a running torque loop (seconds)."""
+    from quadsbs.estimation.kinematic_inertial import _filter_step
+
+    robot = robot_named("aliengo")
+    estimator = KinematicInertialEstimator(robot, EstimatorConfig())
+    start = robot.nominal_state()
+    buffer = np.frombuffer(np.array([0.0, 9.0, 0.0, 9.0, 9.81, 9.0]).tobytes())  # read-only, every other value
+    reading = SensorReadings(0.0, start.base_quaternion, buffer[::2] * 0.0, buffer[::2].astype(np.float32),
+                             start.joint_positions, np.zeros(12))
+    estimator.reset(start.base_position, reading)
+    compiled = len(_filter_step.signatures)
+    for i in range(1, 4):
+        state = estimator.update(dataclasses.replace(reading, time=0.002 * i), np.ones(4, dtype=bool))
+    assert len(_filter_step.signatures) == compiled == 1
+    np.testing.assert_allclose(state.base_position, start.base_position, atol=1e-5)

@@ -22,16 +22,21 @@ moves the whole picture, not the robot's height above its feet.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
+from time import perf_counter
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_quaternion, skew
 from quadsbs.robots.description import RobotModel
 from quadsbs.state import RobotState, SensorReadings
 from quadsbs.validation import finite, non_negative, one_of, positive, require
+
+log = logging.getLogger("quadsbs")
 
 CONTACT_SOURCES = ("schedule", "measured")
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -98,6 +103,7 @@ class KinematicInertialEstimator:
         self.innovation = np.zeros(24)  # of the last update, stance rows only (swing rows zero)
         self._measured_stance = cfg.contact == "measured"
         self.stance_from_schedule = 0  # reads that wanted measured stance and had no contact flags
+        _load_filter_step()
 
     def reset(self, position: np.ndarray, readings: SensorReadings) -> None:
         """Start at base ``position`` (world), at rest, the feet where the kinematics put them."""
@@ -143,35 +149,17 @@ class KinematicInertialEstimator:
         self.in_stance = np.where(contact, self.in_stance + max(dt, 0.0), 0.0)
         stance = np.asarray(contact, dtype=bool) & (self.in_stance >= self.cfg.stance_settle)
         rotation = rotation_from_quaternion(readings.orientation)
-        if dt > 0:
-            acceleration = rotation @ readings.specific_force - self._gravity
-            self.x[self.P] += self.x[self.V] * dt + 0.5 * acceleration * dt * dt
-            self.x[self.V] += acceleration * dt
-            if dt != self._f_dt:
-                self._f, self._f_dt = self._eye.copy(), dt
-                self._f[self.P, self.V] = dt * self._eye[:3, :3]
-            foot = np.repeat(np.where(stance, cfg.stance_foot_noise, cfg.swing_foot_noise) ** 2, 3)
-            f = self._f
-            self.p = f @ self.p @ f.T + np.diag(np.concatenate([self._base_noise, foot]) * dt)
+        if dt > 0 and dt != self._f_dt:
+            self._f, self._f_dt = self._eye.copy(), dt
+            self._f[self.P, self.V] = dt * self._eye[:3, :3]
         feet, foot_velocities, foot_rates = self.kinematics(readings)
+        self.p, innovation = _filter_step(
+            self.x, self.p, self._f, self._h, self._eye, dt, stance, rotation,
+            np.array(readings.specific_force, dtype=float), self._gravity, self._base_noise, cfg.stance_foot_noise,
+            cfg.swing_foot_noise, feet, foot_velocities, foot_rates,
+            np.array(readings.angular_velocity, dtype=float), self._rolling, cfg.swing_noise_factor,
+            cfg.kinematics_noise, cfg.foot_velocity_noise)
         omega = readings.angular_velocity
-        relative = feet @ rotation.T  # (4, 3) world
-        centre = (foot_velocities + feet @ skew(omega).T) @ rotation.T  # foot centre's velocity less the base's
-        # The point of the foot on the ground, r below its centre, is the one that stays still.
-        rolling = ((foot_rates + omega) @ rotation.T) @ self._rolling
-        still = -(centre + rolling)  # the base velocity that keeps each foot's ground point still
-        z = np.concatenate([relative.ravel(), still.ravel()])
-        factor = np.where(stance, 1.0, cfg.swing_noise_factor)
-        r = np.concatenate([np.repeat(factor * cfg.kinematics_noise, 3),
-                            np.repeat(factor * cfg.foot_velocity_noise, 3)]) ** 2
-        h = self._h
-        innovation = z - h @ self.x
-        hp = h @ self.p
-        s = hp @ h.T + np.diag(r)
-        gain = np.linalg.solve(s, hp).T  # P H^T S^-1, S and P symmetric
-        self.x += gain @ innovation
-        self.p = (self._eye - gain @ h) @ self.p
-        self.p = 0.5 * (self.p + self.p.T)
         rows = np.concatenate([np.repeat(stance, 3), np.repeat(stance, 3)])
         self.innovation = np.where(rows, innovation, 0.0)
         return RobotState(base_position=self.x[self.P].copy(), base_quaternion=np.array(readings.orientation),
@@ -183,3 +171,59 @@ class KinematicInertialEstimator:
     def foot_positions(self) -> np.ndarray:
         """(4, 3) world: where the filter holds the feet."""
         return self.x[6:].reshape(4, 3).copy()
+
+
+def _load_filter_step() -> None:
+    """Compile the filter's step, or load it from numba's cache, before the first read and not in silence: the
+    first compile on a machine takes seconds, which a torque loop's first tick must not wait."""
+    if _filter_step.signatures:
+        return
+    log.info("estimator: loading its compiled filter step (numba; the first run on a machine compiles it, "
+             "5-15 s)")
+    start, eye, zeros = perf_counter(), np.eye(18), np.zeros((4, 3))
+    _filter_step(np.zeros(18), eye, eye, np.zeros((24, 18)), eye, 1.0, np.ones(4, dtype=bool), np.eye(3), np.zeros(3),
+                 np.zeros(3), np.ones(6), 1.0, 1.0, zeros, zeros, zeros, np.zeros(3), np.eye(3), 1.0, 1.0, 1.0)
+    log.info("estimator: filter step ready in %.1f s", perf_counter() - start)
+
+
+@njit(cache=True)
+def _filter_step(x, p, f, h, eye, dt, stance, rotation, specific_force, gravity, base_noise, stance_foot_noise,
+                 swing_foot_noise, feet, foot_velocities, foot_rates, omega, rolling_skew, swing_noise_factor,
+                 kinematics_noise, foot_velocity_noise):
+    """One read's prediction (when ``dt`` > 0) and measurement update of the filter of the module docstring:
+    updates ``x`` in place; returns the new covariance and the innovation. Compiled (numba), because the
+    update runs at the torque rate and NumPy's per-call cost on 18 x 18 matrices is most of its time; each
+    product is the BLAS call NumPy makes, on arrays laid out as NumPy lays them out, so the floats are NumPy's."""
+    if dt > 0:
+        acceleration = rotation @ specific_force - gravity
+        x[0:3] += x[3:6] * dt + 0.5 * acceleration * dt * dt
+        x[3:6] += acceleration * dt
+        process = np.empty(18)
+        process[:6] = base_noise
+        for i in range(4):
+            process[6 + 3 * i:9 + 3 * i] = (stance_foot_noise if stance[i] else swing_foot_noise) ** 2
+        p = f @ p @ f.T + np.diag(process * dt)
+    w = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
+    relative = feet @ rotation.T  # (4, 3) world
+    centre = (foot_velocities + feet @ w.T) @ rotation.T  # foot centre's velocity less the base's
+    # The point of the foot on the ground, r below its centre, is the one that stays still.
+    rolling = ((foot_rates + omega) @ rotation.T) @ rolling_skew
+    still = -(centre + rolling)  # the base velocity that keeps each foot's ground point still
+    z = np.empty(24)
+    z[:12] = relative.ravel()
+    z[12:] = still.ravel()
+    r = np.empty(24)
+    for i in range(4):
+        factor = 1.0 if stance[i] else swing_noise_factor
+        r[3 * i:3 * i + 3] = factor * kinematics_noise
+        r[12 + 3 * i:15 + 3 * i] = factor * foot_velocity_noise
+    r = r ** 2
+    innovation = z - h @ x
+    hp = h @ p
+    s = hp @ h.T + np.diag(r)
+    # P H^T S^-1 (S and P symmetric), transposed from C order as in NumPy, so that gain @ innovation runs
+    # NumPy's BLAS kernel
+    gain = np.ascontiguousarray(np.linalg.solve(s, hp)).T
+    x += gain @ innovation
+    p = (eye - gain @ h) @ p
+    return 0.5 * (p + p.T), innovation
