@@ -14,6 +14,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "quadsbs"
 LAYERS = {
     "quadsbs.constants": 0, "quadsbs.validation": 0, "quadsbs.geometry": 0, "quadsbs.plane": 0, "quadsbs.state": 0,
     "quadsbs.schedule": 0, "quadsbs.files": 0, "quadsbs.threads": 0, "quadsbs.motors": 0, "quadsbs.units": 0,
+    "quadsbs.jit": 0,
     "quadsbs.dynamics": 1, "quadsbs.gait": 1, "quadsbs.robots": 1,
     "quadsbs.legs": 2, "quadsbs.ground": 2, "quadsbs.mpc": 2, "quadsbs.sim": 2, "quadsbs.estimation": 2,
     "quadsbs.config": 3,

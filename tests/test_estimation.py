@@ -112,8 +112,9 @@ def test_the_state_source_starts_the_estimate_takes_outside_motion_while_given_a
 
 
 def test_the_filter_step_is_compiled_once_whatever_arrays_a_reading_holds(robot_named):
-    """The compiled step is specialised on its arrays' types; a reading of read-only, strided or float32
-    views (a message buffer) must not compile a second one in a running torque loop (seconds)."""
+    """The compiled step is specialised on its arguments' types; a reading of read-only, strided or float32
+    views (a message buffer), or at whole seconds, must not compile a second one in a running torque loop
+    (seconds)."""
     from quadsbs.estimation.kinematic_inertial import _filter_step
 
     robot = robot_named("aliengo")
@@ -126,5 +127,7 @@ def test_the_filter_step_is_compiled_once_whatever_arrays_a_reading_holds(robot_
     compiled = len(_filter_step.signatures)
     for i in range(1, 4):
         state = estimator.update(dataclasses.replace(reading, time=0.002 * i), np.ones(4, dtype=bool))
+    estimator.reset(start.base_position, dataclasses.replace(reading, time=0))  # whole seconds: an integer dt
+    estimator.update(dataclasses.replace(reading, time=1), np.ones(4, dtype=bool))
     assert len(_filter_step.signatures) == compiled == 1
     np.testing.assert_allclose(state.base_position, start.base_position, atol=1e-5)

@@ -44,3 +44,85 @@ def test_foothold_is_under_the_hip_at_rest_and_steps_ahead_with_velocity():
     # Rotated with the yaw.
     turned = foothold_reference(base, np.pi / 2, nominal, 0.46, np.zeros(2), np.zeros(2), 0.35)
     np.testing.assert_allclose(turned[0], base[:2] + [-0.13, 0.24])
+
+
+def _legs_of_a_trotting_robot(robot):
+    """LegDynamics as a tick sees them (Pinocchio, LegKinematics' layouts), at a bent, moving pose."""
+    from quadsbs.robots.kinematics import LegKinematics
+
+    rng = np.random.default_rng(4)
+    state = robot.nominal_state()
+    kinematics = LegKinematics(robot)
+    q, v = kinematics.configuration(state.base_position, state.base_quaternion, rng.normal(0, 0.3, 3),
+                                    rng.normal(0, 0.5, 3), state.joint_positions + rng.normal(0, 0.1, 12),
+                                    rng.normal(0, 2.0, 12))
+    return kinematics.dynamics(q, v), rng
+
+
+def test_the_compiled_leg_kernels_do_numpy_s_arithmetic_in_numpy_s_order(robot_named):
+    """tau = -J^T f on stance legs, the swing legs' PD and feed-forward, and the joint targets' Newton step and
+    gains: the same floats as the NumPy expressions they replaced, on the layouts a tick passes."""
+    from quadsbs.legs.torques import leg_torques, swing_joint_targets
+
+    legs, rng = _legs_of_a_trotting_robot(robot_named("aliengo"))
+    swing = np.array([False, True, True, False])
+    forces, errors, accelerations = (rng.normal(0, 50, (4, 3)), rng.normal(0, 0.02, (2, 3)),
+                                     rng.normal(0, 5, (2, 3)))
+    velocity_errors = rng.normal(0, 0.2, (2, 3))
+    jacobians = legs.jacobians[swing]
+    got = leg_torques(legs.jacobians, forces, np.flatnonzero(swing), legs.mass_matrices, legs.nonlinear_torques,
+                      errors, velocity_errors, legs.foot_bias_accelerations, accelerations, 500.0, 10.0)
+    want = -np.einsum("...ji,...j->...i", legs.jacobians, forces)
+    joint_accelerations = np.linalg.solve(jacobians, (accelerations - legs.foot_bias_accelerations[swing])[..., None])
+    want[swing] = (np.einsum("...ji,...j->...i", jacobians, 500.0 * errors + 10.0 * velocity_errors)
+                   + np.einsum("...ij,...j->...i", legs.mass_matrices[swing], joint_accelerations[..., 0])
+                   + legs.nonlinear_torques[swing])
+    np.testing.assert_array_equal(got, want)
+
+    torques = rng.normal(0, 10, 12)
+    q, qd = rng.normal(0, 1, 12), rng.normal(0, 1, 12)
+    *targets, solved = swing_joint_targets(legs.jacobians, np.flatnonzero(swing), errors, velocity_errors, q, qd,
+                                           torques, 500.0, 10.0)
+    step = np.linalg.solve(jacobians, np.stack([errors, velocity_errors], axis=-1))
+    columns = (jacobians**2).sum(axis=1)
+    position, velocity, torque = q.reshape(4, 3).copy(), qd.reshape(4, 3).copy(), torques.reshape(4, 3).copy()
+    kp, kd = np.zeros((4, 3)), np.zeros((4, 3))
+    position[swing] += step[..., 0]
+    velocity[swing] += step[..., 1]
+    kp[swing], kd[swing] = 500.0 * columns, 10.0 * columns
+    torque[swing] -= np.einsum("...ji,...j->...i", jacobians, 500.0 * errors + 10.0 * velocity_errors)
+    assert solved
+    for name, a, b in zip(("position", "velocity", "kp", "kd", "torque"), targets,
+                          (position, velocity, kp, kd, torque), strict=True):
+        np.testing.assert_array_equal(a, b.ravel(), err_msg=name)
+
+
+def test_a_singular_swing_leg_gets_least_squares_torques_and_an_effort_command(robot_named):
+    from quadsbs.legs.controller import LegCommand, LegController
+
+    robot = robot_named("aliengo")
+    legs, rng = _legs_of_a_trotting_robot(robot)
+    legs.jacobians[1, :, 2] = legs.jacobians[1, :, 1]  # FR's knee column equals its thigh's: singular
+    controller = LegController(robot)
+    contact = np.array([True, False, True, True])
+    command = controller.torques(legs, contact, np.tile([0.0, 0.0, 80.0], (4, 1)), legs.foot_positions + 0.01,
+                                 np.full(4, 0.5), 0.25, np.zeros(12))
+    assert np.isfinite(command.torques).all() and not command.fell_back
+    assert command.swing.tolist() == [False, True, False, False]
+    motors = controller.joint_command(legs, command, np.zeros(12), np.zeros(12))
+    np.testing.assert_array_equal(motors.torque, command.torques)  # as it is: no targets at a singularity
+    assert not motors.kp.any() and isinstance(command, LegCommand)
+
+
+def test_a_closed_loop_on_joint_targets_compiles_no_second_leg_kernel(config, robot_named):
+    """The kernels are compiled for LegDynamics' layouts when a leg controller is built; an episode's ticks
+    pass those types, so nothing compiles while the robot walks."""
+    from quadsbs.experiments.episode import run_episode
+    from quadsbs.legs.controller import LegController
+    from quadsbs.legs.torques import leg_torques, swing_joint_targets
+
+    LegController(robot_named("aliengo"))
+    before = len(leg_torques.signatures), len(swing_joint_targets.signatures)
+    result = run_episode(config("controller=convex_mpc", "duration=0.5", "motors.command=joint_targets"))
+    assert result.fall_reason is None
+    assert (len(leg_torques.signatures), len(swing_joint_targets.signatures)) == before

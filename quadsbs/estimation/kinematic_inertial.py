@@ -22,9 +22,7 @@ moves the whole picture, not the robot's height above its feet.
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
-from time import perf_counter
 
 import numpy as np
 import pinocchio as pin
@@ -32,11 +30,10 @@ from numba import njit
 
 from quadsbs.constants import GRAVITY
 from quadsbs.geometry import rotation_from_quaternion, skew
+from quadsbs.jit import prepare
 from quadsbs.robots.description import RobotModel
 from quadsbs.state import RobotState, SensorReadings
 from quadsbs.validation import finite, non_negative, one_of, positive, require
-
-log = logging.getLogger("quadsbs")
 
 CONTACT_SOURCES = ("schedule", "measured")
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -103,7 +100,11 @@ class KinematicInertialEstimator:
         self.innovation = np.zeros(24)  # of the last update, stance rows only (swing rows zero)
         self._measured_stance = cfg.contact == "measured"
         self.stance_from_schedule = 0  # reads that wanted measured stance and had no contact flags
-        _load_filter_step()
+        eye, feet = np.eye(18), np.zeros((4, 3))
+        prepare("estimator", _filter_step, lambda: (np.zeros(18), eye, eye, np.zeros((24, 18)), eye, 1.0,
+                                                    np.ones(4, dtype=bool), np.eye(3), np.zeros(3), np.zeros(3),
+                                                    np.ones(6), 1.0, 1.0, feet, feet, feet, np.zeros(3), np.eye(3),
+                                                    1.0, 1.0, 1.0))
 
     def reset(self, position: np.ndarray, readings: SensorReadings) -> None:
         """Start at base ``position`` (world), at rest, the feet where the kinematics put them."""
@@ -154,7 +155,7 @@ class KinematicInertialEstimator:
             self._f[self.P, self.V] = dt * self._eye[:3, :3]
         feet, foot_velocities, foot_rates = self.kinematics(readings)
         self.p, innovation = _filter_step(
-            self.x, self.p, self._f, self._h, self._eye, dt, stance, rotation,
+            self.x, self.p, self._f, self._h, self._eye, float(dt), stance, rotation,
             np.array(readings.specific_force, dtype=float), self._gravity, self._base_noise, cfg.stance_foot_noise,
             cfg.swing_foot_noise, feet, foot_velocities, foot_rates,
             np.array(readings.angular_velocity, dtype=float), self._rolling, cfg.swing_noise_factor,
@@ -173,23 +174,13 @@ class KinematicInertialEstimator:
         return self.x[6:].reshape(4, 3).copy()
 
 
-def _load_filter_step() -> None:
-    """Compile the filter's step, or load it from numba's cache, before the first read and not in silence: the
-    first compile on a machine takes seconds, which a torque loop's first tick must not wait."""
-    if _filter_step.signatures:
-        return
-    log.info("estimator: loading its compiled filter step (numba; the first run on a machine compiles it, "
-             "5-15 s)")
-    start, eye, zeros = perf_counter(), np.eye(18), np.zeros((4, 3))
-    _filter_step(np.zeros(18), eye, eye, np.zeros((24, 18)), eye, 1.0, np.ones(4, dtype=bool), np.eye(3), np.zeros(3),
-                 np.zeros(3), np.ones(6), 1.0, 1.0, zeros, zeros, zeros, np.zeros(3), np.eye(3), 1.0, 1.0, 1.0)
-    log.info("estimator: filter step ready in %.1f s", perf_counter() - start)
-
-
 @njit(cache=True)
-def _filter_step(x, p, f, h, eye, dt, stance, rotation, specific_force, gravity, base_noise, stance_foot_noise,
-                 swing_foot_noise, feet, foot_velocities, foot_rates, omega, rolling_skew, swing_noise_factor,
-                 kinematics_noise, foot_velocity_noise):
+def _filter_step(x: np.ndarray, p: np.ndarray, f: np.ndarray, h: np.ndarray, eye: np.ndarray, dt: float,
+                 stance: np.ndarray, rotation: np.ndarray, specific_force: np.ndarray, gravity: np.ndarray,
+                 base_noise: np.ndarray, stance_foot_noise: float, swing_foot_noise: float, feet: np.ndarray,
+                 foot_velocities: np.ndarray, foot_rates: np.ndarray, omega: np.ndarray, rolling_skew: np.ndarray,
+                 swing_noise_factor: float, kinematics_noise: float,
+                 foot_velocity_noise: float) -> tuple[np.ndarray, np.ndarray]:
     """One read's prediction (when ``dt`` > 0) and measurement update of the filter of the module docstring:
     updates ``x`` in place; returns the new covariance and the innovation. Compiled (numba), because the
     update runs at the torque rate and NumPy's per-call cost on 18 x 18 matrices is most of its time; each

@@ -13,9 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from quadsbs.jit import prepare
 from quadsbs.legs.foothold import foothold_reference
 from quadsbs.legs.swing import swing_reference
-from quadsbs.legs.torques import stance_torques, swing_torques
+from quadsbs.legs.torques import leg_torques, swing_joint_targets
 from quadsbs.motors import JointCommand
 from quadsbs.mpc.problem import safe_forces
 from quadsbs.plane import GroundPlane
@@ -24,6 +25,7 @@ from quadsbs.robots.kinematics import LegDynamics, LegKinematics
 from quadsbs.state import RobotState
 
 _NO_SWING = np.zeros((0, 3))  # the swing errors of a tick without a swing leg
+_NO_LEGS = np.zeros(0, dtype=np.intp)
 
 
 class LegCommand(NamedTuple):
@@ -46,7 +48,15 @@ class LegController:
         compensate = robot.config.torques.passive_compensation
         self.joint_damping = robot.joint_damping if compensate else np.zeros(12)
         self.joint_friction = robot.joint_friction if compensate else np.zeros(12)
+        self._kp, self._kd = float(robot.swing_kp), float(robot.swing_kd)
         self.reset()
+        # Compiled here, for the argument types a tick passes: LegDynamics' Jacobians are a transposed view.
+        jacobians = np.tile(np.eye(3), (4, 1, 1)).transpose(0, 2, 1)
+        legs, rows, blocks = np.arange(2), np.zeros((2, 3)), np.zeros((4, 3))
+        prepare("leg control", leg_torques,
+                lambda: (jacobians, blocks, legs, jacobians.copy(), blocks, rows, rows, blocks, rows, 1.0, 1.0))
+        prepare("leg control's joint targets", swing_joint_targets,
+                lambda: (jacobians, legs, rows, rows, np.zeros(12), np.zeros(12), np.zeros(12), 1.0, 1.0))
 
     def reset(self) -> None:
         self.fallbacks = 0  # calls whose torques were non-finite and replaced
@@ -85,19 +95,17 @@ class LegController:
         compensation in them. ``apex`` (4,): each swing's apex height (default: ``robot.step_height`` above
         the higher of lift-off and touch-down)."""
         robot = self.robot
-        torques = stance_torques(legs.jacobians, forces)  # (4, 3); swing legs replaced below
         swing = ~contact
-        position_error = velocity_error = _NO_SWING
+        position_error = velocity_error = acceleration = _NO_SWING
         if swing.any():
             position, velocity, acceleration = swing_reference(
                 self.lift_off[swing], targets[swing], robot.step_height, swing_progress[swing], swing_duration,
                 None if apex is None else apex[swing])
             position_error = position - legs.foot_positions[swing]
             velocity_error = velocity - legs.foot_velocities[swing]
-            torques[swing] = swing_torques(
-                legs.jacobians[swing], legs.mass_matrices[swing], legs.nonlinear_torques[swing],
-                position_error, velocity_error, legs.foot_bias_accelerations[swing], acceleration,
-                robot.swing_kp, robot.swing_kd)
+        torques = leg_torques(legs.jacobians, np.ascontiguousarray(forces, dtype=float), np.flatnonzero(swing),
+                              legs.mass_matrices, legs.nonlinear_torques, position_error, velocity_error,
+                              legs.foot_bias_accelerations, acceleration, self._kp, self._kd)
         # Compensate the model's passive joint damping and dry friction (smoothed near zero velocity), unless
         # robot.torques.passive_compensation is off.
         qd = joint_velocities
@@ -106,7 +114,9 @@ class LegController:
         fell_back = not np.isfinite(torques).all()
         if fell_back:
             self.fallbacks += 1
-            torques = stance_torques(legs.jacobians, safe_forces(contact, robot.weight)).reshape(-1)
+            torques = leg_torques(legs.jacobians, safe_forces(contact, robot.weight), _NO_LEGS, legs.mass_matrices,
+                                  legs.nonlinear_torques, _NO_SWING, _NO_SWING, legs.foot_bias_accelerations,
+                                  _NO_SWING, self._kp, self._kd).reshape(-1)
             torques = np.nan_to_num(torques, nan=0.0, posinf=0.0, neginf=0.0)
             compensation = np.zeros(12)
             swing, position_error, velocity_error = np.zeros(4, dtype=bool), _NO_SWING, _NO_SWING
@@ -122,23 +132,11 @@ class LegController:
         swing = command.swing
         if not swing.any():
             return JointCommand.effort(command.torques)
-        robot = self.robot
-        jacobians = legs.jacobians[swing]
-        e_p, e_v = command.position_error, command.velocity_error
-        pd = np.einsum("...ji,...j->...i", jacobians, robot.swing_kp * e_p + robot.swing_kd * e_v)
-        try:
-            step = np.linalg.solve(jacobians, np.stack([e_p, e_v], axis=-1))  # (n, 3, 2): dq, dqd
-        except np.linalg.LinAlgError:  # a leg at a singularity: its torque as it is
-            return JointCommand.effort(command.torques)
-        columns = (jacobians**2).sum(axis=1)  # diag(J^T J), (n, 3)
-        position = np.array(joint_positions, dtype=float).reshape(4, 3)
-        velocity = np.array(joint_velocities, dtype=float).reshape(4, 3)
-        kp, kd, torque = np.zeros((4, 3)), np.zeros((4, 3)), command.torques.reshape(4, 3).copy()
-        position[swing] += step[..., 0]
-        velocity[swing] += step[..., 1]
-        kp[swing], kd[swing] = robot.swing_kp * columns, robot.swing_kd * columns
-        torque[swing] -= pd
-        return JointCommand(position.ravel(), velocity.ravel(), kp.ravel(), kd.ravel(), torque.ravel())
+        *targets, solved = swing_joint_targets(
+            legs.jacobians, np.flatnonzero(swing), command.position_error, command.velocity_error,
+            np.array(joint_positions, dtype=float), np.array(joint_velocities, dtype=float), command.torques,
+            self._kp, self._kd)
+        return JointCommand(*targets) if solved else JointCommand.effort(command.torques)  # singular: as it is
 
     def _clip(self, torques: np.ndarray) -> np.ndarray:
         return np.minimum(np.maximum(torques, -self.limits), self.limits)  # np.clip: slower at 500 Hz
