@@ -25,7 +25,7 @@ from quadsbs.robots.kinematics import LegDynamics, LegKinematics
 from quadsbs.state import RobotState
 
 _NO_SWING = np.zeros((0, 3))  # the swing errors of a tick without a swing leg
-_NO_LEGS = np.zeros(0, dtype=np.intp)
+_NO_LEGS = np.zeros(0, dtype=np.intp)  # the swing legs (indices) of a tick without one
 
 
 class LegCommand(NamedTuple):
