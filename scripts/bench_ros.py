@@ -208,8 +208,8 @@ def summary(rows: list[dict], duration: float) -> str:
         return f"{np.median(values):.2f} ({min(values):.2f}-{max(values):.2f})" if values else "-"
 
     lines = ["| controller | walked | period p50 / p99 ms | state age p50 / p99 ms | CPU ms: controller per tick "
-             "| simulator per step | helper per solve | messaging floor: echo / source |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| of it, its state callback | simulator per step | helper per solve | messaging floor: echo / source |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for controller in dict.fromkeys(r["controller"] for r in rows):
         mine = [r for r in rows if r["controller"] == controller]
         walked = sum(not r["sim"]["fell"] for r in mine)
@@ -219,6 +219,7 @@ def summary(rows: list[dict], duration: float) -> str:
                      f"| {spread([r['state_age']['p50_ms'] for r in mine])} / "
                      f"{spread([r['state_age']['p99_ms'] for r in mine])} "
                      f"| {spread([r['cpu']['per_tick_ms'] for r in mine])} "
+                     f"| {spread([r['cpu'].get('state_callback_per_tick_ms') for r in mine])} "
                      f"| {spread([r['sim']['cpu_per_step_ms'] for r in mine])} "
                      f"| {spread([r['cpu']['helper_per_solve_ms'] for r in mine])} "
                      f"| {spread([_floor(r, 'echo') for r in mine])} / {spread([_floor(r, 'source') for r in mine])} |")

@@ -239,6 +239,9 @@ def test_the_controller_node_walks_the_simulator_node_through_ros_topics_alone(t
             written = json.loads(stats.read_text())
             assert written["interface"] == "low_level" and written["motors"] == "joint_targets", written
             assert written["stance_from_schedule"] == 0 and not written["rejected"], (written, logs)
+            # the state callback's CPU is a part of the process's
+            cpu = written["cpu"]
+            assert 0 < cpu["state_callback_per_tick_ms"] <= cpu["per_tick_ms"], written
 
 
 def test_the_executor_parameter_is_checked_and_either_executor_runs_the_nodes_callbacks(ros_context):

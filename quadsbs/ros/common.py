@@ -129,6 +129,10 @@ class CpuMeter:
         if self._start is None and os.path.exists("/proc/self/stat"):
             self._start = self._now()
 
+    @property
+    def started(self) -> bool:
+        return self._start is not None
+
     def per(self, own_count: int, children_count: int = 0) -> tuple[float | None, float | None]:
         """Milliseconds of CPU per event: this process's per ``own_count`` events (ticks, steps), its
         children's per ``children_count`` (solves); None where nothing was measured."""

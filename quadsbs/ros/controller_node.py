@@ -133,6 +133,7 @@ class ControllerNode(Node):
         self.state_ages: list[float] = []  # wall time from a joint state's arrival to its efforts [s]
         self._last_tick: float | None = None
         self.cpu = CpuMeter()  # from the first controlled tick: the torque path's and the helper's CPU time
+        self.state_callback_cpu = 0.0  # [s] of the main thread inside the low_state callback, from then on
         self._published = -np.inf  # wall time of the last efforts
 
         qos = sensor_qos()
@@ -185,6 +186,7 @@ class ControllerNode(Node):
             self._on_state(seconds(msg.header.stamp))
 
     def _on_low_state(self, msg) -> None:
+        start = time.thread_time()
         try:
             readings = read_low_state(msg, self.contact_threshold)
         except RejectedMessage as error:
@@ -196,6 +198,8 @@ class ControllerNode(Node):
         self.contact = (wall, readings.foot_contact)
         if self.trigger == "low_state":
             self._on_state(readings.time)
+        if self.cpu.started:
+            self.state_callback_cpu += time.thread_time() - start
 
     def _on_state(self, stamp: float) -> None:
         """A state message came: tick on every ``states_per_tick``-th (the host rate)."""
@@ -343,8 +347,12 @@ class ControllerNode(Node):
                  "stand_downs": self.stand_downs, "stance_from_schedule": self.estimator.stance_from_schedule,
                  "rejected": dict(self.rejected),
                  # CPU time per torque tick (this process: messages, estimator, leg control, and the MPC
-                 # too unless it solves in a helper process) and per solve in the helper process, if any
-                 "cpu": dict(zip(("per_tick_ms", "helper_per_solve_ms"), cpu, strict=True))}
+                 # too unless it solves in a helper process) and per solve in the helper process, if any;
+                 # of the tick's, what the low_state callback took in the main thread (the message read,
+                 # the controller, the command published): the rest is rclpy's executor, DDS and timers
+                 "cpu": {**dict(zip(("per_tick_ms", "helper_per_solve_ms"), cpu, strict=True)),
+                         "state_callback_per_tick_ms": 1e3 * self.state_callback_cpu / self.ticks
+                         if self.ticks and self.cpu.started else None}}
         with open(self.stats_path, "w") as f:
             json.dump(stats, f, indent=2)
 
