@@ -61,7 +61,8 @@ def _legs_of_a_trotting_robot(robot):
 
 def test_the_compiled_leg_kernels_do_numpy_s_arithmetic_in_numpy_s_order(robot_named):
     """tau = -J^T f on stance legs, the swing legs' PD and feed-forward, and the joint targets' Newton step and
-    gains: the same floats as the NumPy expressions they replaced, on the layouts a tick passes."""
+    gains: the same floats as the NumPy expressions they replaced, on the layouts a tick passes (where NumPy
+    pairs a sum's terms as it did on the machines the tables were made on; to rounding elsewhere)."""
     from quadsbs.legs.torques import leg_torques, swing_joint_targets
 
     legs, rng = _legs_of_a_trotting_robot(robot_named("aliengo"))
@@ -77,7 +78,14 @@ def test_the_compiled_leg_kernels_do_numpy_s_arithmetic_in_numpy_s_order(robot_n
     want[swing] = (np.einsum("...ji,...j->...i", jacobians, 500.0 * errors + 10.0 * velocity_errors)
                    + np.einsum("...ij,...j->...i", legs.mass_matrices[swing], joint_accelerations[..., 0])
                    + legs.nonlinear_torques[swing])
-    np.testing.assert_array_equal(got, want)
+    # The kernels sum J^T f as NumPy's einsum did where the tables were made (AVX-512); elsewhere NumPy may pair
+    # the terms otherwise, and then the floats agree to rounding only.
+    j, f = legs.jacobians, forces
+    pairs = np.array_equal(-np.einsum("...ji,...j->...i", j, f),
+                           -((j[:, 0] * f[:, :1] + j[:, 2] * f[:, 2:]) + j[:, 1] * f[:, 1:2]))
+    if pairs:
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
 
     torques = rng.normal(0, 10, 12)
     q, qd = rng.normal(0, 1, 12), rng.normal(0, 1, 12)
@@ -94,7 +102,9 @@ def test_the_compiled_leg_kernels_do_numpy_s_arithmetic_in_numpy_s_order(robot_n
     assert solved
     for name, a, b in zip(("position", "velocity", "kp", "kd", "torque"), targets,
                           (position, velocity, kp, kd, torque), strict=True):
-        np.testing.assert_array_equal(a, b.ravel(), err_msg=name)
+        if pairs:
+            np.testing.assert_array_equal(a, b.ravel(), err_msg=name)
+        np.testing.assert_allclose(a, b.ravel(), rtol=1e-12, atol=1e-9, err_msg=name)
 
 
 def test_a_singular_swing_leg_gets_least_squares_torques_and_an_effort_command(robot_named):
