@@ -3,8 +3,9 @@ and a swing leg's Cartesian PD as a motor driver's joint targets.
 
 Compiled (``quadsbs.jit``): one call per tick for all four legs. Legs are the leading axis: (4, 3, 3) Jacobians
 and (4, 3) vectors, the swing legs' own arrays (n, 3) in the order of ``swing_legs`` (their indices). The
-products J^T v sum their three terms in the order NumPy's einsum took on LegDynamics' Jacobians (whose rows
-are adjacent in memory) and M a in the order it took on the mass blocks; ``tests/test_legs.py`` checks both.
+products J^T v and M a sum their three terms, (t0 + t2) + t1, in the order NumPy's einsum took on LegDynamics'
+arrays (each summed axis contiguous in memory) on the AVX-512 machines the tables were made on, so that
+those tables' floats stay; ``tests/test_legs.py`` checks it.
 """
 
 from __future__ import annotations
