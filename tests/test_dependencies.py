@@ -131,4 +131,5 @@ def test_numba_s_filter_step_gives_numpy_s_floats():
         message = f"dt {dt}: the compiled step's floats differ ({_installed('numba', 'numpy', 'scipy')})"
         np.testing.assert_array_equal(got_x, x, err_msg=message)
         np.testing.assert_array_equal(got_p, 0.5 * (p + p.T), err_msg=message)
-        np.testing.assert_array_equal(got_innovation, innovation, err_msg=message)
+        np.testing.assert_array_equal(got_innovation, np.where(np.repeat(np.tile(stance, 2), 3), innovation, 0.0),
+                                      err_msg=message)  # the swing legs' rows zero

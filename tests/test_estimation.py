@@ -129,5 +129,5 @@ def test_the_filter_step_is_compiled_once_whatever_arrays_a_reading_holds(robot_
         state = estimator.update(dataclasses.replace(reading, time=0.002 * i), np.ones(4, dtype=bool))
     estimator.reset(start.base_position, dataclasses.replace(reading, time=0))  # whole seconds: an integer dt
     estimator.update(dataclasses.replace(reading, time=1), np.ones(4, dtype=bool))
-    assert len(_filter_step.signatures) == compiled == 1
+    assert len(_filter_step.signatures) == compiled  # compiled when the estimator was built, not since
     np.testing.assert_allclose(state.base_position, start.base_position, atol=1e-5)

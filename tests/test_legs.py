@@ -89,8 +89,8 @@ def test_the_compiled_leg_kernels_do_numpy_s_arithmetic_in_numpy_s_order(robot_n
 
     torques = rng.normal(0, 10, 12)
     q, qd = rng.normal(0, 1, 12), rng.normal(0, 1, 12)
-    *targets, solved = swing_joint_targets(legs.jacobians, np.flatnonzero(swing), errors, velocity_errors, q, qd,
-                                           torques, 500.0, 10.0)
+    *targets, solved = swing_joint_targets(legs.jacobians, np.flatnonzero(swing), errors, velocity_errors,
+                                           q.copy(), qd.copy(), torques, 500.0, 10.0)  # targets written in place
     step = np.linalg.solve(jacobians, np.stack([errors, velocity_errors], axis=-1))
     columns = (jacobians**2).sum(axis=1)
     position, velocity, torque = q.reshape(4, 3).copy(), qd.reshape(4, 3).copy(), torques.reshape(4, 3).copy()

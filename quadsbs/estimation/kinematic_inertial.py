@@ -154,17 +154,14 @@ class KinematicInertialEstimator:
             self._f, self._f_dt = self._eye.copy(), dt
             self._f[self.P, self.V] = dt * self._eye[:3, :3]
         feet, foot_velocities, foot_rates = self.kinematics(readings)
-        self.p, innovation = _filter_step(
+        omega = np.array(readings.angular_velocity, dtype=float)  # the step's and the state's (not written)
+        self.p, self.innovation = _filter_step(
             self.x, self.p, self._f, self._h, self._eye, float(dt), stance, rotation,
             np.array(readings.specific_force, dtype=float), self._gravity, self._base_noise, cfg.stance_foot_noise,
-            cfg.swing_foot_noise, feet, foot_velocities, foot_rates,
-            np.array(readings.angular_velocity, dtype=float), self._rolling, cfg.swing_noise_factor,
+            cfg.swing_foot_noise, feet, foot_velocities, foot_rates, omega, self._rolling, cfg.swing_noise_factor,
             cfg.kinematics_noise, cfg.foot_velocity_noise)
-        omega = readings.angular_velocity
-        rows = np.concatenate([np.repeat(stance, 3), np.repeat(stance, 3)])
-        self.innovation = np.where(rows, innovation, 0.0)
         return RobotState(base_position=self.x[self.P].copy(), base_quaternion=np.array(readings.orientation),
-                          base_linear_velocity=self.x[self.V].copy(), base_angular_velocity=np.array(omega),
+                          base_linear_velocity=self.x[self.V].copy(), base_angular_velocity=omega,
                           joint_positions=np.array(readings.joint_positions),
                           joint_velocities=np.array(readings.joint_velocities), foot_contact=readings.foot_contact)
 
@@ -182,9 +179,10 @@ def _filter_step(x: np.ndarray, p: np.ndarray, f: np.ndarray, h: np.ndarray, eye
                  swing_noise_factor: float, kinematics_noise: float,
                  foot_velocity_noise: float) -> tuple[np.ndarray, np.ndarray]:
     """One read's prediction (when ``dt`` > 0) and measurement update of the filter of the module docstring:
-    updates ``x`` in place; returns the new covariance and the innovation. Compiled (numba), because the
-    update runs at the torque rate and NumPy's per-call cost on 18 x 18 matrices is most of its time; each
-    product is the BLAS call NumPy makes, on arrays laid out as NumPy lays them out, so the floats are NumPy's."""
+    updates ``x`` in place; returns the new covariance and the innovation, its swing legs' rows zero. Compiled
+    (numba), because the update runs at the torque rate and NumPy's per-call cost on 18 x 18 matrices is most
+    of its time; each product is the BLAS call NumPy makes, on arrays laid out as NumPy lays them out, so the
+    floats are NumPy's."""
     if dt > 0:
         acceleration = rotation @ specific_force - gravity
         x[0:3] += x[3:6] * dt + 0.5 * acceleration * dt * dt
@@ -217,4 +215,8 @@ def _filter_step(x: np.ndarray, p: np.ndarray, f: np.ndarray, h: np.ndarray, eye
     gain = np.ascontiguousarray(np.linalg.solve(s, hp)).T
     x += gain @ innovation
     p = (eye - gain @ h) @ p
+    for i in range(4):
+        if not stance[i]:
+            innovation[3 * i:3 * i + 3] = 0.0
+            innovation[12 + 3 * i:15 + 3 * i] = 0.0
     return 0.5 * (p + p.T), innovation

@@ -58,8 +58,9 @@ def swing_joint_targets(jacobians: np.ndarray, swing_legs: np.ndarray, position_
     """A swing leg's Cartesian PD as joint targets: one Newton step of inverse kinematics (q + J^-1 e_p,
     qd + J^-1 e_v), the diagonal of J^T K J as per-joint gains, and ``torques`` (12,) less the PD as
     feed-forward; other legs keep their measured joints, no gains and their torque. Returns position, velocity,
-    kp, kd and torque (12,) each, and False (with nothing changed) when a swing leg's Jacobian is singular."""
-    position, velocity, torque = joint_positions.copy(), joint_velocities.copy(), torques.copy()
+    kp, kd and torque (12,) each, and False when a swing leg's Jacobian is singular. ``joint_positions`` and
+    ``joint_velocities`` become the targets, in place: pass copies."""
+    position, velocity, torque = joint_positions, joint_velocities, torques.copy()
     gains_p, gains_d = np.zeros(12), np.zeros(12)
     errors, error, pd = np.empty((3, 2)), np.empty(3), np.empty(3)
     for row in range(swing_legs.size):
