@@ -107,5 +107,11 @@ def test_this_processs_own_children_are_not_another_programs_load():
     policy.update()
     busy = "import time\nend = time.time() + 0.8\nwhile time.time() < end: pass"
     subprocess.run([sys.executable, "-c", busy], check=True)  # this process idle meanwhile, its child busy
-    assert policy.update() == policy.most, policy.other_cores
-    assert policy.other_cores < 0.2
+    assert policy.update() == policy.most, (policy.other_cores, _busiest())
+    assert policy.other_cores < 0.2, _busiest()
+
+
+def _busiest() -> str:
+    """The processes using the CPU now, for a failure's message: which other program was busy."""
+    return subprocess.run(["ps", "-eo", "pid,ppid,ni,pcpu,etime,args", "--sort=-pcpu"], capture_output=True,
+                          text=True).stdout[:1500]
