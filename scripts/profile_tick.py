@@ -1,10 +1,10 @@
 """Where a sampling tick's time goes: ``python scripts/profile_tick.py [--controller naive] [--samples 10000]``.
 
 Times each part of one ``solve`` on the benchmark's problem, as the planner runs it (compiled ahead of
-time with ``controller.solve.compile``, waiting for the compile): the problem as tensors, the strata's
-contact sequences (gait adaptation), the draw, the kernel (forces, rollout and cost in one loop over the
-samples), the optimizers' update, the solution's forces copied to the host and the warm start's shift;
-then the whole tick. Prints a table and writes JSON.
+time with ``controller.solve.compile``, waiting for the compile): the problem as tensors, the draw, the
+kernel (forces, rollout and cost in one loop over the samples, every stratum in one call), the optimizers'
+update, the solution's forces copied to the host and the warm start's shift; then the whole tick.
+Prints a table and writes JSON.
 """
 
 from __future__ import annotations
@@ -48,14 +48,12 @@ def main() -> None:
     batch = mpc.batch(problems[0])
     samples, frequencies = mpc.sample(mpc.noise.next_key())
     strata = mpc.strata
-    stratum_batches = strata.stratum_batches(batch)
-    costs = mpc.score(samples, frequencies, batch, stratum_batches)
+    costs = mpc.score(samples, frequencies, batch)
     forces = mpc.kernels.functions.solution_forces
     parts = {
         "problem to tensors (batch)": lambda: mpc.batch(problems[0]),
-        "strata's contacts": lambda: strata.stratum_batches(batch),
         "draw": lambda: mpc.sample(mpc.noise.next_key()),
-        "kernel (forces, rollout, cost)": lambda: mpc.score(samples, frequencies, batch, stratum_batches),
+        "kernel (forces, rollout, cost)": lambda: mpc.score(samples, frequencies, batch),
         "optimizer update": lambda: strata.update(samples, costs, frequencies),
         "solution forces to host": lambda: forces(strata.current_mean(), strata.step_frequency, *batch).cpu().numpy(),
         "warm start shifted": lambda: strata.shift(mpc.spline.shift),

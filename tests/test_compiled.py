@@ -97,26 +97,25 @@ def test_one_package_gives_the_eager_samples_costs_and_forces_for_every_sample_c
     eager.solve(p)
     key = compiled.noise.next_key()
     torch.testing.assert_close(eager.noise.next_key(), key)  # both counters on, as one draw moves them
-    samples, _ = compiled.sample(key)
-    frequencies = len(compiled.strata.frequency_set)
-    assert samples.shape == (frequencies, compiled.optimizer.dim, count // frequencies)
+    samples, frequencies = compiled.sample(key)
+    strata = len(compiled.strata.frequency_set)
+    assert samples.shape == (compiled.optimizer.dim, strata, count // strata)
     torch.testing.assert_close(samples, eager.sample(key)[0])
     batch = compiled.batch(p)
-    strata = compiled.strata.stratum_batches(batch)
     # Called with the specs read once, a package gives what torch's own call of it gives, bit for bit.
     functions, means = compiled.kernels.functions, compiled.strata.means
     for function, args in ((functions.draw, (key, compiled._count, means, None, compiled.strata.step_frequency)),
-                           (functions.score, (samples[1], None, *strata[1]))):
+                           (functions.score, (samples[:, 1], frequencies[:count // strata], *batch))):
         ours, torchs = function(*args), function.package(*(a.contiguous() if a is not None else a for a in args))
         for mine, theirs in zip(*((r,) if isinstance(r, torch.Tensor) else r for r in (ours, torchs)), strict=True):
             assert (mine is None and theirs is None) or torch.equal(mine, theirs)
-    torch.testing.assert_close(compiled.score(samples, None, batch, strata), eager.score(samples, None, batch, strata),
+    torch.testing.assert_close(compiled.score(samples, frequencies, batch), eager.score(samples, frequencies, batch),
                                rtol=1e-4, atol=1e-3)
     for _ in range(3):
         np.testing.assert_allclose(compiled.solve(p).forces, eager.solve(p).forces, rtol=1e-3, atol=1e-2)
 
 
-def test_the_compiled_strata_cost_what_per_sample_contact_sequences_cost(config, robot_named, kernel_cache):
+def test_the_compiled_strata_scored_in_one_call_cost_what_each_costs_as_a_fixed_gait(config, robot_named, kernel_cache):
     from tests.test_gait_adaptation import check_strata_scores
 
     robot = robot_named("aliengo")

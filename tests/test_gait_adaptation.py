@@ -23,6 +23,34 @@ def test_per_sample_sequences_equal_the_single_frequency_generator():
         np.testing.assert_array_equal(batched[..., k].numpy(), contact_sequence(phases, f, 0.65, 12, 0.02))
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_the_phase_modulo_one_is_torch_s_remainder_bit_for_bit(dtype):
+    """``contact_sequences`` takes x - floor(x) for the phase modulo 1 (faster compiled): remainder's floats."""
+    generator = torch.Generator().manual_seed(0)
+    x = torch.cat([50.0 * torch.rand(100_000, generator=generator, dtype=torch.float64),
+                   torch.arange(0, 20, 0.125, dtype=torch.float64)]).to(dtype)
+    x = torch.cat([x, torch.nextafter(x, torch.full_like(x, -1.0)), torch.nextafter(x, torch.full_like(x, 99.0))])
+    assert torch.equal(x - torch.floor(x), torch.remainder(x, 1.0))
+
+
+def test_the_strata_s_update_and_shift_in_one_go_equal_each_stratum_s_alone(config, robot_named):
+    from tests.test_sampling import make
+
+    cfg = config("controller=naive_adaptive", "controller.num_samples=300")
+    robot = robot_named("aliengo")
+    one_go, alone = make(cfg, robot, seed=2), make(cfg, robot, seed=2)
+    samples, _ = one_go.sample(one_go.noise.next_key())
+    costs = torch.randint(0, 5, (300,), generator=torch.Generator().manual_seed(1)).float()  # ties
+    one_go.strata.update(samples, costs, None)
+    for i, (optimizer, stratum_costs) in enumerate(zip(alone.strata.optimizers, costs.chunk(3), strict=True)):
+        optimizer.update(samples[:, i].T, stratum_costs)
+    for mine, theirs in zip(one_go.strata.optimizers, alone.strata.optimizers, strict=True):
+        assert torch.equal(mine.mean, theirs.mean) and mine._best == theirs._best
+    one_go.strata.shift(one_go.spline.shift)
+    for mine, theirs in zip(one_go.strata.optimizers, alone.strata.optimizers, strict=True):
+        assert torch.equal(mine.mean, alone.spline.shift(theirs.mean))
+
+
 class FixedFrequencyMPC(PredictiveController):
     """Our own interface: weight-sharing forces; from its ``first``-th solve on it asks for 2.4 Hz."""
 
@@ -181,10 +209,11 @@ def test_bad_switch_and_budget_settings_are_refused(config):
 
 
 def check_strata_scores(mpc, robot, cfg) -> None:
-    """Each stratum is scored under its frequency's contact sequence as a fixed gait: the same costs as the
-    per-sample contact sequences and frequency costs. ``mpc``: a sampler of ``cfg`` with gait adaptation
-    and 300 samples, eager or compiling (tests/test_compiled.py runs it on the compiled functions)."""
-    from tests.test_sampling import flat, problem
+    """All strata are scored in one call, each sample under its stratum's frequency: the same costs as each
+    stratum scored as a fixed gait on its frequency's contact sequence, plus its frequency's cost. ``mpc``: a
+    sampler of ``cfg`` with gait adaptation and 300 samples, eager or compiling (tests/test_compiled.py runs
+    it on the compiled functions)."""
+    from tests.test_sampling import problem
 
     p = problem(robot, cfg)
     p.schedule = ContactSchedule(np.array([0.62, 0.12, 0.12, 0.62]), 1.3, 0.65)  # legs switch at different steps per f
@@ -192,15 +221,16 @@ def check_strata_scores(mpc, robot, cfg) -> None:
     assert (mpc.kernels.functions is mpc.kernels.eager) == (not mpc.cfg.solve.compile)
     batch = mpc.batch(p)
     samples, frequencies = mpc.sample(mpc.noise.next_key())
-    assert frequencies is None
-    strata = mpc.strata.stratum_batches(batch)
-    assert [s.contact.shape for s in strata] == [(cfg.controller.horizon, 4)] * 3
-    assert not all(torch.equal(strata[0].contact, s.contact) for s in strata[1:])
-    per_sample = mpc.kernel.score(flat(samples), mpc.strata.frequency_set.repeat_interleave(100), batch)
-    torch.testing.assert_close(mpc.score(samples, None, batch, strata), per_sample, rtol=1e-5, atol=1e-3)
+    strata = mpc.strata.frequency_set
+    assert torch.equal(frequencies, strata.repeat_interleave(100))
+    contacts = mpc.kernel.contact(batch, strata).unbind(-1)  # each stratum's (N, 4)
+    assert not all(torch.equal(contacts[0], c) for c in contacts[1:])
+    fixed_gaits = torch.cat([mpc.kernel.costs(samples[:, i].T, batch, contact) for i, contact in enumerate(contacts)])
+    fixed_gaits = fixed_gaits + mpc.kernel.cost.frequency_cost(frequencies)
+    torch.testing.assert_close(mpc.score(samples, frequencies, batch), fixed_gaits, rtol=1e-5, atol=1e-3)
 
 
-def test_strata_scored_as_fixed_gaits_cost_what_per_sample_contact_sequences_cost(config, robot_named):
+def test_strata_scored_in_one_call_cost_what_each_costs_as_a_fixed_gait(config, robot_named):
     from tests.test_sampling import make
 
     cfg = config("controller=naive_adaptive", "controller.num_samples=300", "controller.horizon=6")

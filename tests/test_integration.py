@@ -52,6 +52,22 @@ def test_a_background_solve_gives_the_inline_solve_one_call_later(process):
     assert not background.solves.in_background
 
 
+def test_the_helper_process_reports_a_failed_request_and_answers_the_next():
+    """A request the helper's MPC raises on comes back as an error naming it, every time it is asked; the
+    helper goes on answering."""
+    controller = LocomotionController.create(controller="convex_mpc", warm_up=False)
+    controller.solve_in_background(process=True)
+    try:
+        helper = controller.solves._helper
+        failed = helper.submit("solve", None)  # no problem to solve
+        for _ in range(2):
+            with pytest.raises(RuntimeError, match="the MPC helper process failed: AttributeError"):
+                failed.result()
+        assert helper.submit("wait_until_compiled").result() is None
+    finally:
+        controller.close()
+
+
 @pytest.mark.parametrize(("settings", "field"), [
     ({"controller.num_smples": 1}, "controller.num_smples"),  # typo
     ({"controller.num_samples": "many"}, "controller.num_samples"),  # wrong type

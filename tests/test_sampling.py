@@ -124,8 +124,8 @@ def costs(mpc, params, batch):
 
 
 def flat(samples: torch.Tensor) -> torch.Tensor:
-    """(K, D) samples, stratum after stratum, of the planner's (S, D, K_s)."""
-    return samples.transpose(1, 2).reshape(-1, samples.shape[1])
+    """(K, D) samples, stratum after stratum, of the planner's (D, S, K_s)."""
+    return samples.reshape(samples.shape[0], -1).T
 
 
 def test_a_choice_outside_its_set_lists_the_valid_ones(config):
@@ -138,12 +138,12 @@ def scored_in_one_iteration(mpc, batch, monkeypatch):
     """The samples (K, D) (and step frequencies) that one ``iterate`` scores; the scores are all zero."""
     scored = {}
 
-    def score(samples, frequencies, batch, strata):
+    def score(samples, frequencies, batch):
         scored.update(samples=flat(samples), frequencies=None if frequencies is None else frequencies.clone())
-        return torch.zeros(samples.shape[0] * samples.shape[2], dtype=samples.dtype)
+        return torch.zeros(samples.shape[1] * samples.shape[2], dtype=samples.dtype)
 
     monkeypatch.setattr(mpc, "score", score)
-    mpc.iterate(batch, mpc.strata.stratum_batches(batch))
+    mpc.iterate(batch)
     monkeypatch.undo()
     return scored["samples"], scored["frequencies"]
 
@@ -301,7 +301,7 @@ def test_gauss_newton_candidates_sit_in_every_stratum_and_sample_zero_stays_the_
     candidates = mpc.candidates(batch)
     assert candidates.shape == (3, 2, mpc.optimizer.dim)
     samples, frequencies = scored_in_one_iteration(mpc, batch, monkeypatch)
-    assert frequencies is None  # a sample's frequency is its stratum's
+    assert torch.equal(frequencies, mpc.strata.frequency_set.repeat_interleave(100))  # each its stratum's
     per_stratum = samples.view(3, 100, -1)
     torch.testing.assert_close(per_stratum[:, 1:3], candidates)
     for stratum in range(3):
@@ -361,8 +361,7 @@ def test_the_rollout_as_a_loop_over_the_horizon_gives_the_unrolled_and_the_eager
     batch = mpc.batch(p)
     samples, frequencies = mpc.sample(mpc.noise.next_key())
     params = flat(samples)
-    if frequencies is None and name != "naive":  # discrete strata: one frequency per stratum's samples
-        frequencies = mpc.strata.frequency_set.repeat_interleave(samples.shape[2])
+    assert (frequencies is None) == (name == "naive")  # discrete strata: each sample its stratum's frequency
     unrolled = mpc.kernel.score(params, frequencies, batch)
     assert unrolled.shape == (params.shape[0],) and torch.isfinite(unrolled).all()
     torch.testing.assert_close(mpc.kernel.score(params, frequencies, batch, loop=True), unrolled, rtol=1e-12, atol=1e-9)

@@ -9,6 +9,7 @@ solve and took the loop's CPU and its interpreter lock: docs/results_ros.md, "RO
 from __future__ import annotations
 
 import multiprocessing
+import pickle
 import select
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -34,6 +35,16 @@ class MPCRecipe:
     threads: int
 
 
+def _send(connection: Connection, message) -> None:
+    # Plain pickle, not Connection.send's ForkingPickler, which copies its dispatch table (with torch's 78
+    # reducers) for every message: 27 against 42 us for a solve request. Nothing sent needs its reducers.
+    connection.send_bytes(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def _receive(connection: Connection):
+    return pickle.loads(connection.recv_bytes())
+
+
 class Reply:
     """The answer to one request, read from the pipe once it has come (``done`` does not block)."""
 
@@ -46,7 +57,7 @@ class Reply:
 
     def result(self):
         if self._answer is None:
-            self._answer = self._connection.recv()
+            self._answer = _receive(self._connection)
         ok, value = self._answer
         if not ok:  # every time it is asked, not only the first
             raise RuntimeError(f"the MPC helper process failed: {value}")
@@ -68,12 +79,12 @@ class HelperProcess:
         self._ready.register(self._connection.fileno(), select.POLLIN)
 
     def submit(self, request: str, *args) -> Reply:
-        self._connection.send((request, args))
+        _send(self._connection, (request, args))
         return Reply(self._connection, self._ready)
 
     def shutdown(self) -> None:
         try:
-            self._connection.send(None)
+            _send(self._connection, None)
         except (BrokenPipeError, OSError):
             pass
         self._process.join(timeout=10)
@@ -95,13 +106,13 @@ def _serve(connection: Connection, recipe: MPCRecipe) -> None:
     handlers = {"solve": solve, "start_episode": mpc.start_episode, "wait_until_compiled": mpc.wait_until_compiled}
     while True:
         try:
-            message = connection.recv()
+            message = _receive(connection)
         except EOFError:  # the controller's process is gone
             return
         if message is None:
             return
         request, args = message
         try:
-            connection.send((True, handlers[request](*args)))
+            _send(connection, (True, handlers[request](*args)))
         except Exception as error:  # noqa: BLE001 - reported to the caller, which raises it
-            connection.send((False, repr(error)))
+            _send(connection, (False, repr(error)))

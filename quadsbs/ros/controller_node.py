@@ -349,10 +349,11 @@ class ControllerNode(Node):
                  # CPU time per torque tick (this process: messages, estimator, leg control, and the MPC
                  # too unless it solves in a helper process) and per solve in the helper process, if any;
                  # of the tick's, what the low_state callback took in the main thread (the message read,
-                 # the controller, the command published): the rest is rclpy's executor, DDS and timers
+                 # the controller, the command published): the rest is rclpy's executor, DDS and timers.
+                 # Only where the ticks run in that callback (trigger low_state); else None
                  "cpu": {**dict(zip(("per_tick_ms", "helper_per_solve_ms"), cpu, strict=True)),
                          "state_callback_per_tick_ms": 1e3 * self.state_callback_cpu / self.ticks
-                         if self.ticks and self.cpu.started else None}}
+                         if self.ticks and self.cpu.started and self.trigger == "low_state" else None}}
         with open(self.stats_path, "w") as f:
             json.dump(stats, f, indent=2)
 

@@ -6,14 +6,15 @@ rho (f - f_nominal)^2. The samples are split into strata, each with its own warm
 - ``FixedGait``: one stratum on the schedule's contact sequence (no adaptation);
 - ``DiscreteFrequencies``: one stratum per frequency of the set. A force plan tuned to one contact
   sequence is a poor start for another, so a single shared mean never let a new frequency win
-  (docs/architecture.md). A stratum's samples share one contact sequence, so each is rolled out as a
-  fixed gait, plus its frequency's cost;
+  (docs/architecture.md). Each sample carries its stratum's frequency, so that every stratum is scored
+  in one call of the kernel (docs/bench.md: three calls were a fixed cost the samples did not hide);
 - ``ContinuousFrequencies``: one stratum whose samples each draw a frequency in the set's range.
 
-The planner sees only the interface: draw (a pure function, compiled ahead of time), score, update,
-the current mean and the chosen step frequency, and the contacts the solution and the Gauss-Newton
-linearisation use. The solution's frequency is the best stratum's (discrete) or the optimizer's
-combination of the samples' (continuous).
+The planner sees only the interface: draw (a pure function, compiled ahead of time; its (D, S, K_s)
+samples are one batch for the kernel, with the samples' frequencies), update, shift, the current mean and
+the chosen step frequency, and the contacts the solution and the Gauss-Newton linearisation use. The
+solution's frequency is the best stratum's (discrete) or the optimizer's combination of the samples'
+(continuous).
 """
 
 from __future__ import annotations
@@ -28,9 +29,9 @@ from quadsbs.mpc.sampling.noise import NoiseStream
 from quadsbs.mpc.sampling.optimizers import SamplingOptimizer
 
 
-def _stack(tensors: list[torch.Tensor]) -> torch.Tensor:
-    """(S, ...) of S tensors; one as a view (a stack of one is a copy, on every tick)."""
-    return tensors[0][None] if len(tensors) == 1 else torch.stack(tensors)
+def _stack(tensors: list[torch.Tensor], dim: int = 0) -> torch.Tensor:
+    """S tensors stacked along a new axis ``dim``; one as a view (a stack of one is a copy, on every tick)."""
+    return tensors[0].unsqueeze(dim) if len(tensors) == 1 else torch.stack(tensors, dim)
 
 
 class Strata:
@@ -68,9 +69,10 @@ class Strata:
             optimizer.start_tick()
 
     def shift(self, transform: Callable[[torch.Tensor], torch.Tensor]) -> None:
-        """Every stratum's warm start moved one control period on (``SamplingOptimizer.shift``)."""
-        for optimizer in self.optimizers:
-            optimizer.shift(transform)
+        """Every stratum's warm start moved one control period on: its mean becomes ``transform``'s of it
+        (one call for the (S, D) means)."""
+        for optimizer, mean in zip(self.optimizers, transform(self.means), strict=True):
+            optimizer.mean = mean
 
     def current_mean(self) -> torch.Tensor:
         return self.means[self._current]
@@ -83,34 +85,23 @@ class Strata:
 
     def draw(self, key: torch.Tensor, like: torch.Tensor, means: torch.Tensor, stds: torch.Tensor | None,
              step_frequency: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """One iteration's samples (S, D, K_s), each stratum's (D, K_s) contiguous (samples last), around
-        the strata's ``means`` (S, D) (``stds`` as :attr:`stds`), K_s = ``like``'s length, and the samples'
-        step frequencies (K,) where each has its own (else None). A pure function of its arguments."""
+        """One iteration's samples (D, S, K_s) around the strata's ``means`` (S, D) (``stds`` as
+        :attr:`stds`), K_s = ``like``'s length: contiguous, so that all K = S K_s of them are one (D, K)
+        batch, samples last, stratum after stratum. And the samples' step frequencies (K,) where they are
+        not all the schedule's (else None). A pure function of its arguments."""
         noise = NoiseStream(key)
         count = like.shape[0]
         columns = [optimizer.draw(noise, count, means[i], None if stds is None else stds[i])
                    for i, optimizer in enumerate(self.optimizers)]
-        return _stack(columns), self.draw_frequencies(noise, count, step_frequency)
+        return _stack(columns, dim=1), self.draw_frequencies(noise, count, step_frequency)
 
     def draw_frequencies(self, noise: NoiseStream, count: int, step_frequency: torch.Tensor) -> torch.Tensor | None:
-        """Each sample's step frequency (K,), where they differ within a stratum; else None."""
+        """Each sample's step frequency (K,), where they are not all the schedule's; else None."""
         return None
-
-    def stratum_batches(self, batch: RolloutBatch) -> list[RolloutBatch] | None:
-        """One batch per stratum where strata meet different contact sequences (made once per tick); else None."""
-        return None
-
-    def score(self, score: Callable, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
-              strata: list[RolloutBatch] | None) -> torch.Tensor:
-        """(K,) costs of (S, D, K_s) ``samples`` by the kernel's ``score`` (eager or compiled); ``frequencies``
-        as :meth:`draw` gives them, ``strata`` as :meth:`stratum_batches`."""
-        return score(samples[0], frequencies, *batch)
 
     def update(self, samples: torch.Tensor, costs: torch.Tensor, frequencies: torch.Tensor | None) -> None:
         """Every stratum's optimizer update, then the solution's step frequency."""
-        chunks = costs.chunk(len(self.optimizers))
-        for optimizer, stratum_samples, stratum_costs in zip(self.optimizers, samples, chunks, strict=True):
-            optimizer.update(stratum_samples.T, stratum_costs)
+        type(self.optimizers[0]).update_strata(self.optimizers, samples, costs.view(len(self.optimizers), -1))
         self.choose_frequency(costs, frequencies)
 
     def choose_frequency(self, costs: torch.Tensor, frequencies: torch.Tensor | None) -> None:  # noqa: B027
@@ -147,20 +138,8 @@ class _AdaptiveStrata(Strata):
 class DiscreteFrequencies(_AdaptiveStrata):
     """One stratum per frequency of the set; the best sample's stratum gives the solution."""
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._frequency_costs = self.kernel.cost.frequency_cost(self.frequency_set)[:, None]  # (S, 1), constant
-
-    def stratum_batches(self, batch: RolloutBatch) -> list[RolloutBatch]:
-        # Strata first and copied once: each stratum's (N, 4) contiguous, as the compiled score reads it.
-        contacts = self.kernel.contact(batch, self.frequency_set).permute(2, 0, 1).contiguous()
-        return [batch._replace(contact=contact) for contact in contacts.unbind(0)]
-
-    def score(self, score: Callable, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
-              strata: list[RolloutBatch] | None) -> torch.Tensor:
-        costs = [score(stratum_samples, None, *stratum_batch)
-                 for stratum_samples, stratum_batch in zip(samples, strata, strict=True)]
-        return (torch.stack(costs) + self._frequency_costs).reshape(-1)
+    def draw_frequencies(self, noise: NoiseStream, count: int, step_frequency: torch.Tensor) -> torch.Tensor:
+        return self.frequency_set[:, None].expand(-1, count).reshape(-1)
 
     def choose_frequency(self, costs: torch.Tensor, frequencies: torch.Tensor | None) -> None:
         self._current = torch.argmin(costs) // self.optimizers[0].num_samples  # stays a tensor: no sync

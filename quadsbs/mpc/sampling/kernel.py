@@ -42,7 +42,9 @@ def contact_sequences(phases: torch.Tensor, step_frequencies: torch.Tensor, duty
     """
     steps = torch.arange(horizon, device=phases.device, dtype=phases.dtype) * dt
     advanced = phases[None, :, None] + steps[:, None, None] * step_frequencies[None, None, :]
-    return torch.remainder(advanced, 1.0) < duty_factor
+    # The phase modulo 1 as x - floor(x), exactly torch.remainder(x, 1.0)'s floats: compiled, one rounding
+    # instruction where remainder's vector form takes an fmod and two divisions, per sample, leg and step.
+    return advanced - torch.floor(advanced) < duty_factor
 
 
 class RolloutKernel:

@@ -1,15 +1,14 @@
-"""Sampling optimizers: draw samples around a mean, update it from their costs, shift it between ticks.
+"""Sampling optimizers: draw samples around a mean and update it from their costs.
 
 Every optimizer works on flat parameter tensors (K, D), stored samples last ((D, K) in memory, the
 layout the rollout kernel reads contiguously), and owns its state (the mean, and for CEM the
-standard deviation), which is the warm start; ``shift`` moves it one control period on. Each has its
-config class here, the schema of its ``conf/controller/<name>.yaml``.
+standard deviation), which is the warm start: the strata set each mean one control period on between
+ticks. Each has its config class here, the schema of its ``conf/controller/<name>.yaml``.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import torch
@@ -93,15 +92,15 @@ class SamplingOptimizer(ABC):
 
     @property
     def mean(self) -> torch.Tensor:
-        """(D,) the current solution."""
+        """(D,) the current solution; set between ticks to warm start the next (the same plan, one period on)."""
         return self._mean
+
+    @mean.setter
+    def mean(self, mean: torch.Tensor) -> None:
+        self._mean = mean
 
     def reset(self) -> None:
         self._mean.zero_()
-
-    def shift(self, transform: Callable[[torch.Tensor], torch.Tensor]) -> None:
-        """Warm start the next tick: the mean becomes ``transform(mean)`` (the same plan, one period on)."""
-        self._mean = transform(self._mean)
 
     def start_tick(self) -> None:  # noqa: B027 - optional hook, most optimizers need nothing here
         """Called before a tick's iterations; the mean carries over as the warm start."""
@@ -124,6 +123,13 @@ class SamplingOptimizer(ABC):
     @abstractmethod
     def update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
         """Set the new mean from the samples' costs and return it."""
+
+    @classmethod
+    def update_strata(cls, optimizers: list[SamplingOptimizer], samples: torch.Tensor, costs: torch.Tensor) -> None:
+        """Each of S ``optimizers``' :meth:`update` from its stratum of (D, S, K_s) ``samples`` and (S, K_s)
+        ``costs``; an optimizer may do them all in one go."""
+        for i, (optimizer, stratum_costs) in enumerate(zip(optimizers, costs, strict=True)):
+            optimizer.update(samples[:, i].T, stratum_costs)
 
     @abstractmethod
     def average(self, values: torch.Tensor) -> torch.Tensor:
@@ -181,6 +187,15 @@ class NaiveOptimizer(SamplingOptimizer):
         self._best = torch.argmin(costs)
         self._mean = samples[self._best]
         return self._mean
+
+    @classmethod
+    def update_strata(cls, optimizers: list[SamplingOptimizer], samples: torch.Tensor, costs: torch.Tensor) -> None:
+        # Every stratum's best at once (argmin takes the first minimum, as each stratum's alone does).
+        best = costs.argmin(dim=1)
+        columns = best + torch.arange(0, costs.numel(), costs.shape[1], device=best.device)
+        means = samples.reshape(samples.shape[0], -1).index_select(1, columns).T  # (S, D)
+        for optimizer, stratum_best, mean in zip(optimizers, best.unbind(0), means.unbind(0), strict=True):
+            optimizer._best, optimizer._mean = stratum_best, mean
 
     def average(self, values: torch.Tensor) -> torch.Tensor:
         return values[self._best]

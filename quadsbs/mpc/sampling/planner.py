@@ -10,9 +10,9 @@ Speed: with ``solve.compile=true`` the draw, the kernel (one loop over the sampl
 linearisation and the solution's forces are compiled ahead of time by a helper process
 (``compiled.py``), for every sample count and thread count at once; the solves run the same functions
 eagerly until the compiled ones are ready, then switch between two ticks (``provider.py`` decides which
-serve). The optimizer updates and
-the warm start stay eager (a few small ops). Samples are stored samples last (each stratum's (D, K_s)
-contiguous), so that the kernel reads each parameter's K values contiguously.
+serve). The optimizer updates and the warm start stay eager (a few small ops). Samples are stored samples
+last ((D, S, K_s): every stratum's in one (D, K) batch), so that the kernel reads each parameter's K values
+contiguously, all strata in one call.
 """
 
 from __future__ import annotations
@@ -123,11 +123,10 @@ class SamplingMPC(PredictiveController):
     def _normal_equations_flat(self, means: torch.Tensor, contact: torch.Tensor, *batch, fused: bool = True):
         return self.gauss_newton.normal_equations(means, RolloutBatch(*batch), contact, fused)
 
-    def score(self, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch,
-              strata: list[RolloutBatch] | None) -> torch.Tensor:
-        """(K,) costs of (S, D, K_s) ``samples`` by the functions in use; ``frequencies`` as the draw gives
-        them, ``strata`` the strata's batches."""
-        return self.strata.score(self.kernels.functions.score, samples, frequencies, batch, strata)
+    def score(self, samples: torch.Tensor, frequencies: torch.Tensor | None, batch: RolloutBatch) -> torch.Tensor:
+        """(K,) costs of (D, S, K_s) ``samples``, every stratum in one call of the kernel in use;
+        ``frequencies`` as the draw gives them."""
+        return self.kernels.functions.score(samples.reshape(samples.shape[0], -1), frequencies, *batch)
 
     def candidates(self, batch: RolloutBatch) -> torch.Tensor:
         """(S, L, D) Gauss-Newton candidates of each stratum's mean, each under its stratum's contacts."""
@@ -135,15 +134,14 @@ class SamplingMPC(PredictiveController):
         hessian, gradient = self.kernels.functions.normal_equations(means, self.strata.candidate_contact(batch), *batch)
         return self.gauss_newton.candidates(means, hessian, gradient)
 
-    def iterate(self, batch: RolloutBatch, stratum_batches: list[RolloutBatch] | None) -> None:
+    def iterate(self, batch: RolloutBatch) -> None:
         """One optimizer iteration: sample (with the Gauss-Newton candidates as samples 1..L of each
-        stratum; sample 0 stays the mean), score, update every stratum, choose the step frequency.
-        ``stratum_batches``: the strata's, made once per tick."""
+        stratum; sample 0 stays the mean), score, update every stratum, choose the step frequency."""
         candidates = None if self.gauss_newton is None else self.candidates(batch)
         samples, frequencies = self.sample(self.noise.next_key())
         if candidates is not None:
-            samples[:, :, 1:1 + candidates.shape[1]] = candidates.transpose(1, 2)
-        costs = self.score(samples, frequencies, batch, stratum_batches)
+            samples[:, :, 1:1 + candidates.shape[1]] = candidates.permute(2, 0, 1)
+        costs = self.score(samples, frequencies, batch)
         self.strata.update(samples, costs, frequencies)
 
     def solution_forces(self, mean: torch.Tensor, batch: RolloutBatch, step_frequency: torch.Tensor) -> torch.Tensor:
@@ -187,7 +185,8 @@ class SamplingMPC(PredictiveController):
             _map(torch.Tensor.cpu, v) for v in (key, like, means, stds, frequencies, self.strata.step_frequency,
                                                 self.strata.candidate_contact(batch)))
         batch = RolloutBatch(*(_map(torch.Tensor.cpu, v) for v in batch))
-        score = (torch.zeros(d, k, dtype=self.dtype), frequencies, *batch)
+        # The score sees k samples of any strata (the draw gives S k): k stays the one dynamic size.
+        score = (torch.zeros(d, k, dtype=self.dtype), _map(lambda f: f[:k], frequencies), *batch)
         # In the order of compiling: the loop over the horizon first (most of an eager tick, and a small
         # graph), the unrolled graphs last (minutes).
         examples = {"score": score, "draw": (key, like, means, stds, frequency),
@@ -214,11 +213,10 @@ class SamplingMPC(PredictiveController):
 
     def _solve_with(self, batch: RolloutBatch) -> MPCSolution:
         start = time.perf_counter()
-        stratum_batches = self.strata.stratum_batches(batch)
         self.strata.start_tick()
         done = 0
         while self._iterations_fit(done, start):
-            self.iterate(batch, stratum_batches)
+            self.iterate(batch)
             done += 1
         plan = self.kernels.functions.solution_forces(self.strata.current_mean(), self.strata.step_frequency, *batch)
         plan = plan.cpu().numpy().astype(float)

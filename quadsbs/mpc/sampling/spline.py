@@ -181,6 +181,6 @@ class ForceSpline:
         return torch.stack([x * stance, y * stance, z * stance], dim=2)
 
     def shift(self, params: torch.Tensor) -> torch.Tensor:
-        """(D,) knots of the same forces one control period later (held at the end)."""
-        knots = params.reshape(4, 3, self.num_knots)
-        return (knots @ self.shift_matrix.T).reshape(-1)
+        """(..., D) knots of the same forces one control period later (held at the end)."""
+        knots = params.reshape(*params.shape[:-1], 4, 3, self.num_knots)
+        return (knots @ self.shift_matrix.T).reshape(params.shape)
