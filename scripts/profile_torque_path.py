@@ -1,12 +1,16 @@
 """Where the 500 Hz path's CPU time goes, without ROS: ``python scripts/profile_torque_path.py [--controller
-convex_mpc] [--ticks 2000]``.
+convex_mpc] [--ticks 2000] [--period 0.002]``.
 
 Runs the simulator node's per-step work (state, sensors, wrench, the low_state message packed, the joint
 command read back and driven, termination) and the controller node's per-tick work (the message read,
 the estimator, the controller's joint command, the command packed) in one loop on the same plant, the MPC
 in its helper process as the real-time pair runs it; times each stage with ``time.process_time`` (this
 process's CPU, all threads) per tick. Prints a table of the median and mean microseconds per stage and
-writes JSON. What the nodes measure beyond these sums is their messaging: rclpy, DDS and the wake-ups.
+writes JSON. ``--period``: each tick's simulator stages start a period of wall time after the last's, and
+its controller stages half a period after them (the loop sleeps in between, as each node waits for the other's
+message), instead of at once (a hot loop); with ``--one-wake`` the controller stages follow the simulator's
+at once, so that only the simulator's stages run right after the sleep. What the nodes measure beyond these
+sums is their messaging: rclpy and DDS.
 """
 
 from __future__ import annotations
@@ -41,6 +45,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--controller", default="convex_mpc")
     parser.add_argument("--ticks", type=int, default=2000)
+    parser.add_argument("--period", type=float, default=0.0,
+                        help="[s] between the ticks' starts, sleeping in between (0: a hot loop)")
+    parser.add_argument("--one-wake", action="store_true",
+                        help="with --period: no sleep between the simulator's stages and the controller's")
     parser.add_argument("--wall", action="store_true", help="wall time per stage instead of this process's CPU")
     parser.add_argument("--out", type=Path, default=Path("torque_path.json"))
     args = parser.parse_args()
@@ -59,7 +67,9 @@ def main() -> None:
     spent = np.zeros((args.ticks, len(stages)))
     clock = time.perf_counter if args.wall else time.process_time
     motors: JointCommand | None = None
+    start = time.perf_counter()
     for tick in range(args.ticks):
+        time.sleep(max(start + tick * args.period - time.perf_counter(), 0.0))
         t = world.time
         marks = [clock()]
         state = world.state()
@@ -69,6 +79,9 @@ def main() -> None:
         marks.append(clock())
         fell = None if motors is None else plant.step(JointCommand.unpacked(command_msg.values))
         marks.append(clock())
+        if not args.one_wake:
+            time.sleep(max(start + (tick + 0.5) * args.period - time.perf_counter(), 0.0))
+        marks.append(clock())  # not a stage: the sleep's own CPU, dropped below
         readings = read_low_state(state_msg, 0.5)
         marks.append(clock())
         seen = source.state(readings, controller.last.contact, start=state.base_position)
@@ -77,7 +90,7 @@ def main() -> None:
         marks.append(clock())
         command_msg.values[:] = motors.packed()
         marks.append(clock())
-        spent[tick] = np.diff(marks)
+        spent[tick] = np.delete(np.diff(marks), 3)
         if fell is not None:
             raise SystemExit(f"the robot fell at {t:.2f} s: {fell}")
     controller.close()
@@ -91,6 +104,7 @@ def main() -> None:
         total = sum(r["mean_us"] for r in rows if r["stage"].startswith(side))
         print(f"{side + ' total (mean)':<28}{'':>10}{total:>9.1f}")
     write_json(args.out, {"machine": machine(), "controller": args.controller, "ticks": args.ticks,
+                          "period_s": args.period, "one_wake": args.one_wake,
                           "clock": "wall" if args.wall else "process CPU", "rows": rows})
 
 
