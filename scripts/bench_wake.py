@@ -7,7 +7,7 @@ while this process holds ``/dev/cpu_dma_latency`` at 0 (the PM QoS request real-
 cyclictest does: no deep idle state; needs write access, else skipped). On a virtual machine whose idle vCPUs
 halt, the stage costs several times its hot-loop figure after a long sleep. ``--work-us``: also, for each
 figure, two synthetic stages that take about that many microseconds in a hot loop, one interpreted (a
-CPython loop over many small objects) and one compiled (a numba loop over a few arrays): whether code that
+CPython loop over 64 small dicts) and one compiled (a numba loop over one array): whether code that
 touches less memory pays less on waking. Prints a table and writes JSON.
 """
 
