@@ -3,7 +3,7 @@
 #
 # On a machine with an NVIDIA GPU: a CUDA build of torch (the one installed if it sees the GPU, else
 # pip installs torch from $TORCH_INDEX), this package's dependencies (from the registry, or without a
-# network from the wheels in $WHEELS), then
+# network from the wheels in $WHEELS, which scripts/gpu_wheels.py makes small enough to carry), then
 #   1. the CUDA tests: CPU and CUDA samplers agree, the AOTInductor packages on CUDA give the eager CUDA
 #      solutions, the sampler trots on CUDA eager and compiled (tests named *cuda*);
 #   2. the tick benchmark, naive at K = 1k, 10k, 100k, 1M, N = 12, compiled on cuda and cpu (bench.json),
@@ -28,9 +28,13 @@ if ! "$py" -c "import torch, sys; sys.exit(not torch.cuda.is_available())" 2>/de
     "$py" -m pip install -q torch --index-url "${TORCH_INDEX:-https://download.pytorch.org/whl/cu128}" \
         || { summary "install: no CUDA torch (pip failed)"; exit 1; }
 fi
-if [ -n "${WHEELS:-}" ]; then  # no network: every dependency from the wheels there
-    "$py" -m pip install -q --no-index --no-deps --target /tmp/quadsbs-site "$WHEELS"/*.whl \
-        && export PYTHONPATH=/tmp/quadsbs-site
+if [ -n "${WHEELS:-}" ]; then  # no network: the dependencies from the wheels there (scripts/gpu_wheels.py)
+    site=/tmp/quadsbs-site
+    "$py" -m pip install -q --no-index --no-deps --no-compile --target "$site" "$WHEELS"/*.whl \
+        || summary "install: the wheels in $WHEELS did not install"
+    # --target runs no .pth file: the cmeel packages' (Pinocchio's) site-packages goes on the path here
+    cmeel=$("$py" -c "import sys; print('lib/python%d.%d/site-packages' % sys.version_info[:2])")
+    export PYTHONPATH=$site:$site/cmeel.prefix/$cmeel
 else
     "$py" -m pip install -q pytest -e . || summary "install: pip install -e . failed"
 fi
