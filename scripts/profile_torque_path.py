@@ -71,26 +71,26 @@ def main() -> None:
     for tick in range(args.ticks):
         time.sleep(max(start + tick * args.period - time.perf_counter(), 0.0))
         t = world.time
-        marks = [clock()]
+        sim = [clock()]
         state = world.state()
         reading = plant.read(state)
-        marks.append(clock())
+        sim.append(clock())
         pack_low_state(reading, state_msg.values)
-        marks.append(clock())
+        sim.append(clock())
         fell = None if motors is None else plant.step(JointCommand.unpacked(command_msg.values))
-        marks.append(clock())
+        sim.append(clock())
         if not args.one_wake:
             time.sleep(max(start + (tick + 0.5) * args.period - time.perf_counter(), 0.0))
-        marks.append(clock())  # not a stage: the sleep's own CPU, dropped below
+        ctrl = [clock()]
         readings = read_low_state(state_msg, 0.5)
-        marks.append(clock())
+        ctrl.append(clock())
         seen = source.state(readings, controller.last.contact, start=state.base_position)
-        marks.append(clock())
+        ctrl.append(clock())
         motors = controller.compute_joint_command(seen, command, t)
-        marks.append(clock())
+        ctrl.append(clock())
         command_msg.values[:] = motors.packed()
-        marks.append(clock())
-        spent[tick] = np.delete(np.diff(marks), 3)
+        ctrl.append(clock())
+        spent[tick] = np.concatenate([np.diff(sim), np.diff(ctrl)])  # each side's stages, not the sleep between
         if fell is not None:
             raise SystemExit(f"the robot fell at {t:.2f} s: {fell}")
     controller.close()

@@ -150,11 +150,19 @@ def test_a_trimmed_wheel_keeps_what_loads_and_its_record_lists_every_file_it_hol
 
 
 @pytest.mark.skipif(shutil.which("readelf") is None, reason="needs readelf (binutils)")
-def test_the_libraries_a_pinocchio_module_loads_are_found_through_the_libraries_it_needs():
-    import pinocchio
+def test_the_libraries_kept_are_those_an_extension_module_loads_directly_or_through_another(tmp_path):
+    """coal's module loads libcoal, which loads qhull (the module does not name qhull); nothing loads Boost.Log."""
+    import zipfile
+
+    import coal
 
     gpu_wheels = _gpu_wheels()
-    module = next(Path(pinocchio.__file__).parent.glob("pinocchio_pywrap_default*.so"))
-    assert "libpinocchio_default.so" in gpu_wheels.needed_libraries(module)
-    coal = Path(pinocchio.__file__).parents[3] / "libcoal.so"  # cmeel.prefix/lib
-    assert "libassimp.so.6" in gpu_wheels.needed_libraries(coal)
+    module = next(Path(coal.__file__).parent.glob("coal_pywrap*.so"))
+    prefix = Path(coal.__file__).parents[3]  # cmeel.prefix/lib
+    assert "libqhull_r.so.8.0" not in gpu_wheels.needed_libraries(module)
+    wheel = tmp_path / "demo-1.0-py3-none-any.whl"
+    with zipfile.ZipFile(wheel, "w") as archive:  # stored, not deflated: a few large files
+        archive.write(module, f"cmeel.prefix/lib/python3.11/site-packages/coal/{module.name}")
+        for library in ("libcoal.so", "libqhull_r.so.8.0", "libboost_log.so.1.90.0"):
+            archive.write(prefix / library, f"cmeel.prefix/lib/{library}")
+    assert gpu_wheels.libraries_loaded([wheel], tmp_path / "scratch") == {"libcoal.so", "libqhull_r.so.8.0"}
