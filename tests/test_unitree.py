@@ -167,9 +167,10 @@ def test_the_bridge_trots_the_simulated_robot_5_s_and_goes_to_damping_mode_once_
     assert not outcome["fell"], output[-3000:]
     assert outcome["end"][0] - outcome["start"][0] >= 1.5  # [m] in 5 s at 0.4 m/s, through the SDK's messages
     assert outcome["bad_crc"] == 0 and stats["bad_crc"] == 0
-    # The rates a loaded 2-core machine gives (2,500 ticks on time; 1,068 in one slow run, which walked all the
-    # same: the drivers close the PD between commands); real time is the benchmarks' to measure.
-    assert outcome["commands"] > 1000 and stats["controlled_ticks"] > 500
+    # The rates a loaded 2-core machine gives (2,500 ticks on time; 1,068 in one slow run and 1,000 in one CI run,
+    # which walked all the same: the drivers close the PD between commands); real time is the benchmarks' to
+    # measure, this only that commands kept coming.
+    assert outcome["commands"] > 500 and stats["controlled_ticks"] > 250
     said = [line for line in lines if "damping mode" in line]
     assert said and stats["stand_downs"] == 1, "".join(lines)[-3000:]
     stamp = time.mktime(time.strptime(said[0][1:20], "%Y-%m-%d %H:%M:%S")) + float(said[0][21:24]) / 1e3
