@@ -57,15 +57,23 @@ def _exclusive_when_serial(request, tmp_path_factory):
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
+# The modules of a minute or more (closed loops in subprocesses), handed out first after test_compiled so that
+# the last modules are short ones and neither worker waits long for the other at the end.
+_LONG_MODULES = ("test_ros.py", "test_unitree.py", "test_closed_loop.py", "test_evaluation.py", "test_packaging.py")
+
+
 def pytest_collection_modifyitems(items):
     """test_compiled first: its cold compile (minutes, mostly in a helper at low priority) is the suite's
-    longest test, and under pytest-xdist the other worker runs the rest beside it. Modules with serial tests
-    last, their serial tests at their ends: a serial test waits for the other worker's test in progress,
-    and at the suite's end that worker has less and less to do."""
+    longest test, and under pytest-xdist the other worker runs the rest beside it. Then the long modules,
+    then the rest by name. Modules with serial tests last, their serial tests at their ends: a serial test
+    waits for the other worker's test in progress, and at the suite's end that worker has less and less to do
+    (and no compile helper of test_compiled's is left to load the machine)."""
     serial_modules = {item.path for item in items if item.get_closest_marker("serial")}
 
-    def order(item) -> tuple[int, str, bool]:
-        group = 0 if item.path.name == "test_compiled.py" else 2 if item.path in serial_modules else 1
-        return group, item.path.name, item.get_closest_marker("serial") is not None
+    def order(item) -> tuple[int, int, str, bool]:
+        name = item.path.name
+        group = 0 if name == "test_compiled.py" else 2 if item.path in serial_modules else 1
+        rank = _LONG_MODULES.index(name) if name in _LONG_MODULES else len(_LONG_MODULES)
+        return group, rank, name, item.get_closest_marker("serial") is not None
 
     items.sort(key=order)  # stable: a module's tests otherwise in their order
