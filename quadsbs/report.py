@@ -1,4 +1,4 @@
-"""The headline results, regenerated from their data: ``python -m quadsbs.report [run | tables | check]``.
+"""The headline results, regenerated from their data: ``python -m quadsbs.report [run | tables | check | verify]``.
 
 The manifest (``docs/results/manifest.yaml``) names each headline experiment (its overrides, controllers and
 seeds, and the seeds' role) and each table built from them. ``run [NAME ...] [--workers N]`` runs what is
@@ -9,6 +9,9 @@ comes from one code version even while this checkout has changes, and a half-run
 commit). ``tables`` writes the tables from the data alone; ``check`` (``--check``) writes
 nothing and fails on a table in the docs that differs from what its data gives, or on data that mixes code
 versions or settings, so a number in the docs is always one that the committed data says (CI runs it).
+``verify [NAME ...] [--episodes N]`` reruns the first N seeds of each experiment on today's code, as ``run``
+ran them, and fails on an episode whose outcome or settings differ from its committed row: whether the data
+still says what today's code does.
 
 A table lives in each of its files between ``<!-- report:NAME -->`` and ``<!-- /report:NAME -->``; a cell is
 successes / episodes with the 95 % Wilson interval, episodes that repeat another's outcome exactly counted
@@ -102,8 +105,11 @@ def missing(experiment: Experiment, rows: list[dict[str, str]]) -> list[tuple[st
     return [(c, s) for s in experiment.seeds for c in experiment.controllers if (c, s) not in have]
 
 
+_OUTCOME = ("success", "fall_time", "mean_cost", "mean_abs_vx_error", "mean_abs_vy_error")
+
+
 def _outcome(row: dict[str, str]) -> tuple:
-    return tuple(row[k] for k in ("success", "fall_time", "mean_cost", "mean_abs_vx_error", "mean_abs_vy_error"))
+    return tuple(row[k] for k in _OUTCOME)
 
 
 def cell(rows: list[dict[str, str]], controller: str, seeds: list[int]) -> tuple[str, set[str]]:
@@ -198,6 +204,15 @@ def chosen(names: list[str], root: Path = ROOT) -> list[Experiment]:
     return [experiments[n] for n in names] or list(experiments.values())
 
 
+def _evaluate(experiment: Experiment, seeds: list[int], workers: int, work: Path, *extra: str) -> None:
+    """``quadsbs.evaluate`` of the experiment's controllers on ``seeds`` (consecutive) into ``work``."""
+    command = [sys.executable, "-m", "quadsbs.evaluate", *experiment.overrides,
+               f"controllers=[{','.join(experiment.controllers)}]", f"seed={seeds[0]}", f"episodes={len(seeds)}",
+               f"workers={workers}", *extra, f"hydra.run.dir={work}"]
+    print(" ".join(command), flush=True)
+    subprocess.run(command, check=True)
+
+
 def run(names: list[str], workers: int, root: Path = ROOT) -> None:
     """Run the missing episodes of the named experiments (all by default) and copy their data."""
     for experiment in chosen(names, root):
@@ -207,14 +222,42 @@ def run(names: list[str], workers: int, root: Path = ROOT) -> None:
         if not lacking:
             continue
         work = root / WORK / experiment.name
-        command = [sys.executable, "-m", "quadsbs.evaluate", *experiment.overrides,
-                   f"controllers=[{','.join(experiment.controllers)}]", f"seed={experiment.seeds[0]}",
-                   f"episodes={len(experiment.seeds)}", f"workers={workers}", f"hydra.run.dir={work}"]
-        print(" ".join(command), flush=True)
-        subprocess.run(command, check=True)
+        _evaluate(experiment, experiment.seeds, workers, work)
         (root / DATA / experiment.name).mkdir(parents=True, exist_ok=True)
         for name in _SUMMARIES:
             shutil.copy2(work / name, root / DATA / experiment.name / name)
+
+
+def verify(names: list[str], episodes: int, workers: int, root: Path = ROOT) -> list[str]:
+    """Rerun the first ``episodes`` seeds of the named experiments (by default every one with data), every
+    controller, on today's code under ``outputs/report/verify/``, with the torch threads ``run``'s parallel
+    episodes had on this machine, and compare each episode's outcome with its committed row to the last digit:
+    the episodes that end otherwise or have no committed row, each with what differs."""
+    if episodes < 1:
+        raise ReportError(f"--episodes must be positive (got {episodes})")
+    # evaluate shares the cores out between parallel episodes (one episode alone would take them all)
+    threads = [f"threads={max(1, (os.cpu_count() or 1) // workers)}"] if workers > 1 else []
+    differ = []
+    experiments = chosen(names, root)
+    for experiment in experiments if names else [e for e in experiments if read_rows(e, root)]:
+        recorded = {(r["controller"], int(r["seed"])): r for r in read_rows(experiment, root)}
+        work = root / WORK / "verify" / experiment.name
+        shutil.rmtree(work, ignore_errors=True)  # today's episodes, not a resumed earlier verify's
+        _evaluate(experiment, experiment.seeds[:episodes], workers, work, *threads, "plots=false")
+        with open(work / "episodes.csv", newline="") as f:
+            today = list(csv.DictReader(f))
+        for row in today:
+            old = recorded.get((row["controller"], int(row["seed"])))
+            found = "no committed row" if old is None else ", ".join(
+                f"{k} {old[k] or '-'} in the data, {row[k] or '-'} today" for k in _OUTCOME if old[k] != row[k])
+            line = f"{experiment.name} {row['controller']} seed {row['seed']}: {found or 'the same'}"
+            if old is not None:  # a settings digest hashes the configs' text: a renamed key changes it too
+                line += (f" (data: code {old['code_version']}, settings {old['settings']}; today: code "
+                         f"{row['code_version']}, settings {row['settings']})")
+            print(line, flush=True)
+            if found:
+                differ.append(line)
+    return differ
 
 
 def run_at(commit: str, names: list[str], workers: int, root: Path = ROOT) -> None:
@@ -248,13 +291,25 @@ def run_at(commit: str, names: list[str], workers: int, root: Path = ROOT) -> No
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", nargs="?", default="tables", choices=("run", "tables", "check"))
-    parser.add_argument("names", nargs="*", help="experiments to run (default: every one with episodes missing)")
+    parser.add_argument("action", nargs="?", default="tables", choices=("run", "tables", "check", "verify"))
+    parser.add_argument("names", nargs="*", help="experiments to run or verify (default: every one; run: those "
+                        "with episodes missing)")
+    parser.add_argument("--episodes", type=int, default=2, help="verify: the first this many seeds of each")
     parser.add_argument("--check", action="store_true", help="the same as the action check")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--at", default="", help="run: in a clean worktree of this commit (HEAD: the last commit, "
                         "whatever this checkout's changes), its data copied back here")
     args = parser.parse_args(argv)
+    if args.action == "verify":
+        try:
+            differ = verify(args.names, args.episodes, args.workers)
+        except (ReportError, subprocess.CalledProcessError) as error:
+            sys.exit(f"quadsbs.report: {error}")
+        if differ:
+            sys.exit("quadsbs.report verify: episodes today's code ends otherwise than the data says:\n  "
+                     + "\n  ".join(differ))
+        print("every episode verified ended as its committed row says")
+        return
     try:
         if args.action == "run" and args.at:
             run_at(args.at, args.names, args.workers)

@@ -104,3 +104,32 @@ def test_a_run_at_a_commit_runs_in_a_clean_worktree_of_it_and_hands_the_data_bac
     assert status == ""  # a clean checkout of the commit: its episodes record it, not a .dirty version
     with pytest.raises(ReportError, match="not a commit"):
         run_at("no-such-commit", [], 1, root=clone)
+
+
+@pytest.mark.slow
+def test_verify_reruns_the_first_seeds_and_names_the_episodes_that_end_otherwise_than_the_data(tmp_path, capsys):
+    from quadsbs.report import WORK, verify
+
+    root = _checkout(tmp_path, [])
+    (root / MANIFEST).write_text(_MANIFEST.replace("overrides: [scenario=random_wrench_20]",
+                                                   "overrides: [scenario=random_wrench_20, duration=0.3]")
+                                 .replace("[a, b]", "[convex_mpc]"))
+    run(["pushes"], workers=1, root=root)  # the committed data, as the report writes it
+    data = root / DATA / "pushes" / "episodes.csv"
+    with open(data, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["seed"]) for r in rows] == [100, 101, 102, 103]
+    rows[1]["mean_cost"] = str(float(rows[1]["mean_cost"]) * (1 + 1e-12))  # seed 101 ended otherwise
+    with open(data, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows[:3])  # and seed 103 has no row
+    with pytest.raises(ReportError, match="--episodes must be positive"):
+        verify(["pushes"], 0, 1, root=root)
+    differ = verify(["pushes"], 4, 1, root=root)
+    assert len(differ) == 2, differ
+    assert differ[0].startswith("pushes convex_mpc seed 101: mean_cost ") and "today: code" in differ[0]
+    assert differ[1] == "pushes convex_mpc seed 103: no committed row"
+    printed = capsys.readouterr().out
+    assert "pushes convex_mpc seed 100: the same (data: code " in printed and "seed 102: the same" in printed
+    assert (root / WORK / "verify" / "pushes" / "episodes.csv").exists()
