@@ -299,7 +299,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--at", default="", help="run: in a clean worktree of this commit (HEAD: the last commit, "
                         "whatever this checkout's changes), its data copied back here")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)  # run --at HEAD NAME ...: options before the names too
     if args.action == "verify":
         try:
             differ = verify(args.names, args.episodes, args.workers)

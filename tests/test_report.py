@@ -133,3 +133,8 @@ def test_verify_reruns_the_first_seeds_and_names_the_episodes_that_end_otherwise
     printed = capsys.readouterr().out
     assert "pushes convex_mpc seed 100: the same (data: code " in printed and "seed 102: the same" in printed
     assert (root / WORK / "verify" / "pushes" / "episodes.csv").exists()
+
+
+def test_the_command_takes_its_options_before_the_names():
+    with pytest.raises(SystemExit, match="--at no-such-commit: not a commit"):  # not argparse's refusal of the names
+        main(["run", "--at", "no-such-commit", "robustness_bound_10"])
