@@ -10,8 +10,8 @@ commit). ``tables`` writes the tables from the data alone; ``check`` (``--check`
 nothing and fails on a table in the docs that differs from what its data gives, or on data that mixes code
 versions or settings, so a number in the docs is always one that the committed data says (CI runs it).
 ``verify [NAME ...] [--episodes N]`` reruns the first N seeds of each experiment on today's code, as ``run``
-ran them, and fails on an episode whose outcome or settings differ from its committed row: whether the data
-still says what today's code does.
+ran them, and fails on an episode that ends otherwise than its committed row says, to the last digit, or has
+no row: whether the data still says what today's code does.
 
 A table lives in each of its files between ``<!-- report:NAME -->`` and ``<!-- /report:NAME -->``; a cell is
 successes / episodes with the 95 % Wilson interval, episodes that repeat another's outcome exactly counted
@@ -292,40 +292,36 @@ def run_at(commit: str, names: list[str], workers: int, root: Path = ROOT) -> No
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("action", nargs="?", default="tables", choices=("run", "tables", "check", "verify"))
-    parser.add_argument("names", nargs="*", help="experiments to run or verify (default: every one; run: those "
-                        "with episodes missing)")
+    parser.add_argument("names", nargs="*", help="experiments to run or verify (default: run, every one with "
+                        "episodes missing; verify, every one with data)")
     parser.add_argument("--episodes", type=int, default=2, help="verify: the first this many seeds of each")
     parser.add_argument("--check", action="store_true", help="the same as the action check")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--at", default="", help="run: in a clean worktree of this commit (HEAD: the last commit, "
                         "whatever this checkout's changes), its data copied back here")
     args = parser.parse_intermixed_args(argv)  # run --at HEAD NAME ...: options before the names too
-    if args.action == "verify":
-        try:
-            differ = verify(args.names, args.episodes, args.workers)
-        except (ReportError, subprocess.CalledProcessError) as error:
-            sys.exit(f"quadsbs.report: {error}")
-        if differ:
-            sys.exit("quadsbs.report verify: episodes today's code ends otherwise than the data says:\n  "
-                     + "\n  ".join(differ))
-        print("every episode verified ended as its committed row says")
-        return
     try:
-        if args.action == "run" and args.at:
+        if args.action == "verify":
+            ended_otherwise = verify(args.names, args.episodes, args.workers)
+        elif args.action == "run" and args.at:
             run_at(args.at, args.names, args.workers)
         elif args.action == "run":
             run(args.names, args.workers)
-        differ = write_tables(check=args.check or args.action == "check")
+        differ = [] if args.action == "verify" else write_tables(check=args.check or args.action == "check")
     except (ReportError, subprocess.CalledProcessError) as error:
         sys.exit(f"quadsbs.report: {error}")
-    if args.check or args.action == "check":
+    if args.action == "verify":
+        if ended_otherwise:
+            sys.exit("quadsbs.report verify: episodes that today's code ends otherwise than the data says:\n  "
+                     + "\n  ".join(ended_otherwise))
+        print("every episode verified ended as its committed row says")
+    elif args.check or args.action == "check":
         if differ:
             sys.exit("quadsbs.report --check: tables differ from their data (python -m quadsbs.report tables "
                      "rewrites them):\n  " + "\n  ".join(differ))
         print("every table matches its data")
     else:
         print("\n".join(f"wrote {d}" for d in differ) or "every table already matched its data")
-
 
 if __name__ == "__main__":
     main()
