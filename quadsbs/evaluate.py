@@ -301,8 +301,7 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
     else:
         workers = min(evaluation.workers, max(len(todo), 1))
         if workers > 1 and evaluation.threads == 0:
-            # Parallel episodes are each other's load by design: the cores are shared out between them.
-            threads = max(1, (os.cpu_count() or 1) // workers)
+            threads = threads_per_worker(workers)
             configs = {name: dataclasses.replace(cfg, threads=threads) for name, cfg in configs.items()}
         outputs = local_episodes(configs, todo, workers)
     _consume((store_episode(out_dir, output) for output in outputs), rows, write, done, total, start)
@@ -312,6 +311,12 @@ def run_evaluation(evaluation: EvaluationConfig, overrides: list[str], out_dir: 
 
         evaluation_figures(out_dir, summary, seeds, evaluation.scenario)
     return summary
+
+
+def threads_per_worker(workers: int) -> int:
+    """Torch threads of each of ``workers`` parallel local episodes: they are each other's load by design,
+    so the cores are shared out between them."""
+    return max(1, (os.cpu_count() or 1) // workers)
 
 
 def _consume(results: Iterable[EpisodeRow], rows: dict[tuple[str, int], EpisodeRow], write: Callable[[], object],

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import yaml
 
+from quadsbs.evaluate import threads_per_worker
 from quadsbs.experiments.metrics import wilson_interval
 from quadsbs.files import write_text
 
@@ -93,8 +94,10 @@ def load_manifest(root: Path = ROOT) -> tuple[dict[str, Experiment], dict[str, T
 def read_rows(experiment: Experiment, root: Path = ROOT) -> list[dict[str, str]]:
     """The experiment's episodes from its committed data (empty without data)."""
     path = root / DATA / experiment.name / "episodes.csv"
-    if not path.exists():
-        return []
+    return _read_episodes(path) if path.exists() else []
+
+
+def _read_episodes(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
 
@@ -235,8 +238,8 @@ def verify(names: list[str], episodes: int, workers: int, root: Path = ROOT) -> 
     the episodes that end otherwise or have no committed row, each with what differs."""
     if episodes < 1:
         raise ReportError(f"--episodes must be positive (got {episodes})")
-    # evaluate shares the cores out between parallel episodes (one episode alone would take them all)
-    threads = [f"threads={max(1, (os.cpu_count() or 1) // workers)}"] if workers > 1 else []
+    # as evaluate shares the cores out between run's parallel episodes (one episode alone would take them all)
+    threads = [f"threads={threads_per_worker(workers)}"] if workers > 1 else []
     differ = []
     experiments = chosen(names, root)
     for experiment in experiments if names else [e for e in experiments if read_rows(e, root)]:
@@ -244,9 +247,7 @@ def verify(names: list[str], episodes: int, workers: int, root: Path = ROOT) -> 
         work = root / WORK / "verify" / experiment.name
         shutil.rmtree(work, ignore_errors=True)  # today's episodes, not a resumed earlier verify's
         _evaluate(experiment, experiment.seeds[:episodes], workers, work, *threads, "plots=false")
-        with open(work / "episodes.csv", newline="") as f:
-            today = list(csv.DictReader(f))
-        for row in today:
+        for row in _read_episodes(work / "episodes.csv"):
             old = recorded.get((row["controller"], int(row["seed"])))
             found = "no committed row" if old is None else ", ".join(
                 f"{k} {old[k] or '-'} in the data, {row[k] or '-'} today" for k in _OUTCOME if old[k] != row[k])
